@@ -1,0 +1,265 @@
+#include "analysis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace speechface::dsp {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kLsfGridPoints = 1024;   // root search grid in omega: pi/1024 = 3 mrad resolution
+constexpr int kBisectionSteps = 40;    // 2^-40 of a grid cell: far below double LSF precision needs
+
+// Grid of x = cos(omega), omega uniform on [0, pi], shared by every analyzer (read-only).
+const double* cos_grid() {
+  static const std::vector<double> grid = [] {
+    std::vector<double> g(kLsfGridPoints + 1);
+    for (int i = 0; i <= kLsfGridPoints; ++i) g[i] = std::cos(kPi * i / kLsfGridPoints);
+    return g;
+  }();
+  return grid.data();
+}
+
+// Clenshaw evaluation of sum_{m=0}^{n_terms-1} c[m] T_m(x).
+inline double chebyshev(const double* c, int n_terms, double x) noexcept {
+  double b1 = 0.0, b2 = 0.0;
+  for (int m = n_terms - 1; m >= 1; --m) {
+    const double b0 = 2.0 * x * b1 - b2 + c[m];
+    b2 = b1;
+    b1 = b0;
+  }
+  return x * b1 - b2 + c[0];
+}
+
+// Roots in x of a Chebyshev series on the descending grid; appends omegas. Returns count.
+int chebyshev_roots(const double* c, int n_terms, double* omega_out, int max_roots) noexcept {
+  const double* grid = cos_grid();
+  int n = 0;
+  double x_prev = grid[0];
+  double f_prev = chebyshev(c, n_terms, x_prev);
+  for (int i = 1; i <= kLsfGridPoints && n < max_roots; ++i) {
+    const double x = grid[i];
+    const double f = chebyshev(c, n_terms, x);
+    if (f_prev == 0.0) {  // exact root on a grid point
+      omega_out[n++] = std::acos(x_prev);
+    } else if ((f_prev < 0.0) != (f < 0.0) && f != 0.0) {
+      double lo = x_prev, hi = x, f_lo = f_prev;
+      for (int it = 0; it < kBisectionSteps; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        const double f_mid = chebyshev(c, n_terms, mid);
+        if ((f_mid < 0.0) == (f_lo < 0.0)) {
+          lo = mid;
+          f_lo = f_mid;
+        } else {
+          hi = mid;
+        }
+      }
+      omega_out[n++] = std::acos(0.5 * (lo + hi));
+    }
+    x_prev = x;
+    f_prev = f;
+  }
+  return n;
+}
+
+void flat_lsf(int order, double* lsf_rad) noexcept {
+  for (int k = 0; k < order; ++k) lsf_rad[k] = kPi * (k + 1) / (order + 1);
+}
+
+}  // namespace
+
+int AnalysisConfig::window_samples() const {
+  return static_cast<int>(std::lround(window_ms * sample_rate_hz / 1000.0));
+}
+
+int64_t AnalysisConfig::frame_centre(int64_t n) const {
+  return static_cast<int64_t>(std::llround(static_cast<double>(n) * sample_rate_hz / frame_rate_hz));
+}
+
+int64_t AnalysisConfig::n_frames(int64_t n_samples) const {
+  if (n_samples <= 0) return 0;
+  // Largest n with frame_centre(n) <= n_samples - 1, plus one.
+  int64_t n = static_cast<int64_t>(std::floor((n_samples - 1) * frame_rate_hz / sample_rate_hz)) + 1;
+  while (n > 0 && frame_centre(n - 1) > n_samples - 1) --n;
+  while (frame_centre(n) <= n_samples - 1) ++n;
+  return n;
+}
+
+double levinson_durbin(const double* r, int order, double* a) noexcept {
+  // Levinson-Durbin, Makhoul 1975 eq. 38: a_i^(i) = k_i, a_j^(i) = a_j^(i-1) + k_i a_{i-j}^(i-1).
+  a[0] = 1.0;
+  for (int j = 1; j <= order; ++j) a[j] = 0.0;
+  double err = r[0];
+  if (!(err > 0.0)) return 0.0;
+  double tmp[kMaxLpcOrder + 1];
+  for (int i = 1; i <= order; ++i) {
+    double acc = r[i];
+    for (int j = 1; j < i; ++j) acc += a[j] * r[i - j];
+    const double k = -acc / err;
+    if (!(std::fabs(k) < 1.0)) break;  // keep the stable order-(i-1) filter
+    for (int j = 1; j < i; ++j) tmp[j] = a[j] + k * a[i - j];
+    for (int j = 1; j < i; ++j) a[j] = tmp[j];
+    a[i] = k;
+    err *= (1.0 - k * k);
+  }
+  return err;
+}
+
+bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept {
+  if (order < 1 || order > kMaxLpcOrder) return false;
+  // P(z) = A(z) + z^-(p+1) A(1/z), Q(z) = A(z) - z^-(p+1) A(1/z); coefficients k = 0..p+1.
+  double p[kMaxLpcOrder + 2], q[kMaxLpcOrder + 2];
+  for (int k = 0; k <= order + 1; ++k) {
+    const double ak = k <= order ? a[k] : 0.0;
+    const double ar = (order + 1 - k) <= order ? a[order + 1 - k] : 0.0;
+    p[k] = ak + ar;
+    q[k] = ak - ar;
+  }
+  // Remove the trivial roots, leaving symmetric polynomials whose zero-phase form is a cosine
+  // (hence Chebyshev) series: even p: P/(1+z^-1), Q/(1-z^-1); odd p: P as is, Q/(1-z^-2).
+  double pp[kMaxLpcOrder + 2], qq[kMaxLpcOrder + 2];
+  int deg_p, deg_q;
+  if (order % 2 == 0) {
+    deg_p = deg_q = order;
+    pp[0] = p[0];
+    qq[0] = q[0];
+    for (int k = 1; k <= order; ++k) {
+      pp[k] = p[k] - pp[k - 1];
+      qq[k] = q[k] + qq[k - 1];
+    }
+  } else {
+    deg_p = order + 1;
+    deg_q = order - 1;
+    for (int k = 0; k <= deg_p; ++k) pp[k] = p[k];
+    for (int k = 0; k <= deg_q; ++k) qq[k] = q[k] + (k >= 2 ? qq[k - 2] : 0.0);
+  }
+  // Symmetric degree-2M polynomial c: e^{jwM} C(e^{jw}) = c_M + 2 sum_{m=1}^{M} c_{M-m} cos(m w).
+  double cp[kMaxLpcOrder / 2 + 2], cq[kMaxLpcOrder / 2 + 2];
+  const int mp = deg_p / 2, mq = deg_q / 2;
+  cp[0] = pp[mp];
+  for (int m = 1; m <= mp; ++m) cp[m] = 2.0 * pp[mp - m];
+  cq[0] = qq[mq];
+  for (int m = 1; m <= mq; ++m) cq[m] = 2.0 * qq[mq - m];
+
+  double roots[kMaxLpcOrder + 2];
+  int n = chebyshev_roots(cp, mp + 1, roots, mp);
+  n += chebyshev_roots(cq, mq + 1, roots + n, mq);
+  if (n != order) {
+    flat_lsf(order, lsf_rad);
+    return false;
+  }
+  std::sort(roots, roots + n);
+  for (int k = 0; k < order; ++k) lsf_rad[k] = roots[k];
+  return true;
+}
+
+void lsf_weights(const double* lsf_rad, int order, double* h) noexcept {
+  // Eq. 5 (Arslan & Talkin; Laroia et al. 1991): closely spaced LSFs (formant peaks) weigh more.
+  for (int k = 0; k < order; ++k) {
+    const double left = k == 0 ? lsf_rad[0] : lsf_rad[k] - lsf_rad[k - 1];
+    const double right = k == order - 1 ? kPi - lsf_rad[k] : lsf_rad[k + 1] - lsf_rad[k];
+    h[k] = 1.0 / std::max(std::min(std::fabs(left), std::fabs(right)), 1e-6);
+  }
+}
+
+void enforce_lsf_order(double* lsf_rad, int order, double min_gap_rad) noexcept {
+  for (int k = 0; k < order; ++k) {
+    if (!std::isfinite(lsf_rad[k])) lsf_rad[k] = kPi * (k + 1) / (order + 1);
+  }
+  std::sort(lsf_rad, lsf_rad + order);
+  double lo = min_gap_rad;
+  for (int k = 0; k < order; ++k) {
+    lsf_rad[k] = std::max(lsf_rad[k], lo);
+    lo = lsf_rad[k] + min_gap_rad;
+  }
+  double hi = kPi - min_gap_rad;
+  for (int k = order - 1; k >= 0; --k) {
+    lsf_rad[k] = std::min(lsf_rad[k], hi);
+    hi = lsf_rad[k] - min_gap_rad;
+  }
+}
+
+void LsfAnalyzer::prepare(const AnalysisConfig& config) {
+  if (config.lpc_order < 1 || config.lpc_order > kMaxLpcOrder)
+    throw std::invalid_argument("lpc order must be in 1.." + std::to_string(kMaxLpcOrder) + ", got " +
+                                std::to_string(config.lpc_order));
+  if (config.sample_rate_hz <= 0 || !(config.frame_rate_hz > 0.0) || config.window_samples() < 2 * config.lpc_order)
+    throw std::invalid_argument("analysis window of " + std::to_string(config.window_ms) +
+                                " ms is too short for lpc order " + std::to_string(config.lpc_order));
+  if (config.min_lsf_gap_rad * (config.lpc_order + 1) >= kPi)
+    throw std::invalid_argument("min LSF gap too large for the lpc order");
+  config_ = config;
+  const int n = config.window_samples();
+  window_.resize(n);
+  for (int i = 0; i < n; ++i) window_[i] = 0.54 - 0.46 * std::cos(2.0 * kPi * i / (n - 1));  // Hamming
+  lag_window_.resize(config.lpc_order + 1);
+  for (int k = 0; k <= config.lpc_order; ++k) {
+    const double x = 2.0 * kPi * config.lag_window_hz * k / config.sample_rate_hz;
+    lag_window_[k] = std::exp(-0.5 * x * x);  // Gaussian lag window
+  }
+  lag_window_[0] = 1.0 + std::pow(10.0, config.white_noise_db / 10.0);  // white-noise correction
+  frame_.resize(n);
+  r_.resize(config.lpc_order + 1);
+  a_.resize(config.lpc_order + 1);
+}
+
+bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_db) noexcept {
+  const int n = static_cast<int>(window_.size());
+  const int order = config_.lpc_order;
+  const double pre = config_.preemphasis;
+  auto sample = [samples](int i) -> double {
+    const double v = samples[i];
+    return std::isfinite(v) ? v : 0.0;
+  };
+  double energy = 0.0, window_power = 0.0;
+  double prev = sample(0);
+  for (int i = 0; i < n; ++i) {
+    const double x = sample(i + 1);
+    const double w = window_[i];
+    energy += (w * x) * (w * x);
+    window_power += w * w;
+    frame_[i] = w * (x - pre * prev);  // pre-emphasis, then Hamming
+    prev = x;
+  }
+  *energy_db = 10.0 * std::log10(energy / window_power + 1e-12);  // >= -120 dB, finite
+  for (int k = 0; k <= order; ++k) {
+    double acc = 0.0;
+    for (int i = k; i < n; ++i) acc += frame_[i] * frame_[i - k];
+    r_[k] = acc * lag_window_[k];
+  }
+  bool ok = false;
+  if (r_[0] > 1e-14 * n) {  // below this the frame is digital silence: LPC is undefined
+    levinson_durbin(r_.data(), order, a_.data());
+    ok = lpc_to_lsf(a_.data(), order, lsf_rad);
+  } else {
+    flat_lsf(order, lsf_rad);
+  }
+  enforce_lsf_order(lsf_rad, order, config_.min_lsf_gap_rad);
+  return ok;
+}
+
+Features analyze_signal(const std::vector<float>& samples, const AnalysisConfig& config) {
+  LsfAnalyzer analyzer;
+  analyzer.prepare(config);
+  Features f;
+  f.order = config.lpc_order;
+  f.n_frames = config.n_frames(static_cast<int64_t>(samples.size()));
+  f.lsf_rad.resize(static_cast<size_t>(f.n_frames * f.order));
+  f.energy_db.resize(static_cast<size_t>(f.n_frames));
+  const int n_win = config.window_samples();
+  std::vector<float> buf(static_cast<size_t>(n_win + 1));
+  const int64_t n_samples = static_cast<int64_t>(samples.size());
+  for (int64_t t = 0; t < f.n_frames; ++t) {
+    const int64_t start = config.window_start(t) - 1;  // one extra sample for pre-emphasis
+    for (int i = 0; i <= n_win; ++i) {
+      const int64_t s = start + i;
+      buf[i] = (s >= 0 && s < n_samples) ? samples[s] : 0.0f;
+    }
+    if (!analyzer.analyze(buf.data(), f.lsf_rad.data() + t * f.order, &f.energy_db[t])) ++f.n_fallback;
+  }
+  return f;
+}
+
+}  // namespace speechface::dsp

@@ -1,0 +1,247 @@
+// speechface: command-line tool (train, synth, eval, analyze, similarity).
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "engine/corpus.h"
+#include "io/files.h"
+#include "models/model.h"
+#include "models/synth.h"
+#include "models/trainer.h"
+
+namespace sf = speechface;
+
+namespace {
+
+void note(const std::string& s) { std::cerr << s << "\n"; }
+
+std::string fmt(double v, const char* f = "%.6g") {
+  if (!std::isfinite(v)) return "nan";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+struct AnalysisFlags {
+  sf::dsp::AnalysisConfig cfg;
+  void add(CLI::App* app) {
+    app->add_option("--lpc-order", cfg.lpc_order, "LPC order P")->capture_default_str()->check(CLI::Range(2, sf::dsp::kMaxLpcOrder));
+    app->add_option("--window-ms", cfg.window_ms, "Hamming window length")->capture_default_str()->check(CLI::Range(5.0, 100.0));
+    app->add_option("--preemphasis", cfg.preemphasis, "pre-emphasis coefficient")->capture_default_str()->check(CLI::Range(0.0, 0.99));
+  }
+};
+
+struct SynthFlags {
+  std::string smoother = "triangular";
+  sf::models::SynthConfig cfg;
+  void add(CLI::App* app) {
+    app->add_option("--smoother", smoother, "triangular | causal-triangular | spline | none")->capture_default_str();
+    app->add_option("--smoother-ms", cfg.triangle_ms, "triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
+    app->add_option("--top-n", cfg.top_n, "text-assisted: top-N context-phones (Eq. 4)")->capture_default_str()->check(CLI::Range(1, 1000000));
+    app->add_option("--max-candidates", cfg.weighter.max_candidates, "keep only the K nearest codewords (0 = exact)")->capture_default_str();
+  }
+  sf::models::SynthConfig resolve() {
+    cfg.smoother = sf::dsp::parse_smoother(smoother);
+    return cfg;
+  }
+};
+
+int cmd_train(const std::vector<std::string>& manifests, const std::string& out, AnalysisFlags& af,
+              sf::models::TrainConfig& tc) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto rows = sf::engine::read_manifests(manifests);
+  const auto columns = sf::engine::common_columns(rows, note);
+  sf::engine::CorpusConfig cc;
+  cc.analysis = af.cfg;
+  sf::dsp::LsfAnalyzer check;
+  check.prepare(cc.analysis);  // validates the analysis settings before any work
+  std::vector<sf::models::TrainUtterance> corpus;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    corpus.push_back(sf::engine::load_utterance(rows[i], columns, cc, note));
+    std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
+  }
+  std::cerr << "\n";
+  const auto model = sf::models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
+  sf::models::save_model(model, out);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  note("train: wrote " + out + " (" + std::to_string(model.codebook.n_codewords()) + " codewords, " +
+       std::to_string(model.pca.n_components) + " PCs) in " + fmt(secs, "%.2f") + " s");
+  return 0;
+}
+
+int cmd_synth(const std::string& model_path, const std::string& audio, const std::string& labels_path,
+              SynthFlags& sfl, const std::string& out) {
+  const auto model = sf::models::load_model(model_path);
+  auto cfg = sfl.resolve();
+  const auto features = sf::engine::analyze_audio_file(audio, model.analysis, note);
+  sf::models::Labels labels;
+  if (!labels_path.empty()) {
+    if (!model.has_labels())
+      throw std::runtime_error("--labels: model " + model_path + " was trained without labels (text-free only)");
+    labels = sf::engine::load_labels_checked(labels_path, features.n_frames / model.analysis.frame_rate_hz);
+  }
+  const auto r = sf::models::synthesize(model, features, labels_path.empty() ? nullptr : &labels, cfg);
+  if (cfg.smoother == sf::dsp::SmootherKind::kCausalTriangular)
+    note("synth: causal-triangular smoother delay " + std::to_string(r.delay_frames) + " frames (" +
+         fmt(1000.0 * r.delay_frames / model.analysis.frame_rate_hz, "%.1f") + " ms), compensated in time_s");
+  sf::io::AtomicFile file(out);
+  auto& os = file.stream();
+  os << "time_s";
+  for (int k = 0; k < r.n_pcs; ++k) os << ",pc" << (k + 1);
+  for (const auto& c : model.point_columns) os << "," << c;
+  os << "\n";
+  for (int64_t t = 0; t < r.n_frames; ++t) {
+    os << fmt(t / model.analysis.frame_rate_hz, "%.6f");
+    for (int k = 0; k < r.n_pcs; ++k) os << "," << fmt(r.pcs[t * r.n_pcs + k]);
+    for (int d = 0; d < r.n_dims; ++d) os << "," << fmt(r.points[t * r.n_dims + d], "%.4f");
+    os << "\n";
+  }
+  file.commit();
+  note("synth: wrote " + std::to_string(r.n_frames) + " frames to " + out);
+  return 0;
+}
+
+int cmd_eval(const std::string& model_path, const std::vector<std::string>& manifests, SynthFlags& sfl, bool text,
+             bool json, sf::engine::EvalConfig ec) {
+  const auto model = sf::models::load_model(model_path);
+  ec.synth = sfl.resolve();
+  ec.text = text;
+  if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");
+  const auto rows = sf::engine::read_manifests(manifests);
+  const auto rep = sf::engine::evaluate(model, rows, ec, note);
+  if (json) {
+    nlohmann::json j;
+    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    j["model"] = model_path;
+    j["smoother"] = sfl.smoother;
+    j["text"] = text;
+    j["lower_column"] = rep.lower_column;
+    j["upper_column"] = rep.upper_column;
+    for (const auto& s : rep.utterances)
+      j["utterances"].push_back({{"utt", s.utt}, {"whole", num(s.whole)}, {"lower", num(s.lower)}, {"upper", num(s.upper)},
+                                 {"aperture", num(s.aperture)}, {"speech_frames", s.n_speech_frames}});
+    j["mean"] = {{"whole", num(rep.mean.whole)}, {"lower", num(rep.mean.lower)}, {"upper", num(rep.mean.upper)},
+                 {"aperture", num(rep.mean.aperture)}, {"utterances", rep.utterances.size()}};
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-24s %8s %8s %8s %8s %7s\n", "utterance", "whole", "lower", "upper", "aperture", "frames");
+  for (const auto& s : rep.utterances)
+    std::printf("%-24s %8s %8s %8s %8s %7lld\n", s.utt.c_str(), fmt(s.whole, "%.3f").c_str(), fmt(s.lower, "%.3f").c_str(),
+                fmt(s.upper, "%.3f").c_str(), fmt(s.aperture, "%.3f").c_str(), static_cast<long long>(s.n_speech_frames));
+  std::printf("%-24s %8s %8s %8s %8s %7lld\n", "MEAN", fmt(rep.mean.whole, "%.3f").c_str(), fmt(rep.mean.lower, "%.3f").c_str(),
+              fmt(rep.mean.upper, "%.3f").c_str(), fmt(rep.mean.aperture, "%.3f").c_str(),
+              static_cast<long long>(rep.mean.n_speech_frames));
+  std::printf("(lower = %s, upper = %s, aperture = %s - %s; smoother %s, %s)\n", rep.lower_column.c_str(),
+              rep.upper_column.c_str(), rep.upper_column.c_str(), rep.lower_column.c_str(), sfl.smoother.c_str(),
+              text ? "text-assisted" : "text-free");
+  return 0;
+}
+
+int cmd_analyze(const std::string& audio, const std::string& out, AnalysisFlags& af) {
+  sf::dsp::LsfAnalyzer check;
+  check.prepare(af.cfg);
+  const auto f = sf::engine::analyze_audio_file(audio, af.cfg, note);
+  sf::io::AtomicFile file(out);
+  auto& os = file.stream();
+  os << "time_s,energy_db";
+  for (int k = 0; k < f.order; ++k) os << ",lsf" << (k + 1);
+  os << "\n";
+  for (int64_t t = 0; t < f.n_frames; ++t) {
+    os << fmt(t / af.cfg.frame_rate_hz, "%.6f") << "," << fmt(f.energy_db[t], "%.3f");
+    for (int k = 0; k < f.order; ++k) os << "," << fmt(f.lsf(t)[k], "%.7f");
+    os << "\n";
+  }
+  file.commit();
+  note("analyze: wrote " + std::to_string(f.n_frames) + " frames to " + out);
+  return 0;
+}
+
+int cmd_similarity(const std::string& model_path) {
+  const auto model = sf::models::load_model(model_path);
+  if (!model.has_labels())
+    throw std::runtime_error(model_path + ": trained without phone labels, so it has no visual phoneme similarity matrix "
+                             "(train on a labelled corpus, e.g. ../shared/data/fixtures/hprc/labelled.tsv)");
+  const auto rows = sf::models::similarity_table(model, 3);
+  std::printf("Top three visually most similar phonemes (Eq. 1-3, nu = %g)\n", model.nu);
+  std::printf("%-8s %-8s %5s  %-8s %5s  %-8s %5s\n", "phoneme", "closest", "", "2nd", "", "3rd", "");
+  for (const auto& r : rows) {
+    std::printf("%-8s", r.phone.c_str());
+    for (const auto& [p, s] : r.closest) std::printf(" %-8s %5.2f ", p.c_str(), s);
+    std::printf("\n");
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"speechface: speech-driven face point trajectories (Arslan & Talkin)"};
+  app.require_subcommand(1);
+
+  auto* train = app.add_subcommand("train", "train a model on manifests of audio + trajectories (+ labels)");
+  std::vector<std::string> manifests;
+  std::string out, model, audio, labels;
+  AnalysisFlags af;
+  sf::models::TrainConfig tc;
+  train->add_option("--manifest", manifests, "manifest TSV (repeatable)")->required();
+  train->add_option("--out", out, "model file to write")->required();
+  af.add(train);
+  train->add_option("--pca-variance", tc.pca_variance, "fraction of variance the PCs keep")->capture_default_str()->check(CLI::Range(0.5, 1.0));
+  train->add_option("--max-pcs", tc.max_components, "cap on the number of PCs (0 = none)")->capture_default_str();
+  train->add_option("--normalise", tc.normalisation, "utterance | none: per-utterance mean pose removal")->capture_default_str();
+  train->add_option("--segment-frames", tc.auto_segment_frames, "automatic segment length (frames) without labels")->capture_default_str();
+
+  auto* synth = app.add_subcommand("synth", "synthesize PCs and face points for a speech file");
+  SynthFlags sfl;
+  synth->add_option("--model", model, "model file")->required();
+  synth->add_option("--audio", audio, "speech file (any rate/format libsndfile reads)")->required();
+  synth->add_option("--labels", labels, "phone labels 'start_s end_s label' (text-assisted)");
+  synth->add_option("--out", out, "CSV to write")->required();
+  sfl.add(synth);
+
+  auto* eval = app.add_subcommand("eval", "the paper's Table 2 on a manifest");
+  bool text = false, json = false;
+  sf::engine::EvalConfig ec;
+  eval->add_option("--model", model, "model file")->required();
+  eval->add_option("--manifest", manifests, "manifest TSV (repeatable)")->required();
+  eval->add_flag("--text,!--no-text", text, "use the labels (text-assisted); default --no-text");
+  eval->add_flag("--json", json, "print JSON");
+  eval->add_option("--lower-lip", ec.lower_lip, "lower lip point name")->capture_default_str();
+  eval->add_option("--upper-lip", ec.upper_lip, "upper lip point name")->capture_default_str();
+  eval->add_option("--axis", ec.vertical_axis, "vertical axis (default: z if present, else y)");
+  eval->add_option("--speech-below-peak-db", ec.mask.below_peak_db, "speech = median-filtered energy above peak - this")->capture_default_str();
+  SynthFlags efl;
+  efl.add(eval);
+
+  auto* analyze = app.add_subcommand("analyze", "per-frame energy and LSFs of a speech file");
+  AnalysisFlags aaf;
+  analyze->add_option("--audio", audio, "speech file")->required();
+  analyze->add_option("--out", out, "CSV to write")->required();
+  aaf.add(analyze);
+
+  auto* sim = app.add_subcommand("similarity", "print the visual phoneme similarity table (Table 1)");
+  sim->add_option("--model", model, "model file")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (*train) return cmd_train(manifests, out, af, tc);
+    if (*synth) return cmd_synth(model, audio, labels, sfl, out);
+    if (*eval) return cmd_eval(model, manifests, efl, text, json, ec);
+    if (*analyze) return cmd_analyze(audio, out, aaf);
+    if (*sim) return cmd_similarity(model);
+  } catch (const std::exception& e) {
+    std::cerr << "speechface: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 1;
+}

@@ -1,0 +1,60 @@
+// speechface engine: corpora on disk -> training/evaluation utterances (io + dsp + models glue).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "dsp/analysis.h"
+#include "io/files.h"
+#include "models/eval.h"
+#include "models/synth.h"
+#include "models/trainer.h"
+
+namespace speechface::engine {
+
+struct CorpusConfig {
+  dsp::AnalysisConfig analysis;
+  models::ResampleConfig resample;
+  // Audio and trajectory may differ in length by up to this much: frames past the trajectory's end
+  // are masked, a longer trajectory is cut. A larger mismatch is an error naming both files.
+  double max_length_mismatch_s = 0.5;
+};
+
+using Note = std::function<void(const std::string&)>;
+
+// One utterance: audio -> features, trajectory -> 60 Hz frames with `columns` (names; missing one is
+// an error naming the file), labels (checked against the audio's duration).
+models::TrainUtterance load_utterance(const io::ManifestRow& row, const std::vector<std::string>& columns,
+                                      const CorpusConfig& config, const Note& note = {});
+
+// Point columns common to every trajectory of the manifests, in the first one's order; columns not
+// in all of them are dropped with a note naming them.
+std::vector<std::string> common_columns(const std::vector<io::ManifestRow>& rows, const Note& note = {});
+
+std::vector<io::ManifestRow> read_manifests(const std::vector<std::string>& paths);
+
+// Audio file -> 16 kHz features with the model's analysis (warnings through note).
+dsp::Features analyze_audio_file(const std::string& path, const dsp::AnalysisConfig& analysis, const Note& note = {});
+
+// Labels checked against the utterance's duration (labels ending past it by > 0.5 s: error).
+models::Labels load_labels_checked(const std::string& path, double audio_duration_s);
+
+struct EvalConfig {
+  models::SynthConfig synth;
+  models::SpeechMaskConfig mask;
+  bool text = false;                 // use labels (text-assisted)
+  std::string lower_lip = "LL", upper_lip = "UL";
+  std::string vertical_axis;         // "" = z when present, else y
+};
+
+struct EvalReport {
+  std::vector<models::UtteranceScore> utterances;
+  models::UtteranceScore mean;       // mean over utterances (NaNs skipped)
+  std::string lower_column, upper_column;
+};
+
+EvalReport evaluate(const models::Model& model, const std::vector<io::ManifestRow>& rows, const EvalConfig& config,
+                    const Note& note = {});
+
+}  // namespace speechface::engine

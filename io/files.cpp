@@ -1,0 +1,287 @@
+#include "files.h"
+
+#include <sndfile.h>
+#include <soxr.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace speechface::io {
+namespace {
+
+[[noreturn]] void fail(const std::string& where, const std::string& what) { throw std::runtime_error(where + ": " + what); }
+
+std::string dirname_of(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  return slash == std::string::npos ? "." : path.substr(0, slash);
+}
+
+std::string resolve(const std::string& base_dir, const std::string& p) {
+  if (p.empty() || p[0] == '/') return p;
+  return base_dir + "/" + p;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) {
+      out.push_back(cur);
+      cur.clear();
+    } else if (c != '\r') {
+      cur += c;
+    }
+  }
+  out.push_back(cur);
+  return out;
+}
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+// Strict number parse: the whole field must be a finite number (or empty / nan -> NaN, *missing).
+bool parse_number(const std::string& field, double* v, bool* missing) {
+  const std::string f = trim(field);
+  *missing = false;
+  if (f.empty() || f == "nan" || f == "NaN" || f == "NAN") {
+    *missing = true;
+    *v = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
+  char* end = nullptr;
+  errno = 0;
+  *v = std::strtod(f.c_str(), &end);
+  return end && *end == '\0' && errno == 0 && std::isfinite(*v);
+}
+
+}  // namespace
+
+bool file_exists(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, double out_rate_hz) {
+  if (in_rate_hz == out_rate_hz || in.empty()) return in;
+  const size_t out_len = static_cast<size_t>(std::llround(in.size() * out_rate_hz / in_rate_hz));
+  std::vector<float> out(out_len + 16);
+  size_t done = 0;
+  const soxr_quality_spec_t q = soxr_quality_spec(SOXR_HQ, 0);
+  const soxr_io_spec_t io = soxr_io_spec(SOXR_FLOAT32_I, SOXR_FLOAT32_I);
+  soxr_error_t err = soxr_oneshot(in_rate_hz, out_rate_hz, 1, in.data(), in.size(), nullptr, out.data(), out.size(),
+                                  &done, &io, &q, nullptr);
+  if (err) throw std::runtime_error(std::string("soxr resampling failed: ") + err);
+  out.resize(std::min(done, out_len));
+  out.resize(out_len, 0.0f);
+  return out;
+}
+
+std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info_out) {
+  if (!file_exists(path)) fail(path, "audio file not found");
+  SF_INFO sfi;
+  std::memset(&sfi, 0, sizeof sfi);
+  SNDFILE* sf = sf_open(path.c_str(), SFM_READ, &sfi);
+  if (!sf) fail(path, std::string("cannot read audio: ") + sf_strerror(nullptr));
+  AudioInfo info;
+  info.source_rate_hz = sfi.samplerate;
+  info.source_channels = sfi.channels;
+  info.source_frames = sfi.frames;
+  if (sfi.channels < 1 || sfi.samplerate < 1000) {
+    sf_close(sf);
+    fail(path, "audio has " + std::to_string(sfi.channels) + " channels at " + std::to_string(sfi.samplerate) +
+                   " Hz: expected >= 1 channel at >= 1000 Hz");
+  }
+  std::vector<float> interleaved(static_cast<size_t>(sfi.frames) * sfi.channels);
+  const sf_count_t got = sf_readf_float(sf, interleaved.data(), sfi.frames);
+  const int sf_err = sf_error(sf);
+  sf_close(sf);
+  if (got < sfi.frames && sf_err != SF_ERR_NO_ERROR)
+    fail(path, "audio truncated or unreadable after " + std::to_string(got) + " of " + std::to_string(sfi.frames) + " frames");
+  if (got <= 0) fail(path, "audio has no samples");
+  std::vector<float> mono(static_cast<size_t>(got));
+  for (sf_count_t i = 0; i < got; ++i) {
+    double acc = 0.0;
+    for (int c = 0; c < sfi.channels; ++c) {
+      float v = interleaved[static_cast<size_t>(i) * sfi.channels + c];
+      if (!std::isfinite(v)) {
+        ++info.n_nonfinite;
+        v = 0.0f;
+      }
+      if (std::fabs(v) >= 0.9999f) ++info.n_clipped;
+      acc += v;
+    }
+    mono[i] = static_cast<float>(acc / sfi.channels);
+  }
+  if (info_out) *info_out = info;
+  return resample(mono, sfi.samplerate, out_rate_hz);
+}
+
+void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz) {
+  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+  SF_INFO sfi;
+  std::memset(&sfi, 0, sizeof sfi);
+  sfi.samplerate = rate_hz;
+  sfi.channels = 1;
+  sfi.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  SNDFILE* sf = sf_open(tmp.c_str(), SFM_WRITE, &sfi);
+  if (!sf) fail(path, std::string("cannot write audio: ") + sf_strerror(nullptr));
+  const sf_count_t n = sf_writef_float(sf, samples.data(), static_cast<sf_count_t>(samples.size()));
+  sf_close(sf);
+  if (n != static_cast<sf_count_t>(samples.size()) || std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    fail(path, "write failed");
+  }
+}
+
+models::RawTrajectory read_trajectory_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "trajectory file not found or unreadable");
+  std::string line;
+  if (!std::getline(in, line)) fail(path, "trajectory file is empty: expected a header 'time_s,<POINT>_<axis>,...'");
+  auto header = split(line, ',');
+  for (auto& h : header) h = trim(h);
+  if (header.empty() || header[0] != "time_s")
+    fail(path + ":1", "first column is '" + header[0] + "', expected 'time_s'");
+  if (header.size() < 2) fail(path + ":1", "no point columns after time_s");
+  models::RawTrajectory raw;
+  raw.columns.assign(header.begin() + 1, header.end());
+  for (size_t c = 0; c < raw.columns.size(); ++c) {
+    if (raw.columns[c].empty()) fail(path + ":1", "column " + std::to_string(c + 2) + " has no name");
+    for (size_t d = 0; d < c; ++d)
+      if (raw.columns[d] == raw.columns[c]) fail(path + ":1", "column '" + raw.columns[c] + "' appears twice");
+  }
+  int line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    const auto fields = split(line, ',');
+    if (fields.size() != header.size())
+      fail(path + ":" + std::to_string(line_no),
+           "has " + std::to_string(fields.size()) + " fields, expected " + std::to_string(header.size()) + " as in the header");
+    double t;
+    bool missing;
+    if (!parse_number(fields[0], &t, &missing) || missing)
+      fail(path + ":" + std::to_string(line_no), "time_s '" + trim(fields[0]) + "' is not a number");
+    if (!raw.time_s.empty() && !(t > raw.time_s.back()))
+      fail(path + ":" + std::to_string(line_no), "time_s " + trim(fields[0]) + " is not after the previous row's");
+    raw.time_s.push_back(t);
+    for (size_t c = 1; c < fields.size(); ++c) {
+      double v;
+      if (!parse_number(fields[c], &v, &missing))
+        fail(path + ":" + std::to_string(line_no),
+             "column '" + header[c] + "': expected a number or an empty field, got '" + trim(fields[c]) + "'");
+      raw.values.push_back(v);
+    }
+  }
+  if (raw.time_s.size() < 2) fail(path, "trajectory has fewer than 2 rows");
+  return raw;
+}
+
+models::Labels read_labels(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "label file not found or unreadable");
+  models::Labels labels;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    std::istringstream ss(line);
+    std::string a, b, lab, extra;
+    ss >> a >> b >> lab;
+    const std::string where = path + ":" + std::to_string(line_no);
+    double s, e;
+    bool missing;
+    if (lab.empty()) fail(where, "expected 'start_s end_s label'");
+    if (!parse_number(a, &s, &missing) || missing || !parse_number(b, &e, &missing) || missing)
+      fail(where, "start/end '" + a + " " + b + "' are not numbers (expected seconds)");
+    if (s < 0 || !(e > s)) fail(where, "expected 0 <= start < end, got " + a + " " + b);
+    if (!labels.end_s.empty() && s < labels.end_s.back() - 1e-6)
+      fail(where, "label starts at " + a + " s, before the previous one ends");
+    std::getline(ss, extra);
+    labels.start_s.push_back(s);
+    labels.end_s.push_back(e);
+    labels.phone.push_back(lab);
+  }
+  if (labels.empty()) fail(path, "label file has no labels");
+  return labels;
+}
+
+std::vector<ManifestRow> read_manifest(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "manifest not found or unreadable");
+  std::string line;
+  if (!std::getline(in, line)) fail(path, "manifest is empty: expected a header 'utt<TAB>audio<TAB>trajectory<TAB>labels'");
+  auto header = split(line, '\t');
+  for (auto& h : header) h = trim(h);
+  auto col = [&](const std::string& name) -> int {
+    for (size_t i = 0; i < header.size(); ++i) if (header[i] == name) return static_cast<int>(i);
+    return -1;
+  };
+  const int c_utt = col("utt"), c_audio = col("audio"), c_traj = col("trajectory"), c_lab = col("labels");
+  if (c_utt < 0 || c_audio < 0 || c_traj < 0)
+    fail(path + ":1", "header must have tab-separated columns utt, audio, trajectory (and labels)");
+  const std::string base = dirname_of(path);
+  std::vector<ManifestRow> rows;
+  int line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    auto f = split(line, '\t');
+    const std::string where = path + ":" + std::to_string(line_no);
+    const int need = std::max({c_utt, c_audio, c_traj}) + 1;
+    if (static_cast<int>(f.size()) < need)
+      fail(where, "has " + std::to_string(f.size()) + " tab-separated fields, expected at least " + std::to_string(need));
+    ManifestRow r;
+    r.manifest = path;
+    r.line = line_no;
+    r.utt = trim(f[c_utt]);
+    r.audio = resolve(base, trim(f[c_audio]));
+    r.trajectory = resolve(base, trim(f[c_traj]));
+    if (c_lab >= 0 && c_lab < static_cast<int>(f.size()) && !trim(f[c_lab]).empty()) r.labels = resolve(base, trim(f[c_lab]));
+    if (r.utt.empty() || trim(f[c_audio]).empty() || trim(f[c_traj]).empty()) fail(where, "empty utt, audio or trajectory field");
+    for (const auto* p : {&r.audio, &r.trajectory, &r.labels})
+      if (!p->empty() && !file_exists(*p)) fail(where, "points to '" + *p + "', which does not exist");
+    rows.push_back(r);
+  }
+  if (rows.empty()) fail(path, "manifest lists no utterances");
+  return rows;
+}
+
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp." + std::to_string(getpid())) {
+  out_.open(tmp_, std::ios::trunc);
+  if (!out_) fail(path_, "cannot open for writing");
+}
+
+AtomicFile::~AtomicFile() {
+  if (!committed_) {
+    out_.close();
+    std::remove(tmp_.c_str());
+  }
+}
+
+void AtomicFile::commit() {
+  out_.flush();
+  const bool ok = static_cast<bool>(out_);
+  out_.close();
+  if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+    std::remove(tmp_.c_str());
+    committed_ = true;
+    fail(path_, "write failed (disk full or not writable)");
+  }
+  committed_ = true;
+}
+
+}  // namespace speechface::io

@@ -1,0 +1,66 @@
+// speechface io: files at the edge. Audio through libsndfile (any format it reads) mixed to mono
+// and resampled to 16 kHz with soxr; trajectory CSVs; label files; corpus manifests; atomic output.
+// Every error is a std::runtime_error whose message names the file (and line/column) and what was
+// expected.
+#pragma once
+
+#include <cstdint>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "models/trainer.h"
+#include "models/trajectory.h"
+
+namespace speechface::io {
+
+struct AudioInfo {
+  int source_rate_hz = 0;
+  int source_channels = 0;
+  int64_t source_frames = 0;
+  int64_t n_nonfinite = 0;  // NaN/Inf samples (float files): replaced by 0
+  int64_t n_clipped = 0;    // samples at or beyond full scale
+};
+
+// Reads any libsndfile format, mixes to mono, resamples to out_rate_hz (soxr, high quality).
+std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info = nullptr);
+
+// Offline resampling of a mono float buffer (soxr HQ).
+std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, double out_rate_hz);
+
+// Writes mono float samples as 16-bit PCM WAV (atomically).
+void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz);
+
+// Header "time_s,<POINT>_<axis>,..."; an empty field (or nan) = not tracked.
+models::RawTrajectory read_trajectory_csv(const std::string& path);
+
+// "start_s end_s label" per line, seconds, ascending, start < end.
+models::Labels read_labels(const std::string& path);
+
+struct ManifestRow {
+  std::string utt, audio, trajectory, labels;  // paths resolved against the manifest's folder
+  std::string manifest;
+  int line = 0;
+};
+// Tab-separated, header "utt audio trajectory labels" (labels column may be empty or absent).
+std::vector<ManifestRow> read_manifest(const std::string& path);
+
+// Output written to "<path>.tmp.<pid>" and renamed over path by commit(); removed if never committed.
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string path);
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  std::ostream& stream() { return out_; }
+  void commit();  // throws naming the path if the write or rename failed
+
+ private:
+  std::string path_, tmp_;
+  std::ofstream out_;
+  bool committed_ = false;
+};
+
+bool file_exists(const std::string& path);
+
+}  // namespace speechface::io

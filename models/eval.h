@@ -1,0 +1,31 @@
+// speechface models: evaluation as the paper does it (section 3): Pearson correlation between
+// synthesized and true trajectories on speech-only frames. Speech frames: the frame log energy,
+// median filtered over 112 ms ("in order not to disregard stop consonants"), above a threshold.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace speechface::models {
+
+struct SpeechMaskConfig {
+  double median_ms = 112.0;
+  // Threshold = the utterance's 95th-percentile (filtered) energy minus this many dB.
+  double below_peak_db = 30.0;
+  double frame_rate_hz = 60.0;
+};
+
+std::vector<uint8_t> speech_mask(const std::vector<double>& energy_db, const SpeechMaskConfig& config);
+
+// Pearson r of x and y over frames with mask != 0; NaN when fewer than 3 frames or zero variance.
+double pearson(const double* x, const double* y, int64_t n, int64_t stride_x, int64_t stride_y,
+               const std::vector<uint8_t>& mask);
+
+struct UtteranceScore {
+  std::string utt;
+  double whole = 0, lower = 0, upper = 0, aperture = 0;  // r (NaN when undefined)
+  int64_t n_speech_frames = 0;
+};
+
+}  // namespace speechface::models

@@ -1,0 +1,67 @@
+// speechface models: the trained audio-visual model (PCA of face points, 5L-codeword codebook,
+// visual phoneme similarity matrix) and its file format.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "dsp/analysis.h"
+
+namespace speechface::models {
+
+inline constexpr int kContext = 3;             // neighbours each side in a context-phone (paper: 3)
+inline constexpr int kCodewordsPerSegment = 5;  // "5 uniformly spaced locations in time"
+inline constexpr int kNoPhone = -1;             // context position before/after the utterance
+
+// Context-phone l3 l2 l1 c r1 r2 r3 as phone ids (index into Model::phones), kNoPhone at the edges.
+using ContextPhone = std::array<int32_t, 2 * kContext + 1>;
+
+// PCA of the point coordinates (Karhunen-Loeve, the paper's section 2.1).
+struct Pca {
+  int n_dims = 0, n_components = 0;
+  std::vector<double> mean;         // n_dims: mean pose (after per-utterance normalisation: 0-mean deviations + pooled mean)
+  std::vector<double> basis;        // n_dims x n_components, column k = k-th eigenvector (row-major)
+  std::vector<double> eigenvalues;  // n_components
+  double explained_variance = 0.0;  // fraction of total variance the kept components hold
+  // pcs[n_components] -> points[n_dims]
+  void reconstruct(const double* pcs, double* points) const noexcept;
+  void project(const double* points, double* pcs) const noexcept;
+};
+
+// Codebook: L context segments x 5 codewords, each an LSF vector paired with a PC vector.
+struct Codebook {
+  int lsf_order = 0, n_pcs = 0;
+  std::vector<float> lsf_rad;  // n_codewords x lsf_order (row-major)
+  std::vector<float> pcs;      // n_codewords x n_pcs
+  std::vector<int32_t> segment_of;  // n_codewords: index into segments' context list
+  int64_t n_codewords() const { return lsf_order ? static_cast<int64_t>(lsf_rad.size()) / lsf_order : 0; }
+};
+
+struct TrainInfo {
+  std::string normalisation;  // "utterance" | "none"
+  std::string segmentation;   // "labels" | "fixed-N" (automatic)
+  int64_t n_utterances = 0, n_frames = 0;
+};
+
+struct Model {
+  static constexpr uint32_t kVersion = 1;
+  dsp::AnalysisConfig analysis;
+  std::vector<std::string> point_columns;  // e.g. UL_x, UL_y, UL_z, ...
+  Pca pca;
+  Codebook codebook;
+  std::vector<ContextPhone> contexts;  // one per segment (empty when trained without labels)
+  std::vector<std::string> phones;     // phone inventory (empty without labels)
+  std::vector<double> similarity;      // phones x phones, Eq. 3
+  double nu = 10.0;                    // Eq. 3
+  TrainInfo info;
+  bool has_labels() const { return !phones.empty(); }
+};
+
+// Atomic, checksummed write (temporary file + rename). Throws std::runtime_error naming the path.
+void save_model(const Model& model, const std::string& path);
+// Throws std::runtime_error naming the path and what is wrong (magic, version, truncation, checksum).
+Model load_model(const std::string& path);
+
+}  // namespace speechface::models

@@ -1,0 +1,220 @@
+// Model file: "SPFACEMD" magic, u32 format version, u64 payload bytes, payload, u32 CRC-32 (zlib)
+// of the payload. Little-endian, fixed-width fields. Written to a temporary file and renamed.
+#include <zlib.h>
+
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
+#include <unistd.h>
+
+#include "model.h"
+
+namespace speechface::models {
+namespace {
+
+constexpr char kMagic[8] = {'S', 'P', 'F', 'A', 'C', 'E', 'M', 'D'};
+
+class Writer {
+ public:
+  template <typename T>
+  void pod(const T& v) {
+    const auto* p = reinterpret_cast<const char*>(&v);
+    buf.insert(buf.end(), p, p + sizeof(T));
+  }
+  void str(const std::string& s) {
+    pod<uint32_t>(static_cast<uint32_t>(s.size()));
+    buf.insert(buf.end(), s.begin(), s.end());
+  }
+  template <typename T>
+  void vec(const std::vector<T>& v) {
+    pod<uint64_t>(v.size());
+    const auto* p = reinterpret_cast<const char*>(v.data());
+    buf.insert(buf.end(), p, p + v.size() * sizeof(T));
+  }
+  std::vector<char> buf;
+};
+
+class Reader {
+ public:
+  Reader(const char* data, size_t size, const std::string& path) : p_(data), end_(data + size), path_(path) {}
+  template <typename T>
+  T pod(const char* what) {
+    need(sizeof(T), what);
+    T v;
+    std::memcpy(&v, p_, sizeof(T));
+    p_ += sizeof(T);
+    return v;
+  }
+  std::string str(const char* what) {
+    const auto n = pod<uint32_t>(what);
+    need(n, what);
+    std::string s(p_, n);
+    p_ += n;
+    return s;
+  }
+  template <typename T>
+  std::vector<T> vec(const char* what, uint64_t expected = UINT64_MAX) {
+    const auto n = pod<uint64_t>(what);
+    if (expected != UINT64_MAX && n != expected) fail(std::string(what) + " has " + std::to_string(n) +
+                                                      " values, expected " + std::to_string(expected));
+    if (n > static_cast<uint64_t>(end_ - p_) / sizeof(T)) fail(std::string("truncated in ") + what);
+    std::vector<T> v(n);
+    std::memcpy(v.data(), p_, n * sizeof(T));
+    p_ += n * sizeof(T);
+    return v;
+  }
+  bool at_end() const { return p_ == end_; }
+  [[noreturn]] void fail(const std::string& msg) const { throw std::runtime_error(path_ + ": model file " + msg); }
+
+ private:
+  void need(size_t n, const char* what) const {
+    if (static_cast<size_t>(end_ - p_) < n) fail(std::string("truncated in ") + what);
+  }
+  const char* p_;
+  const char* end_;
+  std::string path_;
+};
+
+}  // namespace
+
+void save_model(const Model& m, const std::string& path) {
+  Writer w;
+  const auto& a = m.analysis;
+  w.pod<int32_t>(a.sample_rate_hz);
+  w.pod<double>(a.frame_rate_hz);
+  w.pod<int32_t>(a.lpc_order);
+  w.pod<double>(a.window_ms);
+  w.pod<double>(a.preemphasis);
+  w.pod<double>(a.lag_window_hz);
+  w.pod<double>(a.white_noise_db);
+  w.pod<double>(a.min_lsf_gap_rad);
+  w.pod<uint32_t>(static_cast<uint32_t>(m.point_columns.size()));
+  for (const auto& c : m.point_columns) w.str(c);
+  w.pod<int32_t>(m.pca.n_dims);
+  w.pod<int32_t>(m.pca.n_components);
+  w.vec(m.pca.mean);
+  w.vec(m.pca.basis);
+  w.vec(m.pca.eigenvalues);
+  w.pod<double>(m.pca.explained_variance);
+  w.pod<int32_t>(m.codebook.lsf_order);
+  w.pod<int32_t>(m.codebook.n_pcs);
+  w.vec(m.codebook.lsf_rad);
+  w.vec(m.codebook.pcs);
+  w.vec(m.codebook.segment_of);
+  w.pod<uint64_t>(m.contexts.size());
+  for (const auto& c : m.contexts)
+    for (int32_t id : c) w.pod<int32_t>(id);
+  w.pod<uint32_t>(static_cast<uint32_t>(m.phones.size()));
+  for (const auto& p : m.phones) w.str(p);
+  w.vec(m.similarity);
+  w.pod<double>(m.nu);
+  w.str(m.info.normalisation);
+  w.str(m.info.segmentation);
+  w.pod<int64_t>(m.info.n_utterances);
+  w.pod<int64_t>(m.info.n_frames);
+
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
+  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    const uint32_t version = Model::kVersion;
+    const uint64_t size = w.buf.size();
+    out.write(kMagic, sizeof kMagic);
+    out.write(reinterpret_cast<const char*>(&version), sizeof version);
+    out.write(reinterpret_cast<const char*>(&size), sizeof size);
+    out.write(w.buf.data(), static_cast<std::streamsize>(w.buf.size()));
+    out.write(reinterpret_cast<const char*>(&crc), sizeof crc);
+    out.flush();
+    if (!out) {
+      out.close();
+      std::remove(tmp.c_str());
+      throw std::runtime_error(path + ": write failed (disk full?)");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error(path + ": cannot rename temporary file into place");
+  }
+}
+
+Model load_model(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open model file");
+  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Reader header(bytes.data(), bytes.size(), path);
+  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+    header.fail("has no speechface magic number (not a model file)");
+  for (size_t i = 0; i < sizeof kMagic; ++i) header.pod<char>("magic");
+  const auto version = header.pod<uint32_t>("version");
+  if (version != Model::kVersion)
+    header.fail("version " + std::to_string(version) + ", this build reads version " +
+                std::to_string(Model::kVersion) + " (retrain the model)");
+  const auto size = header.pod<uint64_t>("header");
+  const size_t header_bytes = sizeof kMagic + 4 + 8;
+  if (bytes.size() < header_bytes + 4 || size != bytes.size() - header_bytes - 4)
+    header.fail("truncated: header promises " + std::to_string(size) + " payload bytes, file has " +
+                std::to_string(bytes.size() >= header_bytes + 4 ? bytes.size() - header_bytes - 4 : 0));
+  const char* payload = bytes.data() + header_bytes;
+  uint32_t stored_crc;
+  std::memcpy(&stored_crc, payload + size, 4);
+  const uint32_t crc = static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(payload), static_cast<uInt>(size)));
+  if (crc != stored_crc) header.fail("checksum mismatch (corrupted file)");
+
+  Reader r(payload, size, path);
+  Model m;
+  auto& a = m.analysis;
+  a.sample_rate_hz = r.pod<int32_t>("analysis");
+  a.frame_rate_hz = r.pod<double>("analysis");
+  a.lpc_order = r.pod<int32_t>("analysis");
+  a.window_ms = r.pod<double>("analysis");
+  a.preemphasis = r.pod<double>("analysis");
+  a.lag_window_hz = r.pod<double>("analysis");
+  a.white_noise_db = r.pod<double>("analysis");
+  a.min_lsf_gap_rad = r.pod<double>("analysis");
+  if (a.lpc_order < 1 || a.lpc_order > dsp::kMaxLpcOrder) r.fail("has an invalid lpc order");
+  const auto n_cols = r.pod<uint32_t>("point names");
+  for (uint32_t i = 0; i < n_cols; ++i) m.point_columns.push_back(r.str("point names"));
+  m.pca.n_dims = r.pod<int32_t>("pca");
+  m.pca.n_components = r.pod<int32_t>("pca");
+  if (m.pca.n_dims != static_cast<int>(n_cols) || m.pca.n_components < 1 || m.pca.n_components > m.pca.n_dims)
+    r.fail("has inconsistent PCA dimensions");
+  m.pca.mean = r.vec<double>("pca mean", m.pca.n_dims);
+  m.pca.basis = r.vec<double>("pca basis", static_cast<uint64_t>(m.pca.n_dims) * m.pca.n_components);
+  m.pca.eigenvalues = r.vec<double>("pca eigenvalues", m.pca.n_components);
+  m.pca.explained_variance = r.pod<double>("pca");
+  m.codebook.lsf_order = r.pod<int32_t>("codebook");
+  m.codebook.n_pcs = r.pod<int32_t>("codebook");
+  if (m.codebook.lsf_order != a.lpc_order || m.codebook.n_pcs != m.pca.n_components)
+    r.fail("codebook dimensions do not match its analysis settings");
+  m.codebook.lsf_rad = r.vec<float>("codebook lsf");
+  const uint64_t n_cw = m.codebook.lsf_rad.size() / a.lpc_order;
+  if (n_cw == 0 || m.codebook.lsf_rad.size() % a.lpc_order) r.fail("codebook is empty or ragged");
+  m.codebook.pcs = r.vec<float>("codebook pcs", n_cw * m.codebook.n_pcs);
+  m.codebook.segment_of = r.vec<int32_t>("codebook segments", n_cw);
+  const auto n_ctx = r.pod<uint64_t>("contexts");
+  if (n_ctx > size / sizeof(ContextPhone)) r.fail("truncated in contexts");
+  m.contexts.resize(n_ctx);
+  for (auto& c : m.contexts)
+    for (auto& id : c) id = r.pod<int32_t>("contexts");
+  const auto n_phones = r.pod<uint32_t>("phones");
+  for (uint32_t i = 0; i < n_phones; ++i) m.phones.push_back(r.str("phones"));
+  m.similarity = r.vec<double>("similarity", static_cast<uint64_t>(n_phones) * n_phones);
+  m.nu = r.pod<double>("nu");
+  m.info.normalisation = r.str("train info");
+  m.info.segmentation = r.str("train info");
+  m.info.n_utterances = r.pod<int64_t>("train info");
+  m.info.n_frames = r.pod<int64_t>("train info");
+  if (!r.at_end()) r.fail("has trailing bytes after the payload");
+  for (int32_t s : m.codebook.segment_of)
+    if (s < 0 || (!m.contexts.empty() && s >= static_cast<int32_t>(m.contexts.size()))) r.fail("has a bad segment index");
+  for (const auto& c : m.contexts)
+    for (int32_t id : c)
+      if (id < kNoPhone || id >= static_cast<int32_t>(n_phones)) r.fail("has a bad phone index");
+  return m;
+}
+
+}  // namespace speechface::models
