@@ -31,7 +31,8 @@ FrameTrajectory resample_trajectory(const RawTrajectory& raw, const std::vector<
   if (n_rows < 2 || n_frames == 0) return out;
   const double period = (raw.time_s[n_rows - 1] - raw.time_s[0]) / static_cast<double>(n_rows - 1);
   const bool box = period > 0.0 && 1.0 / period >= 2.0 * config.frame_rate_hz;
-  const double half_frame = 0.5 / config.frame_rate_hz;
+  const int n_sub = box ? static_cast<int>(std::ceil(1.0 / (period * config.frame_rate_hz))) : 1;
+  const double sub_step = 1.0 / (config.frame_rate_hz * n_sub);
 
   std::vector<double> col(static_cast<size_t>(n_rows));
   for (int c = 0; c < out.dim; ++c) {
@@ -52,26 +53,22 @@ FrameTrajectory resample_trajectory(const RawTrajectory& raw, const std::vector<
       }
       i = j;
     }
+    // Linear interpolation of the (gap-filled) column at time t; NaN outside the samples.
+    auto interp = [&](double t) -> double {
+      const auto hi = std::lower_bound(raw.time_s.begin(), raw.time_s.end(), t) - raw.time_s.begin();
+      if (hi < n_rows && raw.time_s[hi] == t) return col[hi];
+      if (hi == 0 || hi >= n_rows) return nan;
+      const double t0 = raw.time_s[hi - 1], t1 = raw.time_s[hi];
+      return col[hi - 1] + (t - t0) / (t1 - t0) * (col[hi] - col[hi - 1]);
+    };
     for (int64_t n = 0; n < n_frames; ++n) {
       const double t = n / config.frame_rate_hz;
-      double v = nan;
-      if (box) {
-        const auto lo = std::lower_bound(raw.time_s.begin(), raw.time_s.end(), t - half_frame) - raw.time_s.begin();
-        const auto hi = std::lower_bound(raw.time_s.begin(), raw.time_s.end(), t + half_frame) - raw.time_s.begin();
-        if (hi > lo && !(t > raw.time_s[n_rows - 1] + period)) {
-          double acc = 0.0;
-          for (int64_t k = lo; k < hi; ++k) acc += col[k];  // NaN propagates: a masked sample masks the frame
-          v = acc / static_cast<double>(hi - lo);
-        }
-      } else {
-        const auto hi = std::lower_bound(raw.time_s.begin(), raw.time_s.end(), t) - raw.time_s.begin();
-        if (hi < n_rows && raw.time_s[hi] == t) {
-          v = col[hi];
-        } else if (hi > 0 && hi < n_rows) {
-          const double t0 = raw.time_s[hi - 1], t1 = raw.time_s[hi];
-          v = col[hi - 1] + (t - t0) / (t1 - t0) * (col[hi] - col[hi - 1]);
-        }
-      }
+      // Box filter one frame wide, sampled at n_sub points placed symmetrically about t (exact for
+      // linear motion: no time shift). A NaN anywhere masks the frame.
+      double acc = 0.0;
+      for (int j = 0; j < n_sub; ++j) acc += interp(t + (j - 0.5 * (n_sub - 1)) * sub_step);
+      double v = acc / n_sub;
+      if (n_sub > 1 && !std::isfinite(v)) v = interp(t);  // edges: fall back to the point value
       out.values[n * out.dim + c] = v;
     }
   }

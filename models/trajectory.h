@@ -2,9 +2,11 @@
 //
 // Sensor CSVs come at 100-500 Hz with missing frames (NaN). Per column: gaps up to max_gap_s with
 // tracked samples on both sides are linearly interpolated; longer gaps, and the edges, stay missing.
-// Each output frame n (time n / frame_rate) is the box average of the source samples within half a
-// frame of it (anti-aliasing for faster sensors) or, for sensors slower than 2x the frame rate, the
-// linear interpolation at that time. A frame with any coordinate still missing is masked (invalid).
+// Each output frame n (time n / frame_rate) is a one-frame-wide box average of the linearly
+// interpolated column, sampled symmetrically about n / frame_rate (anti-aliasing for sensors faster
+// than 2x the frame rate; no time shift), or, for slower sensors, the interpolated value itself. Where
+// the box reaches past tracked data the point value is used. A frame with any coordinate still
+// missing is masked (invalid).
 #pragma once
 
 #include <cstdint>

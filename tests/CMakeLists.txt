@@ -1,1 +1,22 @@
+# tests/unit: kernels against independent references (SPTK, closed forms, hand-worked cases).
+# tests/functional: the real recordings in ../shared/data (skipped with a message when absent).
+find_package(GTest REQUIRED)
+find_library(SPTK_LIBRARY NAMES SPTK libSPTK.a REQUIRED)
+find_path(SPTK_INCLUDE_DIR SPTK.h REQUIRED)
 
+set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the shared real recordings")
+
+add_executable(unit_tests
+  unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
+  unit/test_trajectory.cpp unit/test_trainer.cpp)
+target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
+target_link_libraries(unit_tests PRIVATE sf_engine ${SPTK_LIBRARY} GTest::gtest_main m)
+target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
+gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp)
+target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main)
+target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
+  SPEECHFACE_CLI="$<TARGET_FILE:speechface>")
+add_dependencies(functional_tests speechface)
+gtest_discover_tests(functional_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

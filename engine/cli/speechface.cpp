@@ -76,8 +76,8 @@ int cmd_train(const std::vector<std::string>& manifests, const std::string& out,
 
 int cmd_synth(const std::string& model_path, const std::string& audio, const std::string& labels_path,
               SynthFlags& sfl, const std::string& out) {
-  const auto model = sf::models::load_model(model_path);
   auto cfg = sfl.resolve();
+  const auto model = sf::models::load_model(model_path);
   const auto features = sf::engine::analyze_audio_file(audio, model.analysis, note);
   sf::models::Labels labels;
   if (!labels_path.empty()) {
@@ -108,8 +108,8 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
 
 int cmd_eval(const std::string& model_path, const std::vector<std::string>& manifests, SynthFlags& sfl, bool text,
              bool json, sf::engine::EvalConfig ec) {
-  const auto model = sf::models::load_model(model_path);
   ec.synth = sfl.resolve();
+  const auto model = sf::models::load_model(model_path);
   ec.text = text;
   if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");
   const auto rows = sf::engine::read_manifests(manifests);

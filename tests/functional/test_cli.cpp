@@ -1,0 +1,200 @@
+// The command line on bad input: a one-line error naming the file/line/flag, non-zero exit,
+// and no output file left behind.
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "common.h"
+
+using namespace speechface;
+
+namespace {
+struct Run {
+  int code;
+  std::string err;
+};
+
+Run run(const std::string& args) {
+  const std::string err_path = ::testing::TempDir() + "/cli_stderr.txt";
+  const std::string cmd = std::string(SPEECHFACE_CLI) + " " + args + " >/dev/null 2>" + err_path;
+  const int status = std::system(cmd.c_str());
+  std::ifstream in(err_path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+}
+
+std::string tmp(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+
+void write(const std::string& path, const std::string& text) {
+  std::ofstream(path, std::ios::trunc) << text;
+}
+
+std::string stem(const std::string& rel) { return data_dir() + "/stem-e2va/" + rel; }
+
+// A model trained once for the synth/eval error cases.
+const std::string& small_model() {
+  static const std::string path = [] {
+    const std::string man = tmp("small.tsv");
+    write(man, "utt\taudio\ttrajectory\tlabels\nCXYFNE01\t" + stem("audio/CXYFNE01.wav") + "\t" + stem("ema/CXYFNE01.csv") +
+                   "\t\nCXYFNE02\t" + stem("audio/CXYFNE02.wav") + "\t" + stem("ema/CXYFNE02.csv") + "\t\n");
+    const std::string out = tmp("small.sfm");
+    const auto r = run("train --manifest " + man + " --out " + out);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return out;
+  }();
+  return path;
+}
+}  // namespace
+
+TEST(Cli, MissingManifestIsNamed) {
+  const auto r = run("train --manifest /nope/m.tsv --out " + tmp("m1.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("/nope/m.tsv"), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("m1.sfm")));
+}
+
+TEST(Cli, ManifestRowPointingNowhereNamesTheLine) {
+  const std::string man = tmp("bad_row.tsv");
+  write(man, "utt\taudio\ttrajectory\tlabels\nx\t/nowhere/x.wav\t/nowhere/x.csv\t\n");
+  const auto r = run("train --manifest " + man + " --out " + tmp("m2.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(man + ":2"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("/nowhere/x.wav"), std::string::npos) << r.err;
+}
+
+TEST(Cli, EmptyCorpusIsAnError) {
+  const std::string man = tmp("empty.tsv");
+  write(man, "utt\taudio\ttrajectory\tlabels\n");
+  const auto r = run("train --manifest " + man + " --out " + tmp("m3.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("no utterances"), std::string::npos) << r.err;
+}
+
+TEST(Cli, BadTrajectoryCsvNamesLineAndColumn) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  const std::string csv = tmp("bad.csv"), man = tmp("bad_csv.tsv");
+  write(csv, "time_s,UL_x,UL_z\n0.0,1.0,2.0\n0.004,1.0,abc\n");
+  write(man, "utt\taudio\ttrajectory\tlabels\nu\t" + stem("audio/CXYFNE01.wav") + "\t" + csv + "\t\n");
+  auto r = run("train --manifest " + man + " --out " + tmp("m4.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(csv + ":3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("UL_z"), std::string::npos) << r.err;
+  write(csv, "time_s,UL_x,UL_z\n0.0,1.0\n");  // a missing column
+  r = run("train --manifest " + man + " --out " + tmp("m4.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("expected 3"), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("m4.sfm")));
+}
+
+TEST(Cli, TrajectoryMuchShorterThanAudioIsAnError) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  const std::string csv = tmp("short.csv"), man = tmp("short.tsv");
+  std::string body = "time_s,UL_x,UL_z\n";
+  for (int i = 0; i < 100; ++i) body += std::to_string(i * 0.004) + ",1.0,2.0\n";  // 0.4 s
+  write(csv, body);
+  write(man, "utt\taudio\ttrajectory\tlabels\nu\t" + stem("audio/CXYFNE01.wav") + "\t" + csv + "\t\n");
+  const auto r = run("train --manifest " + man + " --out " + tmp("m5.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("lasts"), std::string::npos) << r.err;
+}
+
+TEST(Cli, BrokenWavIsNamed) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  const std::string wav = tmp("broken.wav");
+  write(wav, "RIFF\x10\0\0\0WAVEfmt garbage");
+  const auto r = run("synth --model " + small_model() + " --audio " + wav + " --out " + tmp("o1.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(wav), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("o1.csv")));
+}
+
+TEST(Cli, SilenceSynthesizesFiniteFrames) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  const std::string wav = tmp("silence.wav"), out = tmp("o2.csv");
+  io::write_wav(wav, std::vector<float>(16000, 0.0f), 16000);
+  const auto r = run("synth --model " + small_model() + " --audio " + wav + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream in(out);
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("time_s,pc1,", 0), 0u) << header;
+  EXPECT_NE(header.find(",UL_x,UL_y,UL_z,"), std::string::npos) << header;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    ++rows;
+    EXPECT_EQ(line.find("nan"), std::string::npos) << line;
+  }
+  EXPECT_EQ(rows, 60);
+}
+
+TEST(Cli, OtherRateAudioIsResampled) {
+  REQUIRE_DATA("fixtures/emu/audio/dfgspp_mo1_prosody_0020.wav");
+  const std::string out = tmp("o3.csv");
+  const auto r = run("synth --model " + small_model() + " --audio " + data_dir() +
+                     "/fixtures/emu/audio/dfgspp_mo1_prosody_0020.wav --out " + out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream in(out);
+  int rows = -1;
+  for (std::string l; std::getline(in, l);) ++rows;
+  EXPECT_NEAR(rows, 240, 1);  // 4.0 s at 24 kHz -> 240 frames of 60 Hz
+}
+
+TEST(Cli, LabelsWithTextFreeModelAndLabelsOutsideAudio) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  const std::string lab = tmp("l.lab");
+  write(lab, "0 0.5 a\n0.5 40.0 b\n");
+  auto r = run("synth --model " + small_model() + " --audio " + stem("audio/CXYFNE01.wav") + " --labels " + lab +
+               " --out " + tmp("o4.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("without labels"), std::string::npos) << r.err;
+  r = run("similarity --model " + small_model());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("without phone labels"), std::string::npos) << r.err;
+}
+
+TEST(Cli, LabelsOutsideTheAudioAreNamed) {
+  REQUIRE_DATA("fixtures/hprc/labelled.tsv");
+  const std::string model = tmp("hprc.sfm"), lab = tmp("far.lab");
+  auto r = run("train --manifest " + data_dir() + "/fixtures/hprc/labelled.tsv --out " + model);
+  ASSERT_EQ(r.code, 0) << r.err;
+  write(lab, "0 0.5 sp\n0.5 40.0 AH0\n");
+  r = run("synth --model " + model + " --audio " + data_dir() + "/fixtures/hprc/audio/F01_B01_S01_R01_N.wav --labels " +
+          lab + " --out " + tmp("o5.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(lab), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("past the audio"), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("o5.csv")));
+  r = run("similarity --model " + model);
+  EXPECT_EQ(r.code, 0) << r.err;
+}
+
+TEST(Cli, ModelOfAnotherVersionOrCorruptIsNamed) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  std::ifstream in(small_model(), std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bad = tmp("v2.sfm");
+  auto b = bytes;
+  b[8] = 2;
+  std::ofstream(bad, std::ios::binary | std::ios::trunc) << b;
+  auto r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("version 2"), std::string::npos) << r.err;
+  std::ofstream(bad, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
+  r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("truncated"), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("o6.csv")));
+}
+
+TEST(Cli, BadFlagsAreRejected) {
+  auto r = run("synth --model x --audio y --out z --smoother gaussian");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("gaussian"), std::string::npos) << r.err;
+  r = run("train --manifest x --out y --lpc-order 99");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("--lpc-order"), std::string::npos) << r.err;
+}
