@@ -85,13 +85,17 @@ WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64
   }
   res.n_candidates = n_cand;
 
-  // Eq. 6-7: gamma search on the grid, criterion = Eq. 5 distance between w and w^.
+  // Eq. 6-7: gamma search on the grid, criterion = Eq. 5 distance between w and w^. Per gamma, the
+  // codewords with gamma * (d_i - d_min) > prune_nats are skipped (same exactness bound as above).
   double best_err = std::numeric_limits<double>::infinity();
   double best_gamma = gammas_.front();
+  const double prune = config_.prune_nats > 0.0 ? config_.prune_nats : std::numeric_limits<double>::infinity();
   for (double gamma : gammas_) {
+    const double dd_max = prune / gamma;
     double wsum = 0.0;
     for (int k = 0; k < order; ++k) w_hat_[k] = 0.0;
     for (int64_t c = 0; c < n_cand; ++c) {
+      if (cand_d_[c] > dd_max) continue;
       const double v = std::exp(-gamma * cand_d_[c]);  // Eq. 6 numerator, shifted by d_min
       wsum += v;
       const float* li = L + static_cast<int64_t>(cand_[c]) * order;
@@ -110,7 +114,9 @@ WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64
   // Eq. 8: p^ = sum_i v_i F_i
   double wsum = 0.0;
   const float* F = cb.pcs.data();
+  const double dd_best = prune / best_gamma;
   for (int64_t c = 0; c < n_cand; ++c) {
+    if (cand_d_[c] > dd_best) continue;
     const double v = std::exp(-best_gamma * cand_d_[c]);
     wsum += v;
     const float* fi = F + static_cast<int64_t>(cand_[c]) * n_pcs;

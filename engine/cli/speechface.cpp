@@ -7,8 +7,11 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+#include <unistd.h>
 
+#include "engine/cli/live_cmd.h"
 #include "engine/corpus.h"
+#include "io/sinks.h"
 #include "io/files.h"
 #include "models/model.h"
 #include "models/synth.h"
@@ -63,7 +66,7 @@ int cmd_train(const std::vector<std::string>& manifests, const std::string& out,
   std::vector<sf::models::TrainUtterance> corpus;
   for (size_t i = 0; i < rows.size(); ++i) {
     corpus.push_back(sf::engine::load_utterance(rows[i], columns, cc, note));
-    std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
+    if (isatty(2) || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
   }
   std::cerr << "\n";
   const auto model = sf::models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
@@ -91,16 +94,9 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
          fmt(1000.0 * r.delay_frames / model.analysis.frame_rate_hz, "%.1f") + " ms), compensated in time_s");
   sf::io::AtomicFile file(out);
   auto& os = file.stream();
-  os << "time_s";
-  for (int k = 0; k < r.n_pcs; ++k) os << ",pc" << (k + 1);
-  for (const auto& c : model.point_columns) os << "," << c;
-  os << "\n";
-  for (int64_t t = 0; t < r.n_frames; ++t) {
-    os << fmt(t / model.analysis.frame_rate_hz, "%.6f");
-    for (int k = 0; k < r.n_pcs; ++k) os << "," << fmt(r.pcs[t * r.n_pcs + k]);
-    for (int d = 0; d < r.n_dims; ++d) os << "," << fmt(r.points[t * r.n_dims + d], "%.4f");
-    os << "\n";
-  }
+  os << sf::io::csv_header(model.point_columns, r.n_pcs);
+  for (int64_t t = 0; t < r.n_frames; ++t)
+    os << sf::io::csv_row(t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
   file.commit();
   note("synth: wrote " + std::to_string(r.n_frames) + " frames to " + out);
   return 0;
@@ -228,6 +224,34 @@ int main(int argc, char** argv) {
   auto* sim = app.add_subcommand("similarity", "print the visual phoneme similarity table (Table 1)");
   sim->add_option("--model", model, "model file")->required();
 
+  auto* live = app.add_subcommand("live", "the live engine: microphone (or file) -> 60 Hz face frames");
+  sf::cli::LiveOptions lo;
+  live->add_option("--model", lo.model, "model file");
+  live->add_option("--backend", lo.backend, "portaudio | rtaudio")->capture_default_str();
+  live->add_option("--device", lo.device, "input device name (substring) or index; default input if empty");
+  live->add_option("--rate", lo.rate_hz, "device rate in Hz (0 = device default)")->capture_default_str();
+  live->add_option("--block", lo.block_frames, "device buffer in frames")->capture_default_str()->check(CLI::Range(16, 8192));
+  live->add_option("--sink", lo.sink, "csv | jsonl | udp://host:port | osc://host:port")->capture_default_str();
+  live->add_option("--out", lo.out, "write the csv/jsonl frames to this file instead of stdout");
+  live->add_option("--duration", lo.duration_s, "stop after this many seconds (0 = until SIGINT / end of input)")->capture_default_str();
+  live->add_option("--input", lo.input, "a speech file instead of a device");
+  live->add_flag("--realtime", lo.realtime, "pace --input in real time (default: as fast as possible)");
+  live->add_flag("--list-devices", lo.list_devices, "print what each backend sees and exit");
+  live->add_option("--record", lo.record, "also write the 16 kHz input the pipeline analysed to this WAV");
+  live->add_option("--smoother-ms", lo.live.triangle_ms, "causal triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
+  live->add_option("--speech-threshold-db", lo.live.speech_threshold_db, "speech flag: frame energy above this dBFS")->capture_default_str();
+  live->add_flag("--quiet", lo.quiet, "no budget or summary on stderr");
+
+  auto* demo = app.add_subcommand("demo", "built-in model + built-in speech through the live pipeline in real time");
+  sf::cli::DemoOptions dopt;
+  demo->add_flag("--mic", dopt.mic, "use the default microphone instead of built-in speech");
+  demo->add_option("--model", dopt.model, "model file (default: the built-in model)");
+  demo->add_option("--out", dopt.out, "frames to this file (default stdout)");
+  demo->add_option("--sink", dopt.sink, "csv | jsonl | udp://host:port | osc://host:port")->capture_default_str();
+  demo->add_option("--svg", dopt.svg, "SVG plot of the lip trajectories")->capture_default_str();
+  demo->add_option("--text", dopt.text, "what the built-in voice says");
+  demo->add_option("--duration", dopt.duration_s, "with --mic: seconds to listen")->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -239,6 +263,8 @@ int main(int argc, char** argv) {
     if (*eval) return cmd_eval(model, manifests, efl, text, json, ec);
     if (*analyze) return cmd_analyze(audio, out, aaf);
     if (*sim) return cmd_similarity(model);
+    if (*live) return sf::cli::run_live(lo);
+    if (*demo) return sf::cli::run_demo(dopt);
   } catch (const std::exception& e) {
     std::cerr << "speechface: error: " << e.what() << "\n";
     return 1;

@@ -1,0 +1,264 @@
+#include "live.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace speechface::engine {
+namespace {
+constexpr int64_t kRingSamples = 1 << 16;   // 4.1 s at 16 kHz: window + any backlog of one block
+constexpr size_t kClockEntries = 64;
+constexpr double kLatencyBinMs = 0.1;
+constexpr size_t kLatencyBins = 20000;      // up to 2 s
+constexpr auto kIdleSleep = std::chrono::microseconds(500);
+}  // namespace
+
+LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
+    : model_(model), config_(config), ac_(model.analysis), frames_(config.frame_queue_frames, 1, 0) {
+  if (model.pca.n_components > io::kMaxFramePcs || model.pca.n_dims > io::kMaxFrameDims)
+    throw std::runtime_error("model has " + std::to_string(model.pca.n_components) + " PCs and " +
+                             std::to_string(model.pca.n_dims) + " point coordinates; the live engine takes at most " +
+                             std::to_string(io::kMaxFramePcs) + " and " + std::to_string(io::kMaxFrameDims));
+  input_ = std::make_unique<io::BlockQueue>(config.audio_queue_blocks);
+  frame_token_ = std::make_unique<moodycamel::ProducerToken>(frames_);
+  analyzer_.prepare(ac_);
+  weighter_.prepare(model.codebook, config.weighter);
+  smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz);
+  ring_.assign(kRingSamples, 0.0f);
+  ring_mask_ = kRingSamples - 1;
+  window_buf_.resize(static_cast<size_t>(ac_.window_samples() + 1));
+  lsf_.resize(ac_.lpc_order);
+  pcs_.resize(model.pca.n_components);
+  smoothed_.resize(model.pca.n_components);
+  energy_ring_.assign(static_cast<size_t>(2 * smoother_.delay() + 2), -120.0);
+  clock_time_.assign(kClockEntries, 0.0);
+  clock_sample_.assign(kClockEntries, -1);
+  latency_hist_.assign(kLatencyBins + 1, 0);
+  const auto& cols = model.point_columns;
+  const std::string axis = std::find(cols.begin(), cols.end(), config.lower_lip + "_z") != cols.end() ? "_z" : "_y";
+  for (size_t d = 0; d < cols.size(); ++d) {
+    if (cols[d] == config.lower_lip + axis) c_ll_ = static_cast<int>(d);
+    if (cols[d] == config.upper_lip + axis) c_ul_ = static_cast<int>(d);
+  }
+  if (config.record_max_s > 0) record_.reserve(static_cast<size_t>(config.record_max_s * ac_.sample_rate_hz));
+  frame_.n_pcs = model.pca.n_components;
+  frame_.n_dims = model.pca.n_dims;
+}
+
+LivePipeline::~LivePipeline() {
+  if (analysis_thread_.joinable() || sink_thread_.joinable()) finish();
+}
+
+double LivePipeline::half_window_s() const { return 0.5 * ac_.window_samples() / ac_.sample_rate_hz; }
+double LivePipeline::smoother_delay_s() const { return smoother_.delay() / ac_.frame_rate_hz; }
+
+double LivePipeline::measure_compute_s() {
+  // A representative frame (flat spectrum) through analysis + the whole-codebook weighter.
+  std::vector<float> noise(window_buf_.size());
+  uint32_t seed = 12345;
+  for (float& v : noise) {
+    seed = seed * 1664525u + 1013904223u;
+    v = static_cast<float>(static_cast<int32_t>(seed) / 2147483648.0 * 0.1);
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 5; ++i) {
+    const double t0 = io::steady_now_s();
+    double e;
+    analyzer_.analyze(noise.data(), lsf_.data(), &e);
+    weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());
+    best = std::min(best, io::steady_now_s() - t0);
+  }
+  return best;
+}
+
+void LivePipeline::start(double source_rate_hz, io::FrameSink* sink) {
+  if (!(source_rate_hz > 0)) throw std::invalid_argument("live: source rate must be positive");
+  source_rate_hz_ = source_rate_hz;
+  ratio_ = ac_.sample_rate_hz / source_rate_hz;
+  if (source_rate_hz != ac_.sample_rate_hz)
+    resampler_ = std::make_unique<io::StreamResampler>(source_rate_hz, ac_.sample_rate_hz, io::kMaxBlockFrames);
+  sink_ = sink;
+  sink_->begin(model_.point_columns, model_.pca.n_components);
+  analysis_thread_ = std::thread([this] { analysis_loop(); });
+  sink_thread_ = std::thread([this] { sink_loop(); });
+}
+
+void LivePipeline::finish() {
+  input_done_ = true;
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  if (sink_thread_.joinable()) sink_thread_.join();
+}
+
+void LivePipeline::stop() { finish(); }
+
+double LivePipeline::capture_time_of(int64_t sample) const {
+  const size_t last = (clock_pos_ + kClockEntries - 1) % kClockEntries;
+  if (clock_sample_[last] < 0) return 0.0;
+  return clock_time_[last] - static_cast<double>(clock_sample_[last] - sample) / ac_.sample_rate_hz;
+}
+
+void LivePipeline::append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample) {
+  for (size_t i = 0; i < n; ++i) ring_[(n_samples_ + static_cast<int64_t>(i)) & ring_mask_] = x[i];
+  if (config_.record_max_s > 0)
+    for (size_t i = 0; i < n && record_.size() < record_.capacity(); ++i) record_.push_back(x[i]);
+  n_samples_ += static_cast<int64_t>(n);
+  clock_time_[clock_pos_] = capture_time_s;
+  clock_sample_[clock_pos_] = clock_sample;
+  clock_pos_ = (clock_pos_ + 1) % kClockEntries;
+}
+
+void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
+  frame_.index = pose;
+  frame_.pose_time_s = pose / ac_.frame_rate_hz;
+  frame_.energy_db = energy_ring_[static_cast<size_t>(pose) % energy_ring_.size()];
+  frame_.speech = frame_.energy_db > config_.speech_threshold_db;
+  for (int k = 0; k < frame_.n_pcs; ++k) frame_.pcs[k] = pcs[k];
+  model_.pca.reconstruct(pcs, frame_.points);
+  frame_.aperture_mm = (c_ll_ >= 0 && c_ul_ >= 0) ? frame_.points[c_ul_] - frame_.points[c_ll_]
+                                                   : std::numeric_limits<double>::quiet_NaN();
+  if (!frames_.try_enqueue(*frame_token_, frame_)) frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+}
+
+// Real-time: fixed buffers only.
+void LivePipeline::analyse_frame(int64_t m) {
+  const double t0 = io::steady_now_s();
+  const int n_win = ac_.window_samples();
+  const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
+  for (int i = 0; i <= n_win; ++i) {
+    const int64_t s = start + i;
+    window_buf_[i] = (s >= 0 && s < n_samples_) ? ring_[s & ring_mask_] : 0.0f;
+  }
+  double energy;
+  analyzer_.analyze(window_buf_.data(), lsf_.data(), &energy);
+  energy_ring_[static_cast<size_t>(m) % energy_ring_.size()] = energy;
+  weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L codewords
+  frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
+  if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
+  const double dt = io::steady_now_s() - t0;
+  if (dt > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(dt, std::memory_order_relaxed);
+  compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + dt, std::memory_order_relaxed);
+  frames_analysed_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void LivePipeline::analyse_ready_frames(bool final) {
+  const int n_win = ac_.window_samples();
+  for (;;) {
+    const int64_t m = next_frame_;
+    if (final) {
+      if (ac_.frame_centre(m) > n_samples_ - 1) break;  // the offline frame count
+    } else if (ac_.window_start(m) + n_win - 1 >= n_samples_) {
+      break;  // look-ahead not yet here
+    }
+    analyse_frame(m);
+    ++next_frame_;
+  }
+}
+
+void LivePipeline::analysis_loop() {
+  io::AudioBlock block;
+  auto handle = [&](const io::AudioBlock& b) {
+    if (resampler_) {
+      const size_t n = resampler_->process(b.samples, b.n);
+      append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
+    } else {
+      append_samples(b.samples, b.n, b.capture_time_s, b.clock_frame);
+    }
+    analyse_ready_frames(false);
+  };
+  for (;;) {
+    bool got = false;
+    while (input_->pop(block)) {
+      got = true;
+      handle(block);
+    }
+    if (!got) {
+      if (input_done_.load()) {
+        while (input_->pop(block)) handle(block);
+        break;
+      }
+      std::this_thread::sleep_for(kIdleSleep);
+    }
+  }
+  if (resampler_) {
+    const size_t n = resampler_->drain();
+    append_samples(resampler_->out(), n, clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries], n_samples_ + static_cast<int64_t>(n) - 1);
+  }
+  analyse_ready_frames(true);
+  int64_t pose = next_frame_ - smoother_.delay();
+  if (pose < 0) pose = 0;
+  while (smoother_.flush(smoothed_.data())) emit_pose(smoothed_.data(), pose++);
+  analysis_done_ = true;
+}
+
+void LivePipeline::sink_loop() {
+  io::FaceFrame f;
+  bool failed = false;
+  for (;;) {
+    if (frames_.try_dequeue(f)) {
+      if (failed) {
+        frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+        continue;
+      }
+      f.emit_time_s = io::steady_now_s();
+      if (!sink_->write(f)) {
+        failed = true;
+        sink_error_ = sink_->error();
+        sink_failed_ = true;
+        frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+        continue;
+      }
+      frames_emitted_.fetch_add(1, std::memory_order_relaxed);
+      if (f.capture_time_s > 0) {
+        const double ms = 1000.0 * (f.emit_time_s - f.capture_time_s);
+        latency_max_ms_ = std::max(latency_max_ms_, ms);
+        latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
+      }
+    } else {
+      if (analysis_done_.load() && frames_.size_approx() == 0) {
+        if (!frames_.try_dequeue(f)) break;
+        // Raced with a late frame: handle it on the next turn.
+        if (!failed && sink_->write(f)) frames_emitted_.fetch_add(1); else frames_dropped_.fetch_add(1);
+        continue;
+      }
+      std::this_thread::sleep_for(kIdleSleep);
+    }
+  }
+  if (!failed && !sink_->finish()) sink_error_ = sink_->error();
+  if (sink_error_.empty()) sink_error_ = sink_->error();
+  sink_done_ = true;
+}
+
+LiveStats LivePipeline::stats() const {
+  LiveStats s;
+  s.frames_emitted = frames_emitted_.load();
+  s.frames_dropped = frames_dropped_.load();
+  s.audio_blocks_dropped = input_->n_dropped_blocks.load();
+  s.xruns = input_->n_xruns.load();
+  s.samples_in = n_samples_;
+  s.frames_analysed = frames_analysed_.load();
+  s.compute_max_ms = 1000.0 * compute_max_s_.load();
+  s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / s.frames_analysed : 0.0;
+  uint64_t n = 0;
+  for (uint32_t c : latency_hist_) n += c;
+  s.latency.n = n;
+  if (n) {
+    auto pct = [&](double q) {
+      const uint64_t target = static_cast<uint64_t>(std::ceil(q * n));
+      uint64_t acc = 0;
+      for (size_t i = 0; i < latency_hist_.size(); ++i) {
+        acc += latency_hist_[i];
+        if (acc >= target) return (i + 0.5) * kLatencyBinMs;
+      }
+      return latency_max_ms_;
+    };
+    s.latency.p50_ms = pct(0.5);
+    s.latency.p99_ms = pct(0.99);
+    s.latency.max_ms = latency_max_ms_;
+  }
+  s.sink_error = sink_done_ ? sink_error_ : "";
+  return s;
+}
+
+}  // namespace speechface::engine

@@ -1,0 +1,125 @@
+// speechface engine: the live pipeline (the product's heart).
+//
+//   source (audio callback | file thread) --BlockQueue (lock-free)--> analysis thread:
+//     resample to 16 kHz (if needed) -> re-block to 60 Hz hops with the window's look-ahead ->
+//     dsp::LsfAnalyzer -> models::Weighter over all 5L codewords (text-free, Eq. 5-8) ->
+//     dsp::CausalTriangular -> Pca::reconstruct
+//   --frame queue (lock-free)--> sink thread -> io::FrameSink
+//
+// The analysis thread uses the same functions as offline `synth --smoother causal-triangular`, so a
+// file run equals offline synthesis exactly. Per-frame work is real-time safe (buffers sized in
+// the constructor); the sink thread may block without stalling analysis: frames it cannot take
+// are dropped and counted.
+#pragma once
+
+#include <atomic>
+#include <concurrentqueue/concurrentqueue.h>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dsp/analysis.h"
+#include "dsp/smoother.h"
+#include "io/audio_block.h"
+#include "io/resampler.h"
+#include "io/sinks.h"
+#include "models/model.h"
+#include "models/weighter.h"
+
+namespace speechface::engine {
+
+struct LiveConfig {
+  models::WeighterConfig weighter;
+  double triangle_ms = 100.0;         // causal triangle (delay = half of it, rounded to frames)
+  size_t audio_queue_blocks = 512;    // ~8 s of 256-frame blocks at 16 kHz
+  size_t frame_queue_frames = 512;    // ~8.5 s of 60 Hz frames
+  double speech_threshold_db = -45.0; // speech flag: frame energy (dBFS) above this
+  double record_max_s = 0.0;          // > 0: keep up to this much 16 kHz input (see recorded())
+  std::string lower_lip = "LL", upper_lip = "UL";
+};
+
+struct LatencyStats {
+  uint64_t n = 0;
+  double p50_ms = 0, p99_ms = 0, max_ms = 0;
+};
+
+struct LiveStats {
+  uint64_t frames_emitted = 0;       // frames the sink took
+  uint64_t audio_blocks_dropped = 0; // audio queue full (analysis too slow)
+  uint64_t frames_dropped = 0;       // frame queue full (sink too slow)
+  uint64_t xruns = 0;                // device overflow flags
+  int64_t samples_in = 0;            // 16 kHz samples analysed
+  uint64_t frames_analysed = 0;
+  double compute_max_ms = 0, compute_mean_ms = 0;  // analysis time per frame
+  LatencyStats latency;              // capture of the newest sample -> sink write
+  std::string sink_error;
+};
+
+class LivePipeline {
+ public:
+  LivePipeline(const models::Model& model, const LiveConfig& config);
+  ~LivePipeline();
+  io::BlockQueue& input() { return *input_; }
+
+  // Starts analysis and sink threads; source_rate_hz = the rate of the blocks pushed into input().
+  void start(double source_rate_hz, io::FrameSink* sink);
+  // End of input: analyse what remains (zero padding as offline), flush the smoother, drain the sink.
+  void finish();
+  // Stop now (SIGINT / device error): drain what has been analysed, flush.
+  void stop();
+  LiveStats stats() const;
+  bool sink_failed() const { return sink_failed_.load(); }
+
+  int delay_frames() const { return smoother_.delay(); }
+  double half_window_s() const;
+  double smoother_delay_s() const;
+  double measure_compute_s();  // one warm-up frame, timed (before start)
+  const std::vector<float>& recorded() const { return record_; }
+
+ private:
+  void analysis_loop();
+  void sink_loop();
+  void append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample);
+  void analyse_ready_frames(bool final);
+  void analyse_frame(int64_t m);
+  void emit_pose(const double* pcs, int64_t pose);
+  double capture_time_of(int64_t sample) const;
+
+  const models::Model& model_;
+  LiveConfig config_;
+  dsp::AnalysisConfig ac_;
+  std::unique_ptr<io::BlockQueue> input_;
+  moodycamel::ConcurrentQueue<io::FaceFrame> frames_;
+  std::unique_ptr<moodycamel::ProducerToken> frame_token_;
+  std::unique_ptr<io::StreamResampler> resampler_;
+  double source_rate_hz_ = 0;
+  io::FrameSink* sink_ = nullptr;
+
+  dsp::LsfAnalyzer analyzer_;
+  models::Weighter weighter_;
+  dsp::CausalTriangular smoother_;
+  std::vector<float> ring_;            // 16 kHz samples, power-of-two ring
+  int64_t ring_mask_ = 0;
+  int64_t n_samples_ = 0;              // 16 kHz samples received
+  int64_t next_frame_ = 0;             // next analysis frame m
+  std::vector<float> window_buf_;
+  std::vector<double> lsf_, pcs_, smoothed_, energy_ring_;
+  std::vector<double> clock_time_;     // per input block: (16 kHz sample index, capture time) ring
+  std::vector<int64_t> clock_sample_;
+  size_t clock_pos_ = 0;
+  double ratio_ = 1.0;                 // 16000 / source rate
+  io::FaceFrame frame_;
+  int c_ll_ = -1, c_ul_ = -1;
+  std::vector<float> record_;
+
+  std::thread analysis_thread_, sink_thread_;
+  std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false};
+  std::atomic<uint64_t> frames_dropped_{0}, frames_emitted_{0}, frames_analysed_{0};
+  std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};
+  std::vector<uint32_t> latency_hist_;  // 0.1 ms bins up to 2 s (sink thread only)
+  double latency_max_ms_ = 0;
+  std::string sink_error_;
+};
+
+}  // namespace speechface::engine

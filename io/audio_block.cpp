@@ -1,0 +1,50 @@
+#include "audio_block.h"
+
+#include <algorithm>
+#include <ctime>
+
+namespace speechface::io {
+
+double steady_now_s() noexcept {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+BlockQueue::BlockQueue(size_t capacity_blocks)
+    : capacity_(capacity_blocks), queue_(capacity_blocks, 1, 0), token_(queue_) {}
+
+bool BlockQueue::push(const float* in, uint32_t n_frames, int n_channels, double capture_time_s) noexcept {
+  n_callbacks.fetch_add(1, std::memory_order_relaxed);
+  bool ok = true;
+  const int64_t base = n_frames_in.load(std::memory_order_relaxed);
+  uint32_t done = 0;
+  while (done < n_frames) {
+    const uint32_t n = std::min<uint32_t>(kMaxBlockFrames, n_frames - done);
+    scratch_.first_frame = base + done;
+    scratch_.n = n;
+    scratch_.capture_time_s = capture_time_s;
+    scratch_.clock_frame = base + n_frames - 1;
+    if (!in) {
+      for (uint32_t i = 0; i < n; ++i) scratch_.samples[i] = 0.0f;
+    } else if (n_channels == 1) {
+      for (uint32_t i = 0; i < n; ++i) scratch_.samples[i] = in[done + i];
+    } else {
+      const float g = 1.0f / static_cast<float>(n_channels);
+      for (uint32_t i = 0; i < n; ++i) {
+        float acc = 0.0f;
+        for (int c = 0; c < n_channels; ++c) acc += in[(done + i) * n_channels + c];
+        scratch_.samples[i] = acc * g;
+      }
+    }
+    if (!queue_.try_enqueue(token_, scratch_)) {
+      n_dropped_blocks.fetch_add(1, std::memory_order_relaxed);
+      ok = false;
+    }
+    done += n;
+  }
+  n_frames_in.store(base + n_frames, std::memory_order_relaxed);
+  return ok;
+}
+
+}  // namespace speechface::io

@@ -1,0 +1,54 @@
+// speechface io: the lock-free hand-off from an audio callback to the analysis thread.
+//
+// Contract: BlockQueue::push() is called from exactly one producer (the audio callback or a file
+// source thread), pop() from exactly one consumer (the analysis thread). push() is real-time safe:
+// it does not allocate (moodycamel try_enqueue with a producer token made at construction and
+// capacity reserved there), does not lock, log or throw. When the queue is full the block is
+// dropped and counted.
+#pragma once
+
+#include <atomic>
+#include <concurrentqueue/concurrentqueue.h>
+#include <cstdint>
+
+namespace speechface::io {
+
+inline constexpr int kMaxBlockFrames = 512;
+
+struct AudioBlock {
+  int64_t first_frame = 0;     // index of samples[0] in the stream (device rate)
+  double capture_time_s = 0;   // steady-clock time at which frame `clock_frame` arrived
+  int64_t clock_frame = 0;     // the newest frame of the callback that delivered this block
+  uint32_t n = 0;
+  float samples[kMaxBlockFrames];  // mono
+};
+
+double steady_now_s() noexcept;  // CLOCK_MONOTONIC seconds (vDSO, no syscall on Linux x86-64)
+
+class BlockQueue {
+ public:
+  explicit BlockQueue(size_t capacity_blocks);
+  BlockQueue(const BlockQueue&) = delete;
+  BlockQueue& operator=(const BlockQueue&) = delete;
+
+  // Real-time safe. Mixes interleaved channels to mono, splits into blocks, enqueues. Returns false
+  // if any block was dropped (queue full).
+  bool push(const float* interleaved, uint32_t n_frames, int n_channels, double capture_time_s) noexcept;
+  // Consumer side.
+  bool pop(AudioBlock& out) noexcept { return queue_.try_dequeue(out); }
+  size_t size_approx() const { return queue_.size_approx(); }
+  size_t capacity() const { return capacity_; }
+
+  std::atomic<uint64_t> n_dropped_blocks{0};
+  std::atomic<uint64_t> n_xruns{0};       // overflow flags reported by the device
+  std::atomic<uint64_t> n_callbacks{0};
+  std::atomic<int64_t> n_frames_in{0};
+
+ private:
+  size_t capacity_;
+  moodycamel::ConcurrentQueue<AudioBlock> queue_;
+  moodycamel::ProducerToken token_;
+  AudioBlock scratch_;  // producer-only scratch (sized here, reused)
+};
+
+}  // namespace speechface::io

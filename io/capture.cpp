@@ -1,0 +1,336 @@
+#include "capture.h"
+
+#include <fcntl.h>
+#include <portaudio.h>
+#include <rtaudio/RtAudio.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+
+#include "files.h"
+
+namespace speechface::io {
+namespace {
+
+// PortAudio's ALSA probing prints pages of warnings to stderr on a machine without a sound card;
+// silence stderr while it initialises (not on any audio thread).
+class QuietStderr {
+ public:
+  QuietStderr() {
+    fflush(stderr);
+    saved_ = dup(2);
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    if (devnull >= 0) {
+      dup2(devnull, 2);
+      ::close(devnull);
+    }
+  }
+  ~QuietStderr() {
+    fflush(stderr);
+    if (saved_ >= 0) {
+      dup2(saved_, 2);
+      ::close(saved_);
+    }
+  }
+
+ private:
+  int saved_ = -1;
+};
+
+struct PaSession {
+  PaSession() {
+    QuietStderr q;
+    err = Pa_Initialize();
+  }
+  ~PaSession() {
+    if (err == paNoError) Pa_Terminate();
+  }
+  PaError err;
+};
+
+bool is_number(const std::string& s) {
+  return !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
+}
+
+int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want, int default_index,
+                const std::string& backend) {
+  if (want.empty()) {
+    if (default_index >= 0) return default_index;
+    for (const auto& d : devices)
+      if (d.max_input_channels > 0) return d.index;
+    throw std::runtime_error(backend + ": no input device (use --list-devices)");
+  }
+  if (is_number(want)) {
+    const int idx = std::stoi(want);
+    for (const auto& d : devices)
+      if (d.index == idx) {
+        if (d.max_input_channels < 1) throw std::runtime_error(backend + ": device " + want + " '" + d.name + "' has no inputs");
+        return idx;
+      }
+    throw std::runtime_error(backend + ": no device with index " + want + " (use --list-devices)");
+  }
+  for (const auto& d : devices)
+    if (d.name == want && d.max_input_channels > 0) return d.index;
+  for (const auto& d : devices)
+    if (d.name.find(want) != std::string::npos && d.max_input_channels > 0) return d.index;
+  throw std::runtime_error(backend + ": no input device named '" + want + "' (use --list-devices)");
+}
+
+// ---------------------------------------------------------------- PortAudio
+class PortAudioSource final : public Source {
+ public:
+  PortAudioSource(const CaptureConfig& cfg, BlockQueue& queue) : queue_(queue) {
+    if (session_.err != paNoError) throw std::runtime_error(std::string("portaudio: ") + Pa_GetErrorText(session_.err));
+    std::vector<DeviceInfo> devices;
+    for (int i = 0; i < Pa_GetDeviceCount(); ++i) {
+      const PaDeviceInfo* di = Pa_GetDeviceInfo(i);
+      devices.push_back({i, di->name, Pa_GetHostApiInfo(di->hostApi)->name, di->maxInputChannels, di->defaultSampleRate});
+    }
+    const int idx = pick_device(devices, cfg.device, Pa_GetDefaultInputDevice() >= 0 && cfg.device.empty() ? Pa_GetDefaultInputDevice() : -1, "portaudio");
+    const PaDeviceInfo* di = Pa_GetDeviceInfo(idx);
+    name_ = std::string(di->name) + " (" + Pa_GetHostApiInfo(di->hostApi)->name + ")";
+    rate_ = cfg.rate_hz > 0 ? cfg.rate_hz : di->defaultSampleRate;
+    channels_ = 1;
+    PaStreamParameters in{};
+    in.device = idx;
+    in.channelCount = channels_;
+    in.sampleFormat = paFloat32;
+    in.suggestedLatency = di->defaultLowInputLatency;
+    PaError e = Pa_OpenStream(&stream_, &in, nullptr, rate_, static_cast<unsigned long>(cfg.block_frames), paClipOff,
+                              &PortAudioSource::callback, this);
+    if (e != paNoError)
+      throw std::runtime_error("portaudio: cannot open '" + std::string(di->name) + "' at " + std::to_string(rate_) +
+                               " Hz: " + Pa_GetErrorText(e));
+    const PaStreamInfo* si = Pa_GetStreamInfo(stream_);
+    latency_ = (si ? si->inputLatency : 0.0);
+    if (latency_ < cfg.block_frames / rate_) latency_ += cfg.block_frames / rate_;
+  }
+  ~PortAudioSource() override { stop(); }
+  void start() override {
+    const PaError e = Pa_StartStream(stream_);
+    if (e != paNoError) throw std::runtime_error("portaudio: cannot start '" + name_ + "': " + Pa_GetErrorText(e));
+    running_ = true;
+  }
+  void stop() noexcept override {
+    if (!stream_) return;
+    if (running_) Pa_AbortStream(stream_);
+    Pa_CloseStream(stream_);
+    stream_ = nullptr;
+    running_ = false;
+  }
+  double rate_hz() const override { return rate_; }
+  double buffer_latency_s() const override { return latency_; }
+  bool finished() const override { return false; }
+  std::string error() const override {
+    if (running_ && stream_ && Pa_IsStreamActive(stream_) != 1) return "portaudio: stream on '" + name_ + "' stopped (device gone?)";
+    return "";
+  }
+  std::string description() const override { return "portaudio: " + name_; }
+
+ private:
+  // Real-time: copy and return.
+  static int callback(const void* input, void*, unsigned long frames, const PaStreamCallbackTimeInfo*,
+                      PaStreamCallbackFlags flags, void* user) noexcept {
+    auto* self = static_cast<PortAudioSource*>(user);
+    if (flags & paInputOverflow) self->queue_.n_xruns.fetch_add(1, std::memory_order_relaxed);
+    self->queue_.push(static_cast<const float*>(input), static_cast<uint32_t>(frames), self->channels_, steady_now_s());
+    return paContinue;
+  }
+  PaSession session_;
+  BlockQueue& queue_;
+  PaStream* stream_ = nullptr;
+  std::string name_;
+  double rate_ = 0, latency_ = 0;
+  int channels_ = 1;
+  bool running_ = false;
+};
+
+// ---------------------------------------------------------------- RtAudio
+std::atomic<int> g_rtaudio_errors{0};
+void rtaudio_error_callback(RtAudioError::Type type, const std::string&) {
+  if (type != RtAudioError::WARNING && type != RtAudioError::DEBUG_WARNING) g_rtaudio_errors.fetch_add(1);
+}
+
+class RtAudioSource final : public Source {
+ public:
+  RtAudioSource(const CaptureConfig& cfg, BlockQueue& queue) : queue_(queue) {
+    try {
+      rt_ = std::make_unique<RtAudio>();
+      rt_->showWarnings(false);
+      std::vector<DeviceInfo> devices;
+      const unsigned n = rt_->getDeviceCount();
+      for (unsigned i = 0; i < n; ++i) {
+        const auto di = rt_->getDeviceInfo(i);
+        if (!di.probed) continue;
+        devices.push_back({static_cast<int>(i), di.name, RtAudio::getApiName(rt_->getCurrentApi()),
+                           static_cast<int>(di.inputChannels), static_cast<double>(di.preferredSampleRate)});
+      }
+      const unsigned def = n ? rt_->getDefaultInputDevice() : 0;
+      const int idx = pick_device(devices, cfg.device, cfg.device.empty() && def < n && rt_->getDeviceInfo(def).inputChannels ? static_cast<int>(def) : -1, "rtaudio");
+      const auto di = rt_->getDeviceInfo(static_cast<unsigned>(idx));
+      name_ = di.name + " (" + RtAudio::getApiName(rt_->getCurrentApi()) + ")";
+      rate_ = cfg.rate_hz > 0 ? cfg.rate_hz : (di.preferredSampleRate ? di.preferredSampleRate : 16000);
+      RtAudio::StreamParameters in;
+      in.deviceId = static_cast<unsigned>(idx);
+      in.nChannels = 1;
+      in.firstChannel = 0;
+      unsigned frames = static_cast<unsigned>(cfg.block_frames);
+      RtAudio::StreamOptions opts;
+      opts.streamName = "speechface";
+      rt_->openStream(nullptr, &in, RTAUDIO_FLOAT32, static_cast<unsigned>(rate_), &frames, &RtAudioSource::callback, this,
+                      &opts, &rtaudio_error_callback);
+      latency_ = frames / rate_ + rt_->getStreamLatency() / rate_;
+    } catch (const RtAudioError& e) {
+      throw std::runtime_error("rtaudio: " + e.getMessage());
+    }
+    errors_at_open_ = g_rtaudio_errors.load();
+  }
+  ~RtAudioSource() override { stop(); }
+  void start() override {
+    try {
+      rt_->startStream();
+    } catch (const RtAudioError& e) {
+      throw std::runtime_error("rtaudio: cannot start '" + name_ + "': " + e.getMessage());
+    }
+    running_ = true;
+  }
+  void stop() noexcept override {
+    if (!rt_) return;
+    try {
+      if (rt_->isStreamRunning()) rt_->abortStream();
+      if (rt_->isStreamOpen()) rt_->closeStream();
+    } catch (...) {
+    }
+    running_ = false;
+  }
+  double rate_hz() const override { return rate_; }
+  double buffer_latency_s() const override { return latency_; }
+  bool finished() const override { return false; }
+  std::string error() const override {
+    if (g_rtaudio_errors.load() != errors_at_open_) return "rtaudio: stream on '" + name_ + "' failed (device gone?)";
+    if (running_ && !rt_->isStreamRunning()) return "rtaudio: stream on '" + name_ + "' stopped (device gone?)";
+    return "";
+  }
+  std::string description() const override { return "rtaudio: " + name_; }
+
+ private:
+  static int callback(void*, void* input, unsigned int frames, double, RtAudioStreamStatus status, void* user) noexcept {
+    auto* self = static_cast<RtAudioSource*>(user);
+    if (status & RTAUDIO_INPUT_OVERFLOW) self->queue_.n_xruns.fetch_add(1, std::memory_order_relaxed);
+    self->queue_.push(static_cast<const float*>(input), frames, 1, steady_now_s());
+    return 0;
+  }
+  BlockQueue& queue_;
+  std::unique_ptr<RtAudio> rt_;
+  std::string name_;
+  double rate_ = 0, latency_ = 0;
+  bool running_ = false;
+  int errors_at_open_ = 0;
+};
+
+// ---------------------------------------------------------------- memory / file
+class MemorySource final : public Source {
+ public:
+  MemorySource(std::vector<float> samples, double rate, bool realtime, int block, BlockQueue& queue, std::string name)
+      : samples_(std::move(samples)), rate_(rate), realtime_(realtime), block_(std::min(block, kMaxBlockFrames)),
+        queue_(queue), name_(std::move(name)) {}
+  ~MemorySource() override { stop(); }
+  void start() override {
+    running_ = true;
+    thread_ = std::thread([this] { run(); });
+  }
+  void stop() noexcept override {
+    running_ = false;
+    if (thread_.joinable()) thread_.join();
+  }
+  double rate_hz() const override { return rate_; }
+  double buffer_latency_s() const override { return realtime_ ? block_ / rate_ : 0.0; }
+  bool finished() const override { return finished_.load(); }
+  std::string error() const override { return ""; }
+  std::string description() const override {
+    return "file: " + name_ + (realtime_ ? " (paced in real time)" : " (as fast as possible)");
+  }
+
+ private:
+  void run() {
+    const auto t0 = std::chrono::steady_clock::now();
+    size_t pos = 0;
+    while (running_ && pos < samples_.size()) {
+      const uint32_t n = static_cast<uint32_t>(std::min<size_t>(block_, samples_.size() - pos));
+      if (realtime_) {
+        std::this_thread::sleep_until(t0 + std::chrono::duration<double>((pos + n) / rate_));
+      } else {
+        while (running_ && queue_.size_approx() + 2 >= queue_.capacity()) std::this_thread::sleep_for(std::chrono::microseconds(100));
+      }
+      queue_.push(samples_.data() + pos, n, 1, steady_now_s());
+      pos += n;
+    }
+    finished_ = true;
+  }
+  std::vector<float> samples_;
+  double rate_;
+  bool realtime_;
+  int block_;
+  BlockQueue& queue_;
+  std::string name_;
+  std::atomic<bool> running_{false}, finished_{false};
+  std::thread thread_;
+};
+
+}  // namespace
+
+Backend parse_backend(const std::string& name) {
+  if (name == "portaudio") return Backend::kPortAudio;
+  if (name == "rtaudio") return Backend::kRtAudio;
+  throw std::invalid_argument("--backend must be portaudio or rtaudio, got '" + name + "'");
+}
+
+std::vector<DeviceInfo> list_devices(Backend backend) {
+  std::vector<DeviceInfo> out;
+  if (backend == Backend::kPortAudio) {
+    PaSession s;
+    if (s.err != paNoError) throw std::runtime_error(std::string("portaudio: ") + Pa_GetErrorText(s.err));
+    for (int i = 0; i < Pa_GetDeviceCount(); ++i) {
+      const PaDeviceInfo* di = Pa_GetDeviceInfo(i);
+      out.push_back({i, di->name, Pa_GetHostApiInfo(di->hostApi)->name, di->maxInputChannels, di->defaultSampleRate});
+    }
+  } else {
+    try {
+      RtAudio rt;
+      rt.showWarnings(false);
+      for (unsigned i = 0; i < rt.getDeviceCount(); ++i) {
+        const auto di = rt.getDeviceInfo(i);
+        if (di.probed)
+          out.push_back({static_cast<int>(i), di.name, RtAudio::getApiName(rt.getCurrentApi()), static_cast<int>(di.inputChannels),
+                         static_cast<double>(di.preferredSampleRate)});
+      }
+    } catch (const RtAudioError& e) {
+      throw std::runtime_error("rtaudio: " + e.getMessage());
+    }
+  }
+  return out;
+}
+
+std::unique_ptr<Source> open_capture(const CaptureConfig& config, BlockQueue& queue) {
+  if (config.block_frames < 16 || config.block_frames > 8192)
+    throw std::invalid_argument("--block must be in 16..8192 frames");
+  if (config.backend == Backend::kPortAudio) return std::make_unique<PortAudioSource>(config, queue);
+  return std::make_unique<RtAudioSource>(config, queue);
+}
+
+std::unique_ptr<Source> open_memory_source(std::vector<float> samples, double rate_hz, bool realtime, int block_frames,
+                                           BlockQueue& queue, std::string name) {
+  return std::make_unique<MemorySource>(std::move(samples), rate_hz, realtime, block_frames, queue, std::move(name));
+}
+
+std::unique_ptr<Source> open_file_source(const std::string& path, double rate_hz, bool realtime, int block_frames,
+                                         BlockQueue& queue) {
+  AudioInfo info;
+  auto samples = read_audio(path, static_cast<int>(rate_hz), &info);
+  return open_memory_source(std::move(samples), rate_hz, realtime, block_frames, queue, path);
+}
+
+}  // namespace speechface::io

@@ -1,0 +1,18 @@
+// speechface io: a small SVG line plot (lip trajectories of the demo).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace speechface::io {
+
+struct Series {
+  std::string name, colour;
+  std::vector<double> y;
+};
+
+// Written atomically; throws naming the path on failure.
+void write_svg_plot(const std::string& path, const std::string& title, const std::vector<double>& t_s,
+                    const std::vector<Series>& series, const std::vector<bool>& shade = {});
+
+}  // namespace speechface::io
