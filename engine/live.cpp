@@ -36,6 +36,7 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   clock_time_.assign(kClockEntries, 0.0);
   clock_sample_.assign(kClockEntries, -1);
   latency_hist_.assign(kLatencyBins + 1, 0);
+  newest_hist_.assign(kLatencyBins + 1, 0);
   const auto& cols = model.point_columns;
   const std::string axis = std::find(cols.begin(), cols.end(), config.lower_lip + "_z") != cols.end() ? "_z" : "_y";
   for (size_t d = 0; d < cols.size(); ++d) {
@@ -112,6 +113,7 @@ void LivePipeline::append_samples(const float* x, size_t n, double capture_time_
 void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
   frame_.index = pose;
   frame_.pose_time_s = pose / ac_.frame_rate_hz;
+  frame_.pose_capture_time_s = capture_time_of(std::min(ac_.frame_centre(pose), n_samples_ - 1));
   frame_.energy_db = energy_ring_[static_cast<size_t>(pose) % energy_ring_.size()];
   frame_.speech = frame_.energy_db > config_.speech_threshold_db;
   for (int k = 0; k < frame_.n_pcs; ++k) frame_.pcs[k] = pcs[k];
@@ -212,8 +214,11 @@ void LivePipeline::sink_loop() {
       frames_emitted_.fetch_add(1, std::memory_order_relaxed);
       if (f.capture_time_s > 0) {
         const double ms = 1000.0 * (f.emit_time_s - f.capture_time_s);
-        latency_max_ms_ = std::max(latency_max_ms_, ms);
-        latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
+        newest_max_ms_ = std::max(newest_max_ms_, ms);
+        newest_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
+        const double pose_ms = 1000.0 * (f.emit_time_s - f.pose_capture_time_s);
+        latency_max_ms_ = std::max(latency_max_ms_, pose_ms);
+        latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, pose_ms) / kLatencyBinMs))]++;
       }
     } else {
       if (analysis_done_.load() && frames_.size_approx() == 0) {
@@ -240,23 +245,26 @@ LiveStats LivePipeline::stats() const {
   s.frames_analysed = frames_analysed_.load();
   s.compute_max_ms = 1000.0 * compute_max_s_.load();
   s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / s.frames_analysed : 0.0;
-  uint64_t n = 0;
-  for (uint32_t c : latency_hist_) n += c;
-  s.latency.n = n;
-  if (n) {
+  auto summarise = [](const std::vector<uint32_t>& hist, double max_ms) {
+    LatencyStats l;
+    for (uint32_t c : hist) l.n += c;
+    if (!l.n) return l;
     auto pct = [&](double q) {
-      const uint64_t target = static_cast<uint64_t>(std::ceil(q * n));
+      const uint64_t target = static_cast<uint64_t>(std::ceil(q * l.n));
       uint64_t acc = 0;
-      for (size_t i = 0; i < latency_hist_.size(); ++i) {
-        acc += latency_hist_[i];
+      for (size_t i = 0; i < hist.size(); ++i) {
+        acc += hist[i];
         if (acc >= target) return (i + 0.5) * kLatencyBinMs;
       }
-      return latency_max_ms_;
+      return max_ms;
     };
-    s.latency.p50_ms = pct(0.5);
-    s.latency.p99_ms = pct(0.99);
-    s.latency.max_ms = latency_max_ms_;
-  }
+    l.p50_ms = pct(0.5);
+    l.p99_ms = pct(0.99);
+    l.max_ms = max_ms;
+    return l;
+  };
+  s.latency = summarise(latency_hist_, latency_max_ms_);
+  s.newest_latency = summarise(newest_hist_, newest_max_ms_);
   s.sink_error = sink_done_ ? sink_error_ : "";
   return s;
 }

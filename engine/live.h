@@ -52,7 +52,8 @@ struct LiveStats {
   int64_t samples_in = 0;            // 16 kHz samples analysed
   uint64_t frames_analysed = 0;
   double compute_max_ms = 0, compute_mean_ms = 0;  // analysis time per frame
-  LatencyStats latency;              // capture of the newest sample -> sink write
+  LatencyStats latency;              // capture of the pose's own audio -> sink write (compare: budget)
+  LatencyStats newest_latency;       // capture of the newest sample used -> sink write (compute + queues)
   std::string sink_error;
 };
 
@@ -117,8 +118,8 @@ class LivePipeline {
   std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false};
   std::atomic<uint64_t> frames_dropped_{0}, frames_emitted_{0}, frames_analysed_{0};
   std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};
-  std::vector<uint32_t> latency_hist_;  // 0.1 ms bins up to 2 s (sink thread only)
-  double latency_max_ms_ = 0;
+  std::vector<uint32_t> latency_hist_, newest_hist_;  // 0.1 ms bins up to 2 s (sink thread only)
+  double latency_max_ms_ = 0, newest_max_ms_ = 0;
   std::string sink_error_;
 };
 

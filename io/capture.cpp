@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <stdexcept>
@@ -105,10 +106,15 @@ class PortAudioSource final : public Source {
       throw std::runtime_error("portaudio: cannot open '" + std::string(di->name) + "' at " + std::to_string(rate_) +
                                " Hz: " + Pa_GetErrorText(e));
     const PaStreamInfo* si = Pa_GetStreamInfo(stream_);
-    latency_ = (si ? si->inputLatency : 0.0);
-    if (latency_ < cfg.block_frames / rate_) latency_ += cfg.block_frames / rate_;
+    // Device buffer plus what the host API reports (JACK's report can be garbage: capped at 0.5 s).
+    const double reported = si ? si->inputLatency : 0.0;
+    latency_ = cfg.block_frames / rate_ + ((std::isfinite(reported) && reported > 0 && reported < 0.5) ? reported : 0.0);
   }
-  ~PortAudioSource() override { stop(); }
+  ~PortAudioSource() override {
+    stop();
+    if (abandoned_) session_.err = paNotInitialized;  // skip Pa_Terminate on a dead server
+  }
+  void abandon() noexcept override { abandoned_ = true; }
   void start() override {
     const PaError e = Pa_StartStream(stream_);
     if (e != paNoError) throw std::runtime_error("portaudio: cannot start '" + name_ + "': " + Pa_GetErrorText(e));
@@ -116,6 +122,11 @@ class PortAudioSource final : public Source {
   }
   void stop() noexcept override {
     if (!stream_) return;
+    if (abandoned_) {
+      stream_ = nullptr;
+      running_ = false;
+      return;
+    }
     if (running_) Pa_AbortStream(stream_);
     Pa_CloseStream(stream_);
     stream_ = nullptr;
@@ -145,7 +156,7 @@ class PortAudioSource final : public Source {
   std::string name_;
   double rate_ = 0, latency_ = 0;
   int channels_ = 1;
-  bool running_ = false;
+  bool running_ = false, abandoned_ = false;
 };
 
 // ---------------------------------------------------------------- RtAudio
@@ -188,7 +199,11 @@ class RtAudioSource final : public Source {
     }
     errors_at_open_ = g_rtaudio_errors.load();
   }
-  ~RtAudioSource() override { stop(); }
+  ~RtAudioSource() override {
+    stop();
+    if (abandoned_) (void)rt_.release();  // RtAudio's destructor closes the stream: skip it
+  }
+  void abandon() noexcept override { abandoned_ = true; }
   void start() override {
     try {
       rt_->startStream();
@@ -198,7 +213,7 @@ class RtAudioSource final : public Source {
     running_ = true;
   }
   void stop() noexcept override {
-    if (!rt_) return;
+    if (!rt_ || abandoned_) return;
     try {
       if (rt_->isStreamRunning()) rt_->abortStream();
       if (rt_->isStreamOpen()) rt_->closeStream();
@@ -227,7 +242,7 @@ class RtAudioSource final : public Source {
   std::unique_ptr<RtAudio> rt_;
   std::string name_;
   double rate_ = 0, latency_ = 0;
-  bool running_ = false;
+  bool running_ = false, abandoned_ = false;
   int errors_at_open_ = 0;
 };
 

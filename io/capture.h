@@ -45,6 +45,9 @@ class Source {
   // Non-empty when the device failed (vanished, stopped delivering); safe to poll.
   virtual std::string error() const = 0;
   virtual std::string description() const = 0;
+  // After a device failure: stop() must not call into the backend (PortAudio and RtAudio can block
+  // forever closing a stream whose JACK server died). The process is expected to exit soon after.
+  virtual void abandon() noexcept {}
 };
 
 // Opens a capture device; throws std::runtime_error naming the backend and device on failure.

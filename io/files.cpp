@@ -128,13 +128,13 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
   return resample(mono, sfi.samplerate, out_rate_hz);
 }
 
-void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz) {
+void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32) {
   const std::string tmp = path + ".tmp." + std::to_string(getpid());
   SF_INFO sfi;
   std::memset(&sfi, 0, sizeof sfi);
   sfi.samplerate = rate_hz;
   sfi.channels = 1;
-  sfi.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  sfi.format = SF_FORMAT_WAV | (float32 ? SF_FORMAT_FLOAT : SF_FORMAT_PCM_16);
   SNDFILE* sf = sf_open(tmp.c_str(), SFM_WRITE, &sfi);
   if (!sf) fail(path, std::string("cannot write audio: ") + sf_strerror(nullptr));
   const sf_count_t n = sf_writef_float(sf, samples.data(), static_cast<sf_count_t>(samples.size()));

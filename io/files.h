@@ -28,8 +28,8 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
 // Offline resampling of a mono float buffer (soxr HQ).
 std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, double out_rate_hz);
 
-// Writes mono float samples as 16-bit PCM WAV (atomically).
-void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz);
+// Writes mono float samples as a WAV (atomically): 16-bit PCM, or 32-bit float (bit-exact).
+void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32 = false);
 
 // Header "time_s,<POINT>_<axis>,..."; an empty field (or nan) = not tracked.
 models::RawTrajectory read_trajectory_csv(const std::string& path);

@@ -41,6 +41,7 @@ namespace {
 std::string json_frame(const FaceFrame& f, const std::vector<std::string>& cols) {
   std::string s = "{\"frame\":" + std::to_string(f.index) + ",\"pose_time_s\":" + format_number(f.pose_time_s, "%.6f") +
                   ",\"capture_time_s\":" + format_number(f.capture_time_s, "%.6f") +
+                  ",\"pose_capture_time_s\":" + format_number(f.pose_capture_time_s, "%.6f") +
                   ",\"emit_time_s\":" + format_number(f.emit_time_s, "%.6f") + ",\"speech\":" + (f.speech ? "true" : "false") +
                   ",\"energy_db\":" + format_number(f.energy_db, "%.2f");
   s += ",\"aperture_mm\":" + (std::isfinite(f.aperture_mm) ? format_number(f.aperture_mm, "%.4f") : std::string("null"));

@@ -19,6 +19,7 @@ struct FaceFrame {
   int64_t index = 0;            // pose index n
   double pose_time_s = 0;       // n / 60: the time of the pose this frame describes
   double capture_time_s = 0;    // steady clock when the newest audio sample it used was captured
+  double pose_capture_time_s = 0;  // steady clock when the audio at the pose's own time was captured
   double emit_time_s = 0;       // steady clock when the sink took it
   bool speech = false;          // frame energy above the speech threshold
   double energy_db = 0;

@@ -20,3 +20,15 @@ target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEEC
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>")
 add_dependencies(functional_tests speechface)
 gtest_discover_tests(functional_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# tests/device: through a real audio server (JACK dummy backend, paced), skipped where jackd cannot start.
+pkg_check_modules(JACK REQUIRED IMPORTED_TARGET jack)
+add_executable(jack_player device/jack_player.cpp)
+target_link_libraries(jack_player PRIVATE PkgConfig::JACK PkgConfig::SNDFILE)
+add_executable(device_tests device/test_jack.cpp)
+target_link_libraries(device_tests PRIVATE sf_engine GTest::gtest_main)
+target_compile_definitions(device_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
+  SPEECHFACE_CLI="$<TARGET_FILE:speechface>" JACK_PLAYER="$<TARGET_FILE:jack_player>"
+  SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(device_tests speechface jack_player)
+gtest_discover_tests(device_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

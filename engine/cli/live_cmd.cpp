@@ -121,19 +121,22 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model, std::unique
       }
     }
   }
+  if (!error.empty()) source->abandon();  // a dead server can hang stream teardown: leave it to exit
   source->stop();
   pipe.finish();
   const auto st = pipe.stats();
-  if (!opt.record.empty()) io::write_wav(opt.record, pipe.recorded(), 16000);
+  if (!opt.record.empty()) io::write_wav(opt.record, pipe.recorded(), 16000, /*float32=*/true);
   if (!opt.quiet) {
     std::fprintf(stderr,
                  "live: summary: %llu frames emitted (%lld samples, %.2f s of audio), drops: audio queue %llu blocks, "
-                 "frame queue %llu frames; xruns %llu; capture-to-emit latency p50 %.1f ms, p99 %.1f ms, max %.1f ms "
-                 "(%llu frames); compute per frame mean %.3f ms, max %.3f ms\n",
+                 "frame queue %llu frames; xruns %llu; capture-to-emit latency (pose audio) p50 %.1f ms, p99 %.1f ms, "
+                 "max %.1f ms (%llu frames); newest sample to emit p50 %.1f ms, p99 %.1f ms; compute per frame mean "
+                 "%.3f ms, max %.3f ms\n",
                  static_cast<unsigned long long>(st.frames_emitted), static_cast<long long>(st.samples_in),
                  st.samples_in / 16000.0, static_cast<unsigned long long>(st.audio_blocks_dropped),
                  static_cast<unsigned long long>(st.frames_dropped), static_cast<unsigned long long>(st.xruns),
                  st.latency.p50_ms, st.latency.p99_ms, st.latency.max_ms, static_cast<unsigned long long>(st.latency.n),
+                 st.newest_latency.p50_ms, st.newest_latency.p99_ms,
                  st.compute_mean_ms, st.compute_max_ms);
     if (g_signal.load()) std::cerr << "live: stopped by signal " << g_signal.load() << "\n";
   }

@@ -1,0 +1,193 @@
+// Through a real audio server: JACK's dummy backend (headless, paced) at 16 kHz. A small JACK client
+// plays a real utterance into a port; `speechface live` captures it with PortAudio and with
+// RtAudio; the frames must equal offline `synth --smoother causal-triangular` of the captured audio,
+// and the captured audio must equal the played file up to the start offset.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "io/files.h"
+
+using namespace speechface;
+
+namespace {
+std::string data_dir() {
+  const char* env = std::getenv("SPEECHFACE_DATA");
+  return env ? env : SPEECHFACE_DATA_DIR;
+}
+const std::string kModel = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
+
+pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    FILE* f = std::fopen(log.c_str(), "w");
+    if (f) {
+      dup2(fileno(f), 1);
+      dup2(fileno(f), 2);
+    }
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execvp(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int wait_exit(pid_t pid, double timeout_s) {
+  const auto t0 = std::chrono::steady_clock::now();
+  int status = 0;
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < timeout_s) {
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, &status, 0);
+  return -1;  // hung
+}
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+class Jack : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    server_ = "sftest" + std::to_string(getpid());
+    setenv("JACK_DEFAULT_SERVER", server_.c_str(), 1);
+    setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
+    start_server();
+  }
+  static void TearDownTestSuite() { stop_server(); }
+
+  static void start_server() {
+    jackd_ = spawn({"jackd", "-n", server_, "--no-realtime", "-d", "dummy", "-r", "16000", "-p", "256"},
+                   ::testing::TempDir() + "/jackd.log");
+    for (int i = 0; i < 100; ++i) {  // poll jack_lsp until the server answers (10 s)
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (std::system(("jack_lsp -s " + server_ + " >/dev/null 2>&1").c_str()) == 0) {
+        up_ = true;
+        return;
+      }
+    }
+    up_ = false;
+  }
+  static void stop_server() {
+    if (jackd_ > 0) {
+      kill(jackd_, SIGTERM);
+      wait_exit(jackd_, 10);
+      jackd_ = -1;
+    }
+    up_ = false;
+  }
+  void SetUp() override {
+    if (!up_) GTEST_SKIP() << "jackd (dummy backend) could not start; see " << ::testing::TempDir() << "/jackd.log";
+    if (!io::file_exists(data_dir() + "/stem-e2va/audio/CXYFNE10.wav")) GTEST_SKIP() << "no shared data at " << data_dir();
+  }
+
+  void capture_and_compare(const std::string& backend) {
+    const std::string wav = data_dir() + "/stem-e2va/audio/CXYFNE10.wav";
+    const std::string dir = ::testing::TempDir() + "/" + backend;
+    std::system(("mkdir -p " + dir).c_str());
+    const std::string client = "sfplay_" + backend;
+    const pid_t player = spawn({JACK_PLAYER, wav, client, "0.3"}, dir + "/player.log");
+    bool registered = false;
+    for (int i = 0; i < 100 && !registered; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      registered = std::system(("jack_lsp -s " + server_ + " | grep -q " + client + ":out").c_str()) == 0;
+    }
+    ASSERT_TRUE(registered) << slurp(dir + "/player.log");
+    const std::string live_csv = dir + "/live.csv", rec = dir + "/rec.wav", off_csv = dir + "/off.csv";
+    const pid_t live = spawn({SPEECHFACE_CLI, "live", "--model", kModel, "--backend", backend, "--device", client,
+                              "--duration", "5.5", "--out", live_csv, "--record", rec},
+                             dir + "/live.log");
+    const int rc = wait_exit(live, 30);
+    ASSERT_EQ(rc, 0) << slurp(dir + "/live.log");
+    EXPECT_EQ(wait_exit(player, 10), 0) << slurp(dir + "/player.log");
+    const std::string log = slurp(dir + "/live.log");
+    EXPECT_NE(log.find("latency budget"), std::string::npos) << log;
+    EXPECT_NE(log.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << log;
+
+    // The captured audio is the played file, shifted by the start offset.
+    const auto played = io::read_audio(wav, 16000), got = io::read_audio(rec, 16000);
+    auto first_loud = [](const std::vector<float>& x) {
+      for (size_t i = 0; i < x.size(); ++i)
+        if (std::fabs(x[i]) > 0.01f) return static_cast<long>(i);
+      return -1L;
+    };
+    const long offset = first_loud(got) - first_loud(played);
+    ASSERT_GE(first_loud(got), 0) << "nothing captured";
+    ASSERT_GE(offset, 0);
+    ASSERT_GE(got.size(), played.size() + offset) << "capture ended before the utterance did";
+    double max_err = 0;
+    for (size_t i = 0; i < played.size(); ++i) max_err = std::max(max_err, static_cast<double>(std::fabs(got[i + offset] - played[i])));
+    EXPECT_LT(max_err, 1e-4) << "offset " << offset;
+
+    // The live frames equal offline synthesis (causal triangle) of the same audio.
+    const pid_t synth = spawn({SPEECHFACE_CLI, "synth", "--model", kModel, "--audio", rec, "--smoother", "causal-triangular",
+                               "--out", off_csv},
+                              dir + "/synth.log");
+    ASSERT_EQ(wait_exit(synth, 60), 0) << slurp(dir + "/synth.log");
+    const std::string a = slurp(live_csv), b = slurp(off_csv);
+    EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 300);
+    EXPECT_EQ(a, b) << backend << ": live and offline CSVs differ";
+  }
+
+  static inline std::string server_;
+  static inline pid_t jackd_ = -1;
+  static inline bool up_ = false;
+};
+
+TEST_F(Jack, PortAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("portaudio"); }
+
+TEST_F(Jack, RtAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("rtaudio"); }
+
+TEST_F(Jack, ListDevicesShowsJackClients) {
+  const std::string out = ::testing::TempDir() + "/devices.txt";
+  const pid_t p = spawn({SPEECHFACE_CLI, "live", "--list-devices"}, out);
+  ASSERT_EQ(wait_exit(p, 30), 0);
+  const std::string s = slurp(out);
+  EXPECT_NE(s.find("portaudio:"), std::string::npos) << s;
+  EXPECT_NE(s.find("rtaudio:"), std::string::npos) << s;
+  EXPECT_NE(s.find("JACK"), std::string::npos) << s;
+}
+
+TEST_F(Jack, ServerDyingMidStreamIsAClearErrorAndCleanExit) {
+  for (const std::string backend : {"portaudio", "rtaudio"}) {
+    if (!up_) start_server();
+    ASSERT_TRUE(up_);
+    const std::string dir = ::testing::TempDir();
+    const std::string client = "sfgone_" + backend;
+    const pid_t player = spawn({JACK_PLAYER, data_dir() + "/stem-e2va/audio/CXYFNE10.wav", client, "0.1"}, dir + "/gone_player.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    const pid_t live = spawn({SPEECHFACE_CLI, "live", "--model", kModel, "--backend", backend, "--device", client,
+                              "--out", dir + "/gone.csv"},
+                             dir + "/gone_live.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    kill(jackd_, SIGKILL);  // the device vanishes
+    waitpid(jackd_, nullptr, 0);
+    jackd_ = -1;
+    up_ = false;
+    const int rc = wait_exit(live, 20);
+    wait_exit(player, 5);
+    const std::string log = slurp(dir + "/gone_live.log");
+    EXPECT_NE(rc, -1) << backend << ": live hung after the server died\n" << log;
+    EXPECT_EQ(rc, 1) << backend << "\n" << log;
+    EXPECT_NE(log.find("error:"), std::string::npos) << log;
+    EXPECT_NE(log.find("summary"), std::string::npos) << log;
+    EXPECT_FALSE(io::file_exists(dir + "/gone.csv.tmp." + std::to_string(live)));
+  }
+  start_server();
+}
+}  // namespace
