@@ -12,15 +12,16 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kLsfGridPoints = 1024;   // root search grid in omega: pi/1024 = 3 mrad resolution
 constexpr int kBisectionSteps = 40;    // 2^-40 of a grid cell: far below double LSF precision needs
 
-// Grid of x = cos(omega), omega uniform on [0, pi], shared by every analyzer (read-only).
-const double* cos_grid() {
-  static const std::vector<double> grid = [] {
-    std::vector<double> g(kLsfGridPoints + 1);
-    for (int i = 0; i <= kLsfGridPoints; ++i) g[i] = std::cos(kPi * i / kLsfGridPoints);
-    return g;
-  }();
-  return grid.data();
+// Grid of x = cos(omega), omega uniform on [0, pi], shared by every analyzer (read-only). Built at
+// program start, not on first use: the first analysed frame must not allocate (found by the
+// live pipeline's allocation test).
+std::vector<double> make_cos_grid() {
+  std::vector<double> g(kLsfGridPoints + 1);
+  for (int i = 0; i <= kLsfGridPoints; ++i) g[i] = std::cos(kPi * i / kLsfGridPoints);
+  return g;
 }
+const std::vector<double> g_cos_grid = make_cos_grid();
+const double* cos_grid() { return g_cos_grid.data(); }
 
 // Clenshaw evaluation of sum_{m=0}^{n_terms-1} c[m] T_m(x).
 inline double chebyshev(const double* c, int n_terms, double x) noexcept {

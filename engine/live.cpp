@@ -120,11 +120,16 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
   model_.pca.reconstruct(pcs, frame_.points);
   frame_.aperture_mm = (c_ll_ >= 0 && c_ul_ >= 0) ? frame_.points[c_ul_] - frame_.points[c_ll_]
                                                    : std::numeric_limits<double>::quiet_NaN();
-  if (!frames_.try_enqueue(*frame_token_, frame_)) frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+  if (config_.lossless) {
+    while (!frames_.try_enqueue(*frame_token_, frame_)) std::this_thread::sleep_for(kIdleSleep);
+  } else if (!frames_.try_enqueue(*frame_token_, frame_)) {
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 // Real-time: fixed buffers only.
 void LivePipeline::analyse_frame(int64_t m) {
+  const io::RtSection rt;
   const double t0 = io::steady_now_s();
   const int n_win = ac_.window_samples();
   const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
@@ -197,9 +202,12 @@ void LivePipeline::analysis_loop() {
 void LivePipeline::sink_loop() {
   io::FaceFrame f;
   bool failed = false;
+  double done_at = -1.0;  // when analysis finished (drain deadline)
   for (;;) {
+    if (done_at < 0 && analysis_done_.load()) done_at = io::steady_now_s();
+    const bool late = !config_.lossless && done_at >= 0 && io::steady_now_s() - done_at > config_.sink_drain_timeout_s;
     if (frames_.try_dequeue(f)) {
-      if (failed) {
+      if (failed || late) {
         frames_dropped_.fetch_add(1, std::memory_order_relaxed);
         continue;
       }

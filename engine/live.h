@@ -37,6 +37,12 @@ struct LiveConfig {
   double speech_threshold_db = -45.0; // speech flag: frame energy (dBFS) above this
   double record_max_s = 0.0;          // > 0: keep up to this much 16 kHz input (see recorded())
   std::string lower_lip = "LL", upper_lip = "UL";
+  // Lossless (file input as fast as possible): analysis waits for room in the frame queue instead
+  // of dropping, so a slow consumer slows the whole chain. Off for live devices.
+  bool lossless = false;
+  // At shutdown a lagging sink gets this long to drain; frames still queued after it are dropped
+  // (and counted). Ignored when lossless.
+  double sink_drain_timeout_s = 1.0;
 };
 
 struct LatencyStats {

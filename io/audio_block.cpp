@@ -5,6 +5,8 @@
 
 namespace speechface::io {
 
+std::atomic<RtProbe> g_rt_probe{nullptr};
+
 double steady_now_s() noexcept {
   timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -15,6 +17,7 @@ BlockQueue::BlockQueue(size_t capacity_blocks)
     : capacity_(capacity_blocks), queue_(capacity_blocks, 1, 0), token_(queue_) {}
 
 bool BlockQueue::push(const float* in, uint32_t n_frames, int n_channels, double capture_time_s) noexcept {
+  const RtSection rt;
   n_callbacks.fetch_add(1, std::memory_order_relaxed);
   bool ok = true;
   const int64_t base = n_frames_in.load(std::memory_order_relaxed);

@@ -25,6 +25,16 @@ struct AudioBlock {
 
 double steady_now_s() noexcept;  // CLOCK_MONOTONIC seconds (vDSO, no syscall on Linux x86-64)
 
+// Test hook: when set, called with true on entry to and false on exit from every real-time section
+// (BlockQueue::push, the live per-frame analysis), on the thread running it. Null in production.
+using RtProbe = void (*)(bool entering);
+extern std::atomic<RtProbe> g_rt_probe;
+struct RtSection {
+  RtSection() noexcept : probe(g_rt_probe.load(std::memory_order_relaxed)) { if (probe) probe(true); }
+  ~RtSection() { if (probe) probe(false); }
+  RtProbe probe;
+};
+
 class BlockQueue {
  public:
   explicit BlockQueue(size_t capacity_blocks);

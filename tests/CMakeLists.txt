@@ -14,6 +14,12 @@ target_link_libraries(unit_tests PRIVATE sf_engine ${SPTK_LIBRARY} GTest::gtest_
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
+pkg_check_modules(LIBLO_T REQUIRED IMPORTED_TARGET liblo)
+add_executable(live_tests unit/test_live.cpp)
+target_link_libraries(live_tests PRIVATE sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
+target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
 add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp)
 target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"

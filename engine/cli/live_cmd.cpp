@@ -82,6 +82,7 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model, std::unique
                  io::FrameSink& sink) {
   install_signals();
   engine::LiveConfig lc = opt.live;
+  lc.lossless = !opt.input.empty() && !opt.realtime;  // a file as fast as possible: nothing dropped
   if (!opt.record.empty() && lc.record_max_s <= 0) lc.record_max_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
   engine::LivePipeline pipe(model, lc);
   auto source = make_source(opt, pipe.input());

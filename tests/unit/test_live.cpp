@@ -1,0 +1,235 @@
+// The live pipeline without a device: real-time sections allocate nothing, a stalled sink never
+// stalls analysis (drops are counted, shutdown works), network sinks deliver.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <lo/lo.h>
+#include <malloc.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "engine/live.h"
+#include "io/capture.h"
+#include "models/model.h"
+
+using namespace speechface;
+
+// ---- allocation counting: global operator new / malloc replaced in this test binary ----
+namespace {
+thread_local int t_rt_depth = 0;
+std::atomic<uint64_t> g_rt_allocs{0}, g_rt_sections{0};
+void probe(bool enter) {
+  if (enter) {
+    ++t_rt_depth;
+    g_rt_sections.fetch_add(1, std::memory_order_relaxed);
+  } else {
+    --t_rt_depth;
+  }
+}
+inline void note_alloc() {
+  if (t_rt_depth > 0) {
+    g_rt_allocs.fetch_add(1, std::memory_order_relaxed);
+    if (std::getenv("SF_ALLOC_TRAP")) __builtin_trap();  // debugging: run under gdb to see where
+  }
+}
+}  // namespace
+
+extern "C" void* __libc_malloc(size_t);
+extern "C" void* __libc_calloc(size_t, size_t);
+extern "C" void* __libc_realloc(void*, size_t);
+extern "C" void* malloc(size_t n) {
+  note_alloc();
+  return __libc_malloc(n);
+}
+extern "C" void* calloc(size_t a, size_t b) {
+  note_alloc();
+  return __libc_calloc(a, b);
+}
+extern "C" void* realloc(void* p, size_t n) {
+  note_alloc();
+  return __libc_realloc(p, n);
+}
+void* operator new(size_t n) {
+  note_alloc();
+  void* p = __libc_malloc(n ? n : 1);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { free(p); }
+void operator delete[](void* p) noexcept { free(p); }
+void operator delete(void* p, size_t) noexcept { free(p); }
+void operator delete[](void* p, size_t) noexcept { free(p); }
+
+namespace {
+const std::string kModel = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
+
+std::vector<float> test_speech(double seconds) {
+  // A vowel-like buzz with a moving formant and pauses: exercises speech and silence frames.
+  std::vector<float> x(static_cast<size_t>(seconds * 16000));
+  double phase = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double t = i / 16000.0;
+    const bool on = std::fmod(t, 1.0) < 0.7;
+    phase += 2 * M_PI * (120 + 20 * std::sin(2 * M_PI * 0.5 * t)) / 16000.0;
+    double v = 0;
+    for (int h = 1; h < 30; ++h) v += std::sin(h * phase) / h * std::exp(-std::pow((h * 120 - 700 - 300 * std::sin(t)) / 400.0, 2));
+    x[i] = on ? static_cast<float>(0.3 * v) : 0.0f;
+  }
+  return x;
+}
+
+class CountingSink final : public io::FrameSink {
+ public:
+  explicit CountingSink(double stall_s = 0) : stall_s_(stall_s) {}
+  void begin(const std::vector<std::string>&, int) override {}
+  bool write(const io::FaceFrame& f) override {
+    if (stall_s_ > 0) std::this_thread::sleep_for(std::chrono::duration<double>(stall_s_));
+    if (f.index != last_ + 1) ++gaps;
+    last_ = f.index;
+    ++n;
+    return true;
+  }
+  bool finish() override { return true; }
+  std::string error() const override { return ""; }
+  std::string description() const override { return "test"; }
+  uint64_t n = 0, gaps = 0;
+
+ private:
+  double stall_s_;
+  int64_t last_ = -1;
+};
+}  // namespace
+
+TEST(Live, RealTimeSectionsAllocateNothing) {
+  const auto model = models::load_model(kModel);
+  engine::LiveConfig cfg;
+  engine::LivePipeline pipe(model, cfg);
+  CountingSink sink;
+  auto source = io::open_memory_source(test_speech(3.0), 16000, false, 256, pipe.input(), "test");
+  g_rt_allocs = 0;
+  g_rt_sections = 0;
+  io::g_rt_probe = &probe;
+  pipe.start(16000, &sink);
+  source->start();
+  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  source->stop();
+  pipe.finish();
+  io::g_rt_probe = nullptr;
+  EXPECT_GT(g_rt_sections.load(), 180u + 180u);  // ~188 blocks pushed + 180 frames analysed
+  EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations inside the audio callback / per-frame analysis";
+  EXPECT_EQ(sink.n, 180u);
+  EXPECT_EQ(sink.gaps, 0u);
+}
+
+TEST(Live, SelfCheckTheAllocationCounterCanFail) {
+  g_rt_allocs = 0;
+  probe(true);
+  auto* p = new std::vector<int>(100);
+  probe(false);
+  delete p;
+  EXPECT_GT(g_rt_allocs.load(), 0u);
+}
+
+TEST(Live, StalledSinkNeverStallsAnalysis) {
+  const auto model = models::load_model(kModel);
+  engine::LiveConfig cfg;
+  cfg.frame_queue_frames = 16;
+  engine::LivePipeline pipe(model, cfg);
+  CountingSink sink(0.2);  // 5 frames/s against 60 produced: the sink falls behind at once
+  auto source = io::open_memory_source(test_speech(3.0), 16000, true, 256, pipe.input(), "test");
+  const auto t0 = std::chrono::steady_clock::now();
+  pipe.start(16000, &sink);
+  source->start();
+  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  source->stop();
+  pipe.finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto st = pipe.stats();
+  EXPECT_EQ(st.audio_blocks_dropped, 0u) << "analysis stalled behind the sink";
+  EXPECT_EQ(st.frames_analysed, 180u);
+  EXPECT_GT(st.frames_dropped, 100u);
+  EXPECT_EQ(st.frames_emitted + st.frames_dropped, 180u) << "frames lost without being counted";
+  EXPECT_LT(wall, 3.0 + cfg.sink_drain_timeout_s + 1.0) << "shutdown waited too long for a stalled sink";
+}
+
+TEST(Live, UdpJsonSinkDeliversFrames) {
+  const int rx = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(rx, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  socklen_t len = sizeof addr;
+  getsockname(rx, reinterpret_cast<sockaddr*>(&addr), &len);
+  timeval tv{2, 0};
+  setsockopt(rx, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const auto model = models::load_model(kModel);
+  auto sink = io::make_sink("udp://127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), "");
+  engine::LivePipeline pipe(model, {});
+  auto source = io::open_memory_source(test_speech(0.5), 16000, false, 256, pipe.input(), "test");
+  pipe.start(16000, sink.get());
+  source->start();
+  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  source->stop();
+  pipe.finish();
+  char buf[65536];
+  int n_rx = 0;
+  int64_t last = -1;
+  for (;;) {
+    const ssize_t n = recv(rx, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    const auto j = nlohmann::json::parse(std::string(buf, static_cast<size_t>(n)));
+    EXPECT_EQ(j["frame"].get<int64_t>(), last + 1);
+    last = j["frame"].get<int64_t>();
+    EXPECT_EQ(j["pcs"].size(), static_cast<size_t>(model.pca.n_components));
+    EXPECT_TRUE(j["points"].contains("UL_z"));
+    EXPECT_TRUE(j.contains("aperture_mm") && j.contains("speech") && j.contains("capture_time_s") && j.contains("emit_time_s"));
+    ++n_rx;
+    if (n_rx == 30) break;
+  }
+  close(rx);
+  EXPECT_EQ(n_rx, 30);
+}
+
+TEST(Live, OscSinkDeliversFrames) {
+  std::atomic<int> n_rx{0};
+  std::atomic<int> n_args{0};
+  lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
+  ASSERT_NE(st, nullptr);
+  lo_server_thread_add_method(
+      st, "/speechface/frame", nullptr,
+      [](const char*, const char*, lo_arg**, int argc, lo_message, void* user) -> int {
+        auto* counters = static_cast<std::pair<std::atomic<int>*, std::atomic<int>*>*>(user);
+        counters->first->fetch_add(1);
+        counters->second->store(argc);
+        return 0;
+      },
+      new std::pair<std::atomic<int>*, std::atomic<int>*>(&n_rx, &n_args));
+  lo_server_thread_start(st);
+  const int port = lo_server_thread_get_port(st);
+  const auto model = models::load_model(kModel);
+  auto sink = io::make_sink("osc://127.0.0.1:" + std::to_string(port), "");
+  engine::LivePipeline pipe(model, {});
+  auto source = io::open_memory_source(test_speech(0.5), 16000, false, 256, pipe.input(), "test");
+  pipe.start(16000, sink.get());
+  source->start();
+  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  source->stop();
+  pipe.finish();
+  for (int i = 0; i < 100 && n_rx.load() < 30; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  lo_server_thread_stop(st);
+  lo_server_thread_free(st);
+  EXPECT_EQ(n_rx.load(), 30);
+  EXPECT_EQ(n_args.load(), 6 + model.pca.n_components + model.pca.n_dims);
+}
+
+TEST(Live, BadSinkSpecsAreClearErrors) {
+  EXPECT_THROW(io::make_sink("tcp://x:1", ""), std::invalid_argument);
+  EXPECT_THROW(io::make_sink("udp://nohostport", ""), std::invalid_argument);
+}
