@@ -342,9 +342,10 @@ std::unique_ptr<Source> open_memory_source(std::vector<float> samples, double ra
 }
 
 std::unique_ptr<Source> open_file_source(const std::string& path, double rate_hz, bool realtime, int block_frames,
-                                         BlockQueue& queue) {
+                                         BlockQueue& queue, double max_s) {
   AudioInfo info;
   auto samples = read_audio(path, static_cast<int>(rate_hz), &info);
+  if (max_s > 0) samples.resize(std::min(samples.size(), static_cast<size_t>(std::llround(max_s * rate_hz))));
   return open_memory_source(std::move(samples), rate_hz, realtime, block_frames, queue, path);
 }
 

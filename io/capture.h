@@ -55,8 +55,9 @@ std::unique_ptr<Source> open_capture(const CaptureConfig& config, BlockQueue& qu
 
 // File source: decodes and resamples to rate_hz up front; realtime = paced by the clock (blocks
 // dropped when the queue is full, as a device would), else as fast as possible without dropping.
+// max_s > 0 keeps only the first max_s seconds of audio.
 std::unique_ptr<Source> open_file_source(const std::string& path, double rate_hz, bool realtime, int block_frames,
-                                         BlockQueue& queue);
+                                         BlockQueue& queue, double max_s = 0.0);
 // Same, from samples already in memory (built-in speech).
 std::unique_ptr<Source> open_memory_source(std::vector<float> samples, double rate_hz, bool realtime,
                                            int block_frames, BlockQueue& queue, std::string name);

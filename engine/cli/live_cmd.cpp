@@ -69,7 +69,7 @@ class TeeSink final : public io::FrameSink {
 }  // namespace
 
 std::unique_ptr<io::Source> source_for(const LiveOptions& opt, io::BlockQueue& q) {
-  if (!opt.input.empty()) return io::open_file_source(opt.input, 16000, opt.realtime, opt.block_frames, q);
+  if (!opt.input.empty()) return io::open_file_source(opt.input, 16000, opt.realtime, opt.block_frames, q, opt.duration_s);
   io::CaptureConfig cc;
   cc.backend = io::parse_backend(opt.backend);
   cc.device = opt.device;
@@ -107,7 +107,7 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model, std::unique
     const double elapsed = std::chrono::duration<double>(now - t0).count();
     if (g_signal.load()) break;
     if (source->finished()) break;
-    if (opt.duration_s > 0 && elapsed >= opt.duration_s) break;
+    if (opt.input.empty() && opt.duration_s > 0 && elapsed >= opt.duration_s) break;  // files: cut to --duration of audio
     if (pipe.sink_failed()) break;
     error = source->error();
     if (!error.empty()) break;

@@ -233,7 +233,7 @@ int main(int argc, char** argv) {
   live->add_option("--block", lo.block_frames, "device buffer in frames")->capture_default_str()->check(CLI::Range(16, 8192));
   live->add_option("--sink", lo.sink, "csv | jsonl | udp://host:port | osc://host:port")->capture_default_str();
   live->add_option("--out", lo.out, "write the csv/jsonl frames to this file instead of stdout");
-  live->add_option("--duration", lo.duration_s, "stop after this many seconds (0 = until SIGINT / end of input)")->capture_default_str();
+  live->add_option("--duration", lo.duration_s, "stop after this many seconds (a file: of its audio; 0 = until SIGINT / end of input)")->capture_default_str();
   live->add_option("--input", lo.input, "a speech file instead of a device");
   live->add_flag("--realtime", lo.realtime, "pace --input in real time (default: as fast as possible)");
   live->add_flag("--list-devices", lo.list_devices, "print what each backend sees and exit");

@@ -198,3 +198,72 @@ TEST(Cli, BadFlagsAreRejected) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("--lpc-order"), std::string::npos) << r.err;
 }
+
+namespace {
+std::string slurp(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+// The live pipeline from a file is the same computation as offline synthesis with the causal
+// triangle: byte-identical CSVs (as fast as possible and paced in real time).
+TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("off.csv"), live = tmp("live.csv");
+  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("delay"), std::string::npos) << "the causal smoother states its delay: " << r.err;
+  r = run("live --model " + small_model() + " --input " + wav + " --out " + live);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string a = slurp(off), b = slurp(live);
+  EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 150);
+  EXPECT_EQ(a, b) << "live --input and synth --smoother causal-triangular differ";
+  EXPECT_NE(r.err.find("summary"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("frame queue 0 frames"), std::string::npos) << r.err;
+}
+
+TEST(Cli, LiveJsonLinesCarryEveryField) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string out = tmp("live.jsonl");
+  const auto r = run("live --model " + small_model() + " --input " + stem("audio/CXYFNE11.wav") + " --sink jsonl --out " + out +
+                     " --duration 1");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream in(out);
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    for (const char* key : {"\"frame\"", "\"pose_time_s\"", "\"capture_time_s\"", "\"emit_time_s\"", "\"speech\"",
+                            "\"pcs\"", "\"points\"", "\"aperture_mm\""})
+      ASSERT_NE(line.find(key), std::string::npos) << key << " missing in " << line;
+  }
+  EXPECT_NEAR(n, 60, 8) << "one second of 60 Hz frames";
+}
+
+TEST(Cli, LiveInputErrorsAreNamed) {
+  const auto r = run("live --model " + small_model() + " --input /nonexistent/speech.wav --out " + tmp("l2.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("/nonexistent/speech.wav"), std::string::npos) << r.err;
+  EXPECT_FALSE(io::file_exists(tmp("l2.csv")));
+  const auto m = run("live --model /nonexistent/model.sfm --input x.wav");
+  EXPECT_NE(m.code, 0);
+  EXPECT_NE(m.err.find("/nonexistent/model.sfm"), std::string::npos) << m.err;
+}
+
+// The README's main job: built-in model, espeak-ng speech, real-time pipeline, summary and plot.
+TEST(Cli, DemoRunsEndToEnd) {
+  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) GTEST_SKIP() << "espeak-ng not installed (scripts/setup.sh)";
+  const std::string svg = tmp("demo.svg"), out = tmp("demo.csv");
+  const auto r = run("demo --text 'hello world' --out " + out + " --svg " + svg);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("latency budget"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("capture-to-emit"), std::string::npos) << r.err;
+  const std::string plot = slurp(svg);
+  EXPECT_NE(plot.find("<svg"), std::string::npos) << plot.substr(0, 200);
+  EXPECT_NE(plot.find("</svg>"), std::string::npos) << "plot not closed";
+  const std::string csv = slurp(out);
+  EXPECT_GT(std::count(csv.begin(), csv.end(), '\n'), 30);
+}
