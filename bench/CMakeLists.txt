@@ -1,1 +1,8 @@
+# Benchmarks: never gate tests. `bash bench/run.sh` runs them all and writes bench/RESULTS.md.
+find_package(benchmark REQUIRED)
+set(SPEECHFACE_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the shared real recordings")
 
+add_executable(bench_kernels bench_kernels.cpp)
+target_link_libraries(bench_kernels PRIVATE sf_engine benchmark::benchmark)
+target_compile_definitions(bench_kernels PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}")
+speechface_warnings(bench_kernels)

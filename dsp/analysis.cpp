@@ -9,8 +9,10 @@ namespace speechface::dsp {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kLsfGridPoints = 1024;   // root search grid in omega: pi/1024 = 3 mrad resolution
-constexpr int kBisectionSteps = 40;    // 2^-40 of a grid cell: far below double LSF precision needs
+constexpr int kLsfGridPoints = 1024;   // fine root search grid in omega: pi/1024 = 3 mrad resolution
+constexpr int kCoarseStride = 4;       // first pass on every 4th point (12 mrad); the fine grid only
+                                       // when it misses roots (two in one coarse cell)
+constexpr int kRefineSteps = 60;       // cap on Illinois steps per root (typically 5-8)
 
 // Grid of x = cos(omega), omega uniform on [0, pi], shared by every analyzer (read-only). Built at
 // program start, not on first use: the first analysed frame must not allocate (found by the
@@ -34,30 +36,42 @@ inline double chebyshev(const double* c, int n_terms, double x) noexcept {
   return x * b1 - b2 + c[0];
 }
 
-// Roots in x of a Chebyshev series on the descending grid; appends omegas. Returns count.
-int chebyshev_roots(const double* c, int n_terms, double* omega_out, int max_roots) noexcept {
+// Roots in x of a Chebyshev series on the descending grid (every `stride`-th point); appends
+// omegas. Each bracket is refined by the Illinois variant of regula falsi (superlinear, keeps the
+// bracket) to |hi - lo| < 1e-14 or an exact zero, capped at kRefineSteps. Returns the count.
+int chebyshev_roots(const double* c, int n_terms, double* omega_out, int max_roots, int stride) noexcept {
   const double* grid = cos_grid();
   int n = 0;
   double x_prev = grid[0];
   double f_prev = chebyshev(c, n_terms, x_prev);
-  for (int i = 1; i <= kLsfGridPoints && n < max_roots; ++i) {
+  for (int i = stride; i <= kLsfGridPoints && n < max_roots; i += stride) {
     const double x = grid[i];
     const double f = chebyshev(c, n_terms, x);
     if (f_prev == 0.0) {  // exact root on a grid point
       omega_out[n++] = std::acos(x_prev);
     } else if ((f_prev < 0.0) != (f < 0.0) && f != 0.0) {
-      double lo = x_prev, hi = x, f_lo = f_prev;
-      for (int it = 0; it < kBisectionSteps; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        const double f_mid = chebyshev(c, n_terms, mid);
-        if ((f_mid < 0.0) == (f_lo < 0.0)) {
-          lo = mid;
-          f_lo = f_mid;
-        } else {
-          hi = mid;
+      double a = x_prev, fa = f_prev, b = x, fb = f;  // f(a), f(b) of opposite signs
+      int side = 0;
+      for (int it = 0; it < kRefineSteps && std::fabs(b - a) > 1e-14; ++it) {
+        const double m = (a * fb - b * fa) / (fb - fa);
+        const double fm = chebyshev(c, n_terms, m);
+        if (fm == 0.0) {
+          a = b = m;
+          break;
+        }
+        if ((fm < 0.0) == (fb < 0.0)) {  // root in [a, m]
+          b = m;
+          fb = fm;
+          if (side == -1) fa *= 0.5;  // Illinois: halve the stale end
+          side = -1;
+        } else {  // root in [m, b]
+          a = m;
+          fa = fm;
+          if (side == 1) fb *= 0.5;
+          side = 1;
         }
       }
-      omega_out[n++] = std::acos(0.5 * (lo + hi));
+      omega_out[n++] = std::acos(0.5 * (a + b));
     }
     x_prev = x;
     f_prev = f;
@@ -145,8 +159,12 @@ bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept {
   for (int m = 1; m <= mq; ++m) cq[m] = 2.0 * qq[mq - m];
 
   double roots[kMaxLpcOrder + 2];
-  int n = chebyshev_roots(cp, mp + 1, roots, mp);
-  n += chebyshev_roots(cq, mq + 1, roots + n, mq);
+  int n = chebyshev_roots(cp, mp + 1, roots, mp, kCoarseStride);
+  n += chebyshev_roots(cq, mq + 1, roots + n, mq, kCoarseStride);
+  if (n != order) {  // two roots in one coarse cell: the fine grid
+    n = chebyshev_roots(cp, mp + 1, roots, mp, 1);
+    n += chebyshev_roots(cq, mq + 1, roots + n, mq, 1);
+  }
   if (n != order) {
     flat_lsf(order, lsf_rad);
     return false;

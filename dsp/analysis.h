@@ -40,7 +40,8 @@ struct AnalysisConfig {
 // coefficient with |k| >= 1 stops the recursion and keeps the stable lower-order filter.
 double levinson_durbin(const double* r, int order, double* a) noexcept;
 
-// LPC -> LSF (Kabal & Ramachandran 1986: Chebyshev series of P and Q, grid search + bisection).
+// LPC -> LSF (Kabal & Ramachandran 1986: Chebyshev series of P and Q; coarse grid search, the fine
+// grid when a cell hides two roots, Illinois refinement of each bracket).
 // in: a[0..order] with a[0] = 1; out: lsf[0..order-1] in radians, ascending in (0, pi).
 // Returns false (and writes the flat-spectrum LSFs k*pi/(order+1)) when not all roots were found.
 bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept;

@@ -37,6 +37,18 @@ struct Codebook {
   std::vector<float> pcs;      // n_codewords x n_pcs
   std::vector<int32_t> segment_of;  // n_codewords: index into segments' context list
   int64_t n_codewords() const { return lsf_order ? static_cast<int64_t>(lsf_rad.size()) / lsf_order : 0; }
+
+  // Derived search layout (not stored in the file; built by build_search_layout(), which load_model
+  // and train call): the LSFs transposed in blocks of kBlock codewords so that one SIMD lane holds one
+  // codeword, lsf_blocked[(b * lsf_order + k) * kBlock + j] = L_{b * kBlock + j, k}. Padding lanes
+  // hold kPadLsfRad, far from any frame. Shared read-only by every weighter of this model.
+  static constexpr int kBlock = 8;
+  static constexpr float kPadLsfRad = 1.0e4f;
+  std::vector<float> lsf_blocked;
+  void build_search_layout();
+  bool has_search_layout() const {
+    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>((n_codewords() + kBlock - 1) / kBlock) * kBlock * lsf_order;
+  }
 };
 
 struct TrainInfo {

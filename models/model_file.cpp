@@ -214,6 +214,7 @@ Model load_model(const std::string& path) {
   for (const auto& c : m.contexts)
     for (int32_t id : c)
       if (id < kNoPhone || id >= static_cast<int32_t>(n_phones)) r.fail("has a bad phone index");
+  m.codebook.build_search_layout();
   return m;
 }
 

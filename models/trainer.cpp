@@ -251,6 +251,7 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
       }
     say("similarity: " + std::to_string(K) + " phones");
   }
+  model.codebook.build_search_layout();
   return model;
 }
 

@@ -5,13 +5,19 @@
 // (step gamma_step) minimising Eq. 5's distance between w and its reconstruction w^ (Eq. 7);
 // Eq. 8 PCs p^ = sum v_i F_i with that gamma.
 //
-// Exact pruning: codewords with gamma_min * (d_i - d_min) > prune_nats have a weight below
-// e^-prune_nats of the best one for every gamma on the grid; dropping them changes the result by
-// at most n_codewords * e^-prune_nats relative (40 nats: < 1e-12 for a million codewords).
+// Design: the Eq. 5 pass runs over every codeword (all 5L when text-free) on a blocked layout, one
+// codeword per SIMD lane, and is the only part whose cost grows with the codebook. The softmax of
+// Eq. 6-8 then runs on the max_candidates nearest codewords (default 256), selected exactly: the
+// same set (by distance, then index) a full sort would give. Beyond them the weights are negligible
+// at the gammas Eq. 7 picks on speech (dev-set correlations equal to 0.003; bench/RESULTS.md).
+// max_candidates = 0 runs the softmax over the whole codebook, pruned only by the exact bound:
+// codewords with gamma * (d_i - d_min) > prune_nats weigh less than e^-prune_nats of the best one
+// (40 nats: < 1e-12 relative for a million codewords).
 // process() is real-time safe after prepare(): noexcept, no allocation, no locks.
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "model.h"
@@ -21,33 +27,57 @@ namespace speechface::models {
 struct WeighterConfig {
   double gamma_min = 0.2, gamma_max = 2.0, gamma_step = 0.2;  // Eq. 6-7 search grid
   double prune_nats = 40.0;  // exact pruning bound (see above); <= 0 disables it
-  int max_candidates = 0;    // > 0: keep only this many nearest codewords (approximate); 0 = exact
+  int max_candidates = 256;  // > 0: softmax over this many nearest codewords; 0 = the whole codebook
 };
 
 struct WeighterResult {
   double gamma = 0.0;         // chosen gamma (Eq. 7)
   double lsf_error = 0.0;     // Eq. 5 distance between w and w^ at that gamma
   double min_distance = 0.0;  // Eq. 5 distance to the nearest codeword
-  int64_t n_candidates = 0;   // codewords left after pruning
+  int64_t n_candidates = 0;   // codewords in the softmax
 };
 
 class Weighter {
  public:
+  // The codebook must outlive the weighter; its search layout is used if built, else copied here.
   void prepare(const Codebook& codebook, const WeighterConfig& config);
   // Real-time safe. in: lsf[0..order-1] (rad); subset: codeword indices to search, or nullptr for all
   // 5L (text-free). out: pcs[0..n_pcs-1] (Eq. 8). Never NaN for finite ordered input.
   WeighterResult process(const double* lsf_rad, const int32_t* subset, int64_t n_subset, double* pcs) noexcept;
   const WeighterConfig& config() const { return config_; }
+  // After process(): the codewords in the softmax (unordered) and every searched codeword's Eq. 5
+  // distance (float, in search order). For tests and benchmarks.
+  const int32_t* candidates() const { return cand_.data(); }
+  const float* distances() const { return distance_.data(); }
 
  private:
+  void select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
+  void select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept;
   const Codebook* codebook_ = nullptr;
+  Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;
   std::vector<double> gammas_;
-  std::vector<float> distance_;   // n_codewords
-  std::vector<int32_t> cand_;     // candidate codeword indices
-  std::vector<double> cand_d_;    // their distances - d_min
-  std::vector<double> weight_;    // softmax weights of candidates
+  std::vector<float> distance_;       // n_codewords (padded to the block size)
+  std::vector<int32_t> cand_;         // candidate codeword indices
+  std::vector<double> cand_d_;        // their distances - d_min
+  std::vector<double> chunk_lsf_;     // a chunk of candidates' LSF vectors (chunk x order)
+  std::vector<double> chunk_v_;       // their Eq. 6 numerators per gamma (gammas x chunk)
+  std::vector<double> g_lsf_sum_, g_wsum_;  // per gamma: sum v_i L_i (x order), sum v_i
+  std::vector<std::pair<float, int32_t>> heap_;  // nearest (distance, index): heap or collected pairs
+  std::vector<float> block_min_;      // per block of kBlock codewords: smallest distance
+  std::vector<uint64_t> keys_;        // collected (distance bits << 32 | index) for the final selection
+  std::vector<uint32_t> hist_;        // selection histogram over block minima (1024 bins from d_min)
+  bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
+ public:
+  int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
+ private:
   std::vector<double> h_, w_hat_;
 };
+
+// A deliberately plain transcription of Eq. 5-8 in double precision: every codeword in
+// `codewords` (all when null) in the softmax, exp() per codeword per gamma, no pruning, no layout.
+// The reference the optimised weighter is tested and benchmarked against.
+WeighterResult reference_weigh(const Codebook& codebook, const WeighterConfig& config, const double* lsf_rad,
+                               const int32_t* codewords, int64_t n_codewords, double* pcs);
 
 }  // namespace speechface::models

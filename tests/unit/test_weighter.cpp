@@ -29,42 +29,23 @@ models::Codebook random_codebook(int n, int order, int n_pcs, std::mt19937& rng)
   return cb;
 }
 
-// Plain transcription: Eq. 5 distances, Eq. 6 weights, Eq. 7 criterion over the grid, Eq. 8.
 std::vector<double> reference(const models::Codebook& cb, const std::vector<double>& w, double* gamma_out,
                               double* err_out) {
-  const int P = cb.lsf_order, K = cb.n_pcs;
-  const int64_t N = cb.n_codewords();
-  std::vector<double> h(P);
-  for (int k = 0; k < P; ++k) {
-    const double lo = k == 0 ? w[0] : w[k] - w[k - 1];
-    const double hi = k == P - 1 ? kPi - w[k] : w[k + 1] - w[k];
-    h[k] = 1.0 / std::min(lo, hi);
-  }
-  std::vector<double> d(N);
-  for (int64_t i = 0; i < N; ++i) {
-    d[i] = 0;
-    for (int k = 0; k < P; ++k) d[i] += h[k] * std::fabs(w[k] - static_cast<double>(static_cast<float>(cb.lsf_rad[i * P + k])));
-  }
-  double best = 1e300, best_g = 0;
-  for (int gi = 1; gi <= 10; ++gi) {
-    const double g = 0.2 * gi;
-    double z = 0;
-    std::vector<double> wh(P, 0.0);
-    for (int64_t i = 0; i < N; ++i) z += std::exp(-g * d[i]);
-    for (int64_t i = 0; i < N; ++i)
-      for (int k = 0; k < P; ++k) wh[k] += std::exp(-g * d[i]) / z * cb.lsf_rad[i * P + k];
-    double e = 0;
-    for (int k = 0; k < P; ++k) e += h[k] * std::fabs(w[k] - wh[k]);
-    if (e < best) { best = e; best_g = g; }
-  }
-  *gamma_out = best_g;
-  *err_out = best;
-  std::vector<double> p(K, 0.0);
-  double z = 0;
-  for (int64_t i = 0; i < N; ++i) z += std::exp(-best_g * d[i]);
-  for (int64_t i = 0; i < N; ++i)
-    for (int k = 0; k < K; ++k) p[k] += std::exp(-best_g * d[i]) / z * cb.pcs[i * K + k];
+  std::vector<double> p(cb.n_pcs);
+  const auto r = models::reference_weigh(cb, {}, w.data(), nullptr, 0, p.data());
+  *gamma_out = r.gamma;
+  *err_out = r.lsf_error;
   return p;
+}
+
+// A query near codeword `base` (as speech frames are), jittered.
+std::vector<double> query_near(const models::Codebook& cb, int base, double sd, std::mt19937& rng) {
+  const int order = cb.lsf_order;
+  std::normal_distribution<double> jitter(0.0, sd);
+  std::vector<double> w(order);
+  for (int k = 0; k < order; ++k) w[k] = cb.lsf_rad[base * order + k] + jitter(rng);
+  dsp::enforce_lsf_order(w.data(), order, 0.005);
+  return w;
 }
 }  // namespace
 
@@ -73,10 +54,12 @@ TEST(Weighter, MatchesPlainEquationsAndPruningIsExact) {
   const int order = 16, n_pcs = 6;
   const auto cb = random_codebook(300, order, n_pcs, rng);
   models::Weighter exact, pruned;
-  models::WeighterConfig no_prune;
+  models::WeighterConfig no_prune, whole;
   no_prune.prune_nats = 0.0;
+  no_prune.max_candidates = 0;
+  whole.max_candidates = 0;
   exact.prepare(cb, no_prune);
-  pruned.prepare(cb, models::WeighterConfig{});
+  pruned.prepare(cb, whole);
   std::uniform_real_distribution<double> u(0.0, kPi);
   for (int trial = 0; trial < 40; ++trial) {
     // Query near a codeword (as speech is) so the softmax is peaked and pruning bites.
@@ -131,4 +114,81 @@ TEST(Weighter, ExactMatchDominatesAtLargeGamma) {
   const double d2 = 0.6;
   const double v2 = std::exp(-2.0 * d2) / (1.0 + std::exp(-2.0 * d2));
   EXPECT_NEAR(p, 10.0 * (1 - v2) + 20.0 * v2, 1e-5);
+}
+
+// The blocked SIMD distance pass equals Eq. 5 in double precision, including the padded last block.
+TEST(Weighter, BlockedDistancesMatchEq5) {
+  std::mt19937 rng(3);
+  const int order = 20;
+  auto cb = random_codebook(1003, order, 4, rng);  // not a multiple of the block size
+  cb.build_search_layout();
+  ASSERT_TRUE(cb.has_search_layout());
+  models::Weighter wt;
+  wt.prepare(cb, {});
+  for (int trial = 0; trial < 5; ++trial) {
+    const auto w = query_near(cb, trial * 101, 0.03, rng);
+    std::vector<double> p(4), h(order);
+    wt.process(w.data(), nullptr, 0, p.data());
+    dsp::lsf_weights(w.data(), order, h.data());
+    for (int64_t i = 0; i < cb.n_codewords(); ++i) {
+      double d = 0;
+      for (int k = 0; k < order; ++k) d += h[k] * std::fabs(w[k] - cb.lsf_rad[i * order + k]);
+      ASSERT_NEAR(wt.distances()[i], d, 1e-5 * d + 1e-6) << "codeword " << i;
+    }
+  }
+}
+
+// The K nearest are selected exactly: the same set a full sort of (distance, index) gives, and the
+// result equals the plain reference run on that set.
+TEST(Weighter, NearestSelectionEqualsFullSortAndReference) {
+  std::mt19937 rng(4);
+  const int order = 20, n_pcs = 8, n = 5000, K = 256;
+  auto cb = random_codebook(n, order, n_pcs, rng);
+  cb.build_search_layout();
+  models::WeighterConfig cfg;
+  cfg.max_candidates = K;
+  models::Weighter wt;
+  wt.prepare(cb, cfg);
+  for (int trial = 0; trial < 30; ++trial) {
+    const auto w = query_near(cb, (trial * 577) % n, 0.01 + 0.02 * (trial % 3), rng);
+    std::vector<double> p(n_pcs), p_ref(n_pcs);
+    const auto r = wt.process(w.data(), nullptr, 0, p.data());
+    ASSERT_EQ(r.n_candidates, K);
+    std::vector<std::pair<float, int32_t>> all(n);
+    for (int i = 0; i < n; ++i) all[i] = {wt.distances()[i], i};
+    std::sort(all.begin(), all.end());
+    std::vector<int32_t> want(K), got(wt.candidates(), wt.candidates() + K);
+    for (int i = 0; i < K; ++i) want[i] = all[i].second;
+    std::sort(want.begin(), want.end());
+    std::sort(got.begin(), got.end());
+    ASSERT_EQ(got, want) << "trial " << trial;
+    const auto rr = models::reference_weigh(cb, cfg, w.data(), want.data(), K, p_ref.data());
+    EXPECT_NEAR(r.lsf_error, rr.lsf_error, 1e-5 * rr.lsf_error);
+    if (std::fabs(r.gamma - rr.gamma) < 1e-9)
+      for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 1e-5) << "trial " << trial;
+  }
+}
+
+// Whole-codebook mode on a codebook too big for the default K still equals the plain reference.
+TEST(Weighter, WholeCodebookModeEqualsReference) {
+  std::mt19937 rng(5);
+  const int order = 16, n_pcs = 5, n = 2000;
+  auto cb = random_codebook(n, order, n_pcs, rng);
+  cb.build_search_layout();
+  models::WeighterConfig cfg;
+  cfg.max_candidates = 0;
+  models::Weighter wt;
+  wt.prepare(cb, cfg);
+  int compared = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const auto w = query_near(cb, trial * 97, 0.02, rng);
+    std::vector<double> p(n_pcs), p_ref(n_pcs);
+    const auto r = wt.process(w.data(), nullptr, 0, p.data());
+    const auto rr = models::reference_weigh(cb, cfg, w.data(), nullptr, 0, p_ref.data());
+    EXPECT_NEAR(r.lsf_error, rr.lsf_error, 1e-5 * rr.lsf_error);
+    if (std::fabs(r.gamma - rr.gamma) > 1e-9) continue;
+    ++compared;
+    for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 1e-5);
+  }
+  EXPECT_GE(compared, 8);
 }

@@ -1,0 +1,305 @@
+// Per-frame kernels and the weighter against its floor, measured side by side in one run.
+//
+// Floor: one plain read of the codebook's bytes (LSF + PC vectors, fp32), the memory-bound minimum
+// for a pass over every codeword. Weighter: the optimised Eq. 5-8 (blocked SIMD distances, exact
+// K-nearest selection, softmax on K = 256), the same with the softmax over the whole codebook, and
+// the deliberately plain double-precision transcription (models::reference_weigh). Codebooks of
+// 1k-64k codewords at orders 16 and 20 are made of real LSF frames (STEM-E2VA speech), queried with
+// real frames of another utterance.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dsp/analysis.h"
+#include "dsp/smoother.h"
+#include "io/files.h"
+#include "models/weighter.h"
+
+using namespace speechface;
+
+namespace {
+std::string data_dir() {
+  const char* env = std::getenv("SPEECHFACE_DATA");
+  return env ? env : SPEECHFACE_DATA_DIR;
+}
+
+dsp::AnalysisConfig config_for(int order) {
+  dsp::AnalysisConfig c;
+  c.lpc_order = order;
+  if (order == 16) c.window_ms = 25.0;
+  return c;
+}
+
+// Real LSF frames of the given utterances at this order (random ordered LSFs when data is absent).
+std::vector<double> real_frames(int order, const std::vector<std::string>& utts) {
+  std::vector<double> out;
+  for (const auto& u : utts) {
+    const std::string path = data_dir() + "/stem-e2va/audio/" + u + ".wav";
+    if (!io::file_exists(path)) continue;
+    const auto f = dsp::analyze_signal(io::read_audio(path, 16000), config_for(order));
+    for (int64_t t = 0; t < f.n_frames; ++t)
+      if (f.energy_db[t] > -50) out.insert(out.end(), f.lsf(t), f.lsf(t) + order);
+  }
+  if (out.empty()) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(0, 3.14159);
+    for (int i = 0; i < 2000; ++i) {
+      std::vector<double> l(order);
+      for (double& v : l) v = u(rng);
+      dsp::enforce_lsf_order(l.data(), order, 0.005);
+      out.insert(out.end(), l.begin(), l.end());
+    }
+  }
+  return out;
+}
+
+const std::vector<std::string> kCodebookUtts = {"CXYFNE01", "CXYFIA02", "CXYFMJ03", "DPMMNE04", "DPMMIS05", "JJWFMA06",
+                                               "JJWFIJ07", "CXYFMS08", "DPMMIA09", "JJWFNE01"};
+
+struct Fixture {
+  models::Codebook cb;
+  std::vector<double> queries;  // real frames of a held-out utterance
+  int order;
+};
+
+const Fixture& fixture(int n, int order) {
+  static std::map<std::pair<int, int>, Fixture> cache;
+  auto key = std::make_pair(n, order);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  static std::map<int, std::vector<double>> frames, queries;
+  if (!frames.count(order)) {
+    frames[order] = real_frames(order, kCodebookUtts);
+    queries[order] = real_frames(order, {"CXYFNE10", "DPMMIA11"});
+  }
+  const auto& fr = frames[order];
+  const int64_t n_real = static_cast<int64_t>(fr.size()) / order;
+  Fixture fx;
+  fx.order = order;
+  fx.cb.lsf_order = order;
+  fx.cb.n_pcs = 14;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> jitter(0.0, 0.01), g;
+  for (int i = 0; i < n; ++i) {  // real frames, reused with a small jitter beyond the ones we have
+    std::vector<double> l(fr.begin() + (i % n_real) * order, fr.begin() + (i % n_real + 1) * order);
+    if (i >= n_real)
+      for (double& v : l) v += jitter(rng);
+    dsp::enforce_lsf_order(l.data(), order, 0.005);
+    for (double v : l) fx.cb.lsf_rad.push_back(static_cast<float>(v));
+    for (int k = 0; k < 14; ++k) fx.cb.pcs.push_back(static_cast<float>(g(rng)));
+    fx.cb.segment_of.push_back(i / 5);
+  }
+  fx.cb.build_search_layout();
+  fx.queries = queries[order];
+  return cache.emplace(key, std::move(fx)).first->second;
+}
+
+void set_counters(benchmark::State& st, const models::Codebook& cb) {
+  const double bytes = static_cast<double>(cb.lsf_rad.size() + cb.pcs.size()) * sizeof(float);
+  st.counters["codewords"] = static_cast<double>(cb.n_codewords());
+  st.counters["codebook_bytes"] = bytes;
+  st.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  st.SetBytesProcessed(static_cast<int64_t>(st.iterations() * bytes));
+}
+
+// The floor: one plain read of every codebook byte (LSF + PC arrays, fp32), summed so nothing is
+// skipped: four independent 8-float accumulators (GCC vectors) so the read, not the add latency,
+// bounds it. Built for x86-64-v3 like the weighter's distance pass.
+typedef float v8f __attribute__((vector_size(32)));
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+float read_all(const float* a, size_t n) {
+  v8f s0{}, s1{}, s2{}, s3{};
+  size_t i = 0;
+  for (; i + 32 <= n; i += 32) {
+    v8f x0, x1, x2, x3;
+    std::memcpy(&x0, a + i, 32);
+    std::memcpy(&x1, a + i + 8, 32);
+    std::memcpy(&x2, a + i + 16, 32);
+    std::memcpy(&x3, a + i + 24, 32);
+    s0 += x0;
+    s1 += x1;
+    s2 += x2;
+    s3 += x3;
+  }
+  const v8f t = s0 + s1 + s2 + s3;
+  float r = 0;
+  for (int j = 0; j < 8; ++j) r += t[j];
+  for (; i < n; ++i) r += a[i];
+  return r;
+}
+
+void BM_Floor(benchmark::State& st) {
+  const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  for (auto _ : st) {
+    float s = read_all(fx.cb.lsf_rad.data(), fx.cb.lsf_rad.size()) + read_all(fx.cb.pcs.data(), fx.cb.pcs.size());
+    benchmark::DoNotOptimize(s);
+  }
+  set_counters(st, fx.cb);
+}
+
+template <int kCandidates>
+void BM_Weighter(benchmark::State& st) {
+  const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  models::WeighterConfig cfg;
+  cfg.max_candidates = kCandidates;
+  models::Weighter w;
+  w.prepare(fx.cb, cfg);
+  std::vector<double> pcs(14);
+  const int64_t n_q = static_cast<int64_t>(fx.queries.size()) / fx.order;
+  int64_t q = 0, n_cand = 0;
+  for (auto _ : st) {
+    const auto r = w.process(fx.queries.data() + (q++ % n_q) * fx.order, nullptr, 0, pcs.data());
+    n_cand += r.n_candidates;
+    benchmark::DoNotOptimize(pcs.data());
+  }
+  set_counters(st, fx.cb);
+  st.counters["mean_candidates"] = static_cast<double>(n_cand) / static_cast<double>(st.iterations());
+  st.counters["mean_collected"] = static_cast<double>(w.collected_) / static_cast<double>(st.iterations());
+}
+
+void BM_WeighterPlain(benchmark::State& st) {
+  const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  std::vector<double> pcs(14);
+  const int64_t n_q = static_cast<int64_t>(fx.queries.size()) / fx.order;
+  int64_t q = 0;
+  for (auto _ : st) {
+    models::reference_weigh(fx.cb, {}, fx.queries.data() + (q++ % n_q) * fx.order, nullptr, 0, pcs.data());
+    benchmark::DoNotOptimize(pcs.data());
+  }
+  set_counters(st, fx.cb);
+}
+
+void codebook_args(benchmark::internal::Benchmark* b) {
+  for (int order : {16, 20})
+    for (int n : {1024, 4096, 16384, 65536}) b->Args({n, order});
+}
+
+BENCHMARK(BM_Floor)->Apply(codebook_args);
+BENCHMARK(BM_Weighter<256>)->Name("BM_WeighterOptimised")->Apply(codebook_args);
+BENCHMARK(BM_Weighter<0>)->Name("BM_WeighterWholeSoftmax")->Apply(codebook_args);
+BENCHMARK(BM_WeighterPlain)->Apply(codebook_args)->Iterations(20);
+
+// ---- per-frame kernels (order 20, 30 ms at 16 kHz: the defaults) ----
+struct Frames {
+  std::vector<float> audio;
+  dsp::AnalysisConfig ac;
+};
+const Frames& frames() {
+  static const Frames f = [] {
+    Frames x;
+    const std::string path = data_dir() + "/stem-e2va/audio/CXYFNE10.wav";
+    if (io::file_exists(path)) x.audio = io::read_audio(path, 16000);
+    if (x.audio.size() < 16000) {
+      std::mt19937 rng(3);
+      std::normal_distribution<float> g(0, 0.1f);
+      x.audio.resize(48000);
+      for (float& v : x.audio) v = g(rng);
+    }
+    return x;
+  }();
+  return f;
+}
+
+void BM_LpcAutocorrLevinson(benchmark::State& st) {
+  const auto& f = frames();
+  const int n = f.ac.window_samples(), P = f.ac.lpc_order;
+  std::vector<double> x(n), r(P + 1), a(P + 1);
+  size_t off = 0;
+  for (auto _ : st) {
+    for (int i = 0; i < n; ++i) x[i] = f.audio[(off + i) % f.audio.size()];
+    off += 267;
+    for (int k = 0; k <= P; ++k) {  // autocorrelation
+      double s = 0;
+      for (int i = k; i < n; ++i) s += x[i] * x[i - k];
+      r[k] = s;
+    }
+    r[0] = r[0] * 1.0001 + 1e-9;
+    benchmark::DoNotOptimize(dsp::levinson_durbin(r.data(), P, a.data()));
+  }
+}
+BENCHMARK(BM_LpcAutocorrLevinson);
+
+void BM_LpcToLsf(benchmark::State& st) {
+  const auto& f = frames();
+  const auto feats = dsp::analyze_signal(f.audio, f.ac);
+  // LPC polynomials of real frames, recovered by running the analyzer's steps on the audio.
+  const int n = f.ac.window_samples(), P = f.ac.lpc_order;
+  std::vector<std::vector<double>> polys;
+  for (int64_t t = 10; t + 1 < feats.n_frames && polys.size() < 64; t += 3) {
+    std::vector<double> x(n), r(P + 1), a(P + 1);
+    for (int i = 0; i < n; ++i) x[i] = f.audio[(t * 267 + i) % f.audio.size()] * (0.54 - 0.46 * std::cos(2 * 3.14159265 * i / (n - 1)));
+    for (int k = 0; k <= P; ++k) {
+      double s = 0;
+      for (int i = k; i < n; ++i) s += x[i] * x[i - k];
+      r[k] = s * (k ? std::exp(-0.5 * std::pow(2 * 3.14159265 * 60.0 * k / 16000, 2)) : 1.0001);
+    }
+    dsp::levinson_durbin(r.data(), P, a.data());
+    polys.push_back(a);
+  }
+  std::vector<double> lsf(P);
+  size_t i = 0;
+  for (auto _ : st) benchmark::DoNotOptimize(dsp::lpc_to_lsf(polys[i++ % polys.size()].data(), P, lsf.data()));
+}
+BENCHMARK(BM_LpcToLsf);
+
+void BM_AnalyzeFrame(benchmark::State& st) {  // pre-emphasis, window, autocorrelation, LPC, LSF, energy
+  const auto& f = frames();
+  dsp::LsfAnalyzer an;
+  an.prepare(f.ac);
+  const int n = f.ac.window_samples() + 1;
+  std::vector<double> lsf(f.ac.lpc_order);
+  double e;
+  size_t off = 0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(an.analyze(f.audio.data() + off, lsf.data(), &e));
+    off = (off + 267) % (f.audio.size() - n);
+  }
+  st.counters["x_realtime"] = benchmark::Counter(static_cast<double>(st.iterations()) / f.ac.frame_rate_hz, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_AnalyzeFrame);
+
+void BM_CausalTriangularPush(benchmark::State& st) {
+  dsp::CausalTriangular sm;
+  sm.prepare(14, 100.0, 60.0);
+  std::vector<double> in(14, 0.5), out(14);
+  for (auto _ : st) {
+    in[0] += 1e-3;
+    benchmark::DoNotOptimize(sm.push(in.data(), out.data()));
+  }
+}
+BENCHMARK(BM_CausalTriangularPush);
+
+void BM_PointRebuild(benchmark::State& st) {  // 14 PCs -> 7 points x 3 (the STEM-E2VA model's shape)
+  models::Pca pca;
+  pca.n_dims = 21;
+  pca.n_components = 14;
+  pca.mean.assign(21, 1.0);
+  pca.basis.assign(21 * 14, 0.1);
+  std::vector<double> pcs(14, 0.3), pts(21);
+  for (auto _ : st) {
+    pcs[0] += 1e-3;
+    pca.reconstruct(pcs.data(), pts.data());
+    benchmark::DoNotOptimize(pts.data());
+  }
+}
+BENCHMARK(BM_PointRebuild);
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  std::ifstream cpu("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(cpu, line))
+    if (line.rfind("model name", 0) == 0) {
+      benchmark::AddCustomContext("cpu_model", line.substr(line.find(':') + 2));
+      break;
+    }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+}
