@@ -9,6 +9,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -41,7 +42,10 @@ std::vector<double> real_frames(int order, const std::vector<std::string>& utts)
   std::vector<double> out;
   for (const auto& u : utts) {
     const std::string path = data_dir() + "/stem-e2va/audio/" + u + ".wav";
-    if (!io::file_exists(path)) continue;
+    if (!io::file_exists(path)) {
+      std::fprintf(stderr, "bench_kernels: %s missing, skipped\n", path.c_str());
+      continue;
+    }
     const auto f = dsp::analyze_signal(io::read_audio(path, 16000), config_for(order));
     for (int64_t t = 0; t < f.n_frames; ++t)
       if (f.energy_db[t] > -50) out.insert(out.end(), f.lsf(t), f.lsf(t) + order);
@@ -59,8 +63,8 @@ std::vector<double> real_frames(int order, const std::vector<std::string>& utts)
   return out;
 }
 
-const std::vector<std::string> kCodebookUtts = {"CXYFNE01", "CXYFIA02", "CXYFMJ03", "DPMMNE04", "DPMMIS05", "JJWFMA06",
-                                               "JJWFIJ07", "CXYFMS08", "DPMMIA09", "JJWFNE01"};
+const std::vector<std::string> kCodebookUtts = {"CXYFNE01", "CXYFIA02", "CXYFMJ03", "DPMNE04", "DPMIS05", "JJWMMA06",
+                                               "JJWMIJ07", "CXYFMS08", "DPMIA09", "JJWMNE01"};
 
 struct Fixture {
   models::Codebook cb;
@@ -76,7 +80,7 @@ const Fixture& fixture(int n, int order) {
   static std::map<int, std::vector<double>> frames, queries;
   if (!frames.count(order)) {
     frames[order] = real_frames(order, kCodebookUtts);
-    queries[order] = real_frames(order, {"CXYFNE10", "DPMMIA11"});
+    queries[order] = real_frames(order, {"CXYFNE10", "DPMIA11"});
   }
   const auto& fr = frames[order];
   const int64_t n_real = static_cast<int64_t>(fr.size()) / order;
@@ -112,7 +116,9 @@ void set_counters(benchmark::State& st, const models::Codebook& cb) {
 // skipped: four independent 8-float accumulators (GCC vectors) so the read, not the add latency,
 // bounds it. Built for x86-64-v3 like the weighter's distance pass.
 typedef float v8f __attribute__((vector_size(32)));
+#if defined(__GNUC__) && !defined(__clang__)
 __attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
 float read_all(const float* a, size_t n) {
   v8f s0{}, s1{}, s2{}, s3{};
   size_t i = 0;

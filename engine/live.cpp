@@ -37,6 +37,7 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   clock_sample_.assign(kClockEntries, -1);
   latency_hist_.assign(kLatencyBins + 1, 0);
   newest_hist_.assign(kLatencyBins + 1, 0);
+  service_hist_.assign(kLatencyBins + 1, 0);
   const auto& cols = model.point_columns;
   const std::string axis = std::find(cols.begin(), cols.end(), config.lower_lip + "_z") != cols.end() ? "_z" : "_y";
   for (size_t d = 0; d < cols.size(); ++d) {
@@ -49,7 +50,7 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
 }
 
 LivePipeline::~LivePipeline() {
-  if (analysis_thread_.joinable() || sink_thread_.joinable()) finish();
+  if (analysis_thread_.joinable() || sink_thread_.joinable() || (config_.external_threads && started_ && !pooled_)) finish();
 }
 
 double LivePipeline::half_window_s() const { return 0.5 * ac_.window_samples() / ac_.sample_rate_hz; }
@@ -82,6 +83,8 @@ void LivePipeline::start(double source_rate_hz, io::FrameSink* sink) {
     resampler_ = std::make_unique<io::StreamResampler>(source_rate_hz, ac_.sample_rate_hz, io::kMaxBlockFrames);
   sink_ = sink;
   sink_->begin(model_.point_columns, model_.pca.n_components);
+  started_ = true;
+  if (config_.external_threads) return;
   analysis_thread_ = std::thread([this] { analysis_loop(); });
   sink_thread_ = std::thread([this] { sink_loop(); });
 }
@@ -90,6 +93,8 @@ void LivePipeline::finish() {
   input_done_ = true;
   if (analysis_thread_.joinable()) analysis_thread_.join();
   if (sink_thread_.joinable()) sink_thread_.join();
+  if (config_.external_threads && started_ && !pooled_)  // nobody else services it: do it here
+    while (!done()) service();
 }
 
 void LivePipeline::stop() { finish(); }
@@ -121,7 +126,10 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
   frame_.aperture_mm = (c_ll_ >= 0 && c_ul_ >= 0) ? frame_.points[c_ul_] - frame_.points[c_ll_]
                                                    : std::numeric_limits<double>::quiet_NaN();
   if (config_.lossless) {
-    while (!frames_.try_enqueue(*frame_token_, frame_)) std::this_thread::sleep_for(kIdleSleep);
+    while (!frames_.try_enqueue(*frame_token_, frame_)) {
+      if (config_.external_threads) sink_step();  // this thread is also the consumer
+      else std::this_thread::sleep_for(kIdleSleep);
+    }
   } else if (!frames_.try_enqueue(*frame_token_, frame_)) {
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -142,6 +150,7 @@ void LivePipeline::analyse_frame(int64_t m) {
   energy_ring_[static_cast<size_t>(m) % energy_ring_.size()] = energy;
   weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L codewords
   frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
+  frame_.ready_time_s = clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries];
   if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
   const double dt = io::steady_now_s() - t0;
   if (dt > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(dt, std::memory_order_relaxed);
@@ -163,31 +172,18 @@ void LivePipeline::analyse_ready_frames(bool final) {
   }
 }
 
-void LivePipeline::analysis_loop() {
-  io::AudioBlock block;
-  auto handle = [&](const io::AudioBlock& b) {
-    if (resampler_) {
-      const size_t n = resampler_->process(b.samples, b.n);
-      append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
-    } else {
-      append_samples(b.samples, b.n, b.capture_time_s, b.clock_frame);
-    }
-    analyse_ready_frames(false);
-  };
-  for (;;) {
-    bool got = false;
-    while (input_->pop(block)) {
-      got = true;
-      handle(block);
-    }
-    if (!got) {
-      if (input_done_.load()) {
-        while (input_->pop(block)) handle(block);
-        break;
-      }
-      std::this_thread::sleep_for(kIdleSleep);
-    }
+void LivePipeline::handle_block(const io::AudioBlock& b) {
+  if (resampler_) {
+    const size_t n = resampler_->process(b.samples, b.n);
+    append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
+  } else {
+    append_samples(b.samples, b.n, b.capture_time_s, b.clock_frame);
   }
+  analyse_ready_frames(false);
+}
+
+// End of input: the resampler's tail, the last frames (zero padding as offline), the smoother's flush.
+void LivePipeline::finish_analysis() {
   if (resampler_) {
     const size_t n = resampler_->drain();
     append_samples(resampler_->out(), n, clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries], n_samples_ + static_cast<int64_t>(n) - 1);
@@ -199,48 +195,86 @@ void LivePipeline::analysis_loop() {
   analysis_done_ = true;
 }
 
-void LivePipeline::sink_loop() {
-  io::FaceFrame f;
-  bool failed = false;
-  double done_at = -1.0;  // when analysis finished (drain deadline)
-  for (;;) {
-    if (done_at < 0 && analysis_done_.load()) done_at = io::steady_now_s();
-    const bool late = !config_.lossless && done_at >= 0 && io::steady_now_s() - done_at > config_.sink_drain_timeout_s;
-    if (frames_.try_dequeue(f)) {
-      if (failed || late) {
-        frames_dropped_.fetch_add(1, std::memory_order_relaxed);
-        continue;
-      }
-      f.emit_time_s = io::steady_now_s();
-      if (!sink_->write(f)) {
-        failed = true;
-        sink_error_ = sink_->error();
-        sink_failed_ = true;
-        frames_dropped_.fetch_add(1, std::memory_order_relaxed);
-        continue;
-      }
-      frames_emitted_.fetch_add(1, std::memory_order_relaxed);
-      if (f.capture_time_s > 0) {
-        const double ms = 1000.0 * (f.emit_time_s - f.capture_time_s);
-        newest_max_ms_ = std::max(newest_max_ms_, ms);
-        newest_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
-        const double pose_ms = 1000.0 * (f.emit_time_s - f.pose_capture_time_s);
-        latency_max_ms_ = std::max(latency_max_ms_, pose_ms);
-        latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, pose_ms) / kLatencyBinMs))]++;
-      }
-    } else {
-      if (analysis_done_.load() && frames_.size_approx() == 0) {
-        if (!frames_.try_dequeue(f)) break;
-        // Raced with a late frame: handle it on the next turn.
-        if (!failed && sink_->write(f)) frames_emitted_.fetch_add(1); else frames_dropped_.fetch_add(1);
-        continue;
-      }
-      std::this_thread::sleep_for(kIdleSleep);
-    }
+bool LivePipeline::analysis_step() {
+  if (analysis_done_.load(std::memory_order_relaxed)) return false;
+  bool got = false;
+  while (input_->pop(block_)) {
+    got = true;
+    handle_block(block_);
   }
-  if (!failed && !sink_->finish()) sink_error_ = sink_->error();
-  if (sink_error_.empty()) sink_error_ = sink_->error();
-  sink_done_ = true;
+  if (!got && input_done_.load()) {
+    while (input_->pop(block_)) handle_block(block_);
+    finish_analysis();
+    return true;
+  }
+  return got;
+}
+
+void LivePipeline::analysis_loop() {
+  while (!analysis_done_.load(std::memory_order_relaxed))
+    if (!analysis_step()) std::this_thread::sleep_for(kIdleSleep);
+}
+
+void LivePipeline::deliver(io::FaceFrame& f) {
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = io::steady_now_s();
+  const bool late = !config_.lossless && drain_started_s_ >= 0 && io::steady_now_s() - drain_started_s_ > config_.sink_drain_timeout_s;
+  if (sink_write_failed_ || late) {
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  f.emit_time_s = io::steady_now_s();
+  if (!sink_->write(f)) {
+    sink_write_failed_ = true;
+    sink_error_ = sink_->error();
+    sink_failed_ = true;
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  frames_emitted_.fetch_add(1, std::memory_order_relaxed);
+  if (f.capture_time_s > 0) {
+    const double ms = 1000.0 * (f.emit_time_s - f.capture_time_s);
+    newest_max_ms_ = std::max(newest_max_ms_, ms);
+    newest_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
+    const double service_ms = 1000.0 * (f.emit_time_s - f.ready_time_s);
+    service_max_ms_ = std::max(service_max_ms_, service_ms);
+    service_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, service_ms) / kLatencyBinMs))]++;
+    const double pose_ms = 1000.0 * (f.emit_time_s - f.pose_capture_time_s);
+    latency_max_ms_ = std::max(latency_max_ms_, pose_ms);
+    latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, pose_ms) / kLatencyBinMs))]++;
+  }
+}
+
+bool LivePipeline::sink_step() {
+  if (sink_done_.load(std::memory_order_relaxed)) return false;
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = io::steady_now_s();
+  bool got = false;
+  while (frames_.try_dequeue(sink_frame_)) {
+    got = true;
+    deliver(sink_frame_);
+  }
+  if (!got && drain_started_s_ >= 0) {
+    // Analysis finished before this check: one last look catches a frame enqueued in between.
+    if (frames_.try_dequeue(sink_frame_)) {
+      deliver(sink_frame_);
+      return true;
+    }
+    if (!sink_write_failed_ && !sink_->finish()) sink_error_ = sink_->error();
+    if (sink_error_.empty()) sink_error_ = sink_->error();
+    sink_done_ = true;
+    return true;
+  }
+  return got;
+}
+
+void LivePipeline::sink_loop() {
+  while (!sink_done_.load(std::memory_order_relaxed))
+    if (!sink_step()) std::this_thread::sleep_for(kIdleSleep);
+}
+
+bool LivePipeline::service() {
+  const bool a = analysis_step();
+  const bool b = sink_step();
+  return a || b;
 }
 
 LiveStats LivePipeline::stats() const {
@@ -273,8 +307,42 @@ LiveStats LivePipeline::stats() const {
   };
   s.latency = summarise(latency_hist_, latency_max_ms_);
   s.newest_latency = summarise(newest_hist_, newest_max_ms_);
+  s.service_latency = summarise(service_hist_, service_max_ms_);
   s.sink_error = sink_done_ ? sink_error_ : "";
   return s;
+}
+
+}  // namespace speechface::engine
+
+namespace speechface::engine {
+
+void LivePool::add(LivePipeline* p) {
+  if (!p->config_.external_threads) throw std::invalid_argument("LivePool: pipeline was not made with external_threads");
+  p->pooled_ = true;
+  pipes_.push_back(p);
+}
+
+void LivePool::start() {
+  for (int t = 0; t < n_threads_; ++t)
+    workers_.emplace_back([this, t] {
+      for (;;) {
+        bool busy = false, all_done = true;
+        for (size_t i = static_cast<size_t>(t); i < pipes_.size(); i += static_cast<size_t>(n_threads_)) {
+          busy |= pipes_[i]->service();
+          all_done &= pipes_[i]->done();
+        }
+        if (all_done && stopping_.load()) break;
+        if (!busy) std::this_thread::sleep_for(kIdleSleep);
+      }
+    });
+}
+
+void LivePool::stop() {
+  if (workers_.empty()) return;
+  for (auto* p : pipes_) p->end_input();
+  stopping_ = true;
+  for (auto& w : workers_) w.join();
+  workers_.clear();
 }
 
 }  // namespace speechface::engine

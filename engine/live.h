@@ -43,6 +43,9 @@ struct LiveConfig {
   // At shutdown a lagging sink gets this long to drain; frames still queued after it are dropped
   // (and counted). Ignored when lossless.
   double sink_drain_timeout_s = 1.0;
+  // true: start() makes no threads; the owner calls service() (a LivePool serving many streams on
+  // a few threads). The sink is then written from that thread and must not block.
+  bool external_threads = false;
 };
 
 struct LatencyStats {
@@ -59,7 +62,8 @@ struct LiveStats {
   uint64_t frames_analysed = 0;
   double compute_max_ms = 0, compute_mean_ms = 0;  // analysis time per frame
   LatencyStats latency;              // capture of the pose's own audio -> sink write (compare: budget)
-  LatencyStats newest_latency;       // capture of the newest sample used -> sink write (compute + queues)
+  LatencyStats newest_latency;       // capture of the newest sample used -> sink write (block fill + compute + queues)
+  LatencyStats service_latency;      // arrival of the block that completed the frame -> sink write (compute + queues)
   std::string sink_error;
 };
 
@@ -77,6 +81,11 @@ class LivePipeline {
   void stop();
   LiveStats stats() const;
   bool sink_failed() const { return sink_failed_.load(); }
+  // external_threads: one non-blocking turn of analysis and delivery; true if it did any work.
+  bool service();
+  bool done() const { return sink_done_.load(); }
+  // End of input without waiting (the pool finishes the stream).
+  void end_input() { input_done_ = true; }
 
   int delay_frames() const { return smoother_.delay(); }
   double half_window_s() const;
@@ -85,8 +94,14 @@ class LivePipeline {
   const std::vector<float>& recorded() const { return record_; }
 
  private:
+  friend class LivePool;
   void analysis_loop();
   void sink_loop();
+  bool analysis_step();
+  bool sink_step();
+  void handle_block(const io::AudioBlock& b);
+  void finish_analysis();
+  void deliver(io::FaceFrame& f);
   void append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample);
   void analyse_ready_frames(bool final);
   void analyse_frame(int64_t m);
@@ -120,13 +135,36 @@ class LivePipeline {
   int c_ll_ = -1, c_ul_ = -1;
   std::vector<float> record_;
 
+  io::AudioBlock block_;               // analysis side scratch
+  io::FaceFrame sink_frame_;           // sink side scratch
+  bool sink_write_failed_ = false;
+  double drain_started_s_ = -1.0;      // when analysis finished (drain deadline)
+  bool started_ = false, pooled_ = false;
   std::thread analysis_thread_, sink_thread_;
   std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false};
   std::atomic<uint64_t> frames_dropped_{0}, frames_emitted_{0}, frames_analysed_{0};
   std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};
-  std::vector<uint32_t> latency_hist_, newest_hist_;  // 0.1 ms bins up to 2 s (sink thread only)
-  double latency_max_ms_ = 0, newest_max_ms_ = 0;
+  std::vector<uint32_t> latency_hist_, newest_hist_, service_hist_;  // 0.1 ms bins up to 2 s (sink side only)
+  double latency_max_ms_ = 0, newest_max_ms_ = 0, service_max_ms_ = 0;
   std::string sink_error_;
+};
+
+// Many live streams on a few threads: each worker services its share of the pipelines (made with
+// external_threads) in turn, sleeping briefly after a round with nothing to do. Add pipelines
+// before start(); stop() ends every stream's input, drains them and joins the workers.
+class LivePool {
+ public:
+  explicit LivePool(int n_threads) : n_threads_(n_threads < 1 ? 1 : n_threads) {}
+  ~LivePool() { stop(); }
+  void add(LivePipeline* p);
+  void start();
+  void stop();
+
+ private:
+  int n_threads_;
+  std::vector<LivePipeline*> pipes_;
+  std::vector<std::thread> workers_;
+  std::atomic<bool> stopping_{false};
 };
 
 }  // namespace speechface::engine

@@ -1,4 +1,5 @@
 #include "files.h"
+#include "models/temp_file.h"
 
 #include <sndfile.h>
 #include <soxr.h>
@@ -129,7 +130,12 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
 }
 
 void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32) {
-  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+  const std::string tmp = models::temp_path_for(path);
+  models::register_temp_file(tmp);
+  struct Unregister {
+    const std::string& t;
+    ~Unregister() { models::unregister_temp_file(t); }
+  } unregister{tmp};
   SF_INFO sfi;
   std::memset(&sfi, 0, sizeof sfi);
   sfi.samplerate = rate_hz;
@@ -260,7 +266,8 @@ std::vector<ManifestRow> read_manifest(const std::string& path) {
   return rows;
 }
 
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp." + std::to_string(getpid())) {
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), tmp_(models::temp_path_for(path_)) {
+  models::register_temp_file(tmp_);
   out_.open(tmp_, std::ios::trunc);
   if (!out_) fail(path_, "cannot open for writing");
 }
@@ -270,6 +277,7 @@ AtomicFile::~AtomicFile() {
     out_.close();
     std::remove(tmp_.c_str());
   }
+  models::unregister_temp_file(tmp_);
 }
 
 void AtomicFile::commit() {

@@ -21,6 +21,7 @@ struct FaceFrame {
   double capture_time_s = 0;    // steady clock when the newest audio sample it used was captured
   double pose_capture_time_s = 0;  // steady clock when the audio at the pose's own time was captured
   double emit_time_s = 0;       // steady clock when the sink took it
+  double ready_time_s = 0;      // steady clock when the audio block that completed the frame arrived
   bool speech = false;          // frame energy above the speech threshold
   double energy_db = 0;
   double aperture_mm = 0;       // UL - LL on the vertical axis (NaN if the model lacks them)

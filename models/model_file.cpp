@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "model.h"
+#include "temp_file.h"
 
 namespace speechface::models {
 namespace {
@@ -117,7 +118,12 @@ void save_model(const Model& m, const std::string& path) {
 
   const uint32_t crc = static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
-  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+  const std::string tmp = temp_path_for(path);
+  register_temp_file(tmp);
+  struct Unregister {
+    const std::string& t;
+    ~Unregister() { unregister_temp_file(t); }
+  } unregister{tmp};
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw std::runtime_error(path + ": cannot open for writing");

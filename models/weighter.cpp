@@ -12,6 +12,13 @@
 namespace speechface::models {
 namespace {
 constexpr int kB = Codebook::kBlock;
+// GCC: one build for x86-64-v3 (AVX2 + FMA), one for plain x86-64, picked at load time by what the
+// CPU supports. Other compilers (clang for the fuzz build): the plain one.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define SF_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define SF_SIMD_CLONES
+#endif
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
@@ -24,7 +31,7 @@ static_assert(kB == 8, "the SIMD distance pass assumes 8 codewords per block");
 // out: d[0 .. n_blocks * kB - 1], block_min[0 .. n_blocks - 1] (each block's smallest); returns the
 // smallest distance. Real-time safe. Built twice, for
 // x86-64-v3 (AVX2 + FMA) and for plain x86-64, and picked at load time by what the CPU supports.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+SF_SIMD_CLONES
 float blocked_distances(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h,
                         float* d, float* block_min) noexcept {
   const v8i abs_mask = v8i{} + 0x7fffffff;
@@ -74,7 +81,7 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
 // candidates (v rows of stride v_stride, candidate rows of `order` values). Real-time safe; cloned like the above.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+SF_SIMD_CLONES
 void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf, int order, double* out,
                    double* wsum) noexcept {
   for (int64_t c = 0; c < m; ++c) {

@@ -20,10 +20,14 @@ target_link_libraries(live_tests PRIVATE sf_engine GTest::gtest_main PkgConfig::
 target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
-add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp)
+add_executable(queue_tests unit/test_queue.cpp)
+target_link_libraries(queue_tests PRIVATE sf_io GTest::gtest_main)
+gtest_discover_tests(queue_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp)
 target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
-  SPEECHFACE_CLI="$<TARGET_FILE:speechface>")
+  SPEECHFACE_CLI="$<TARGET_FILE:speechface>" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(functional_tests speechface)
 gtest_discover_tests(functional_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 

@@ -1,5 +1,6 @@
 // speechface: command-line tool (train, synth, eval, analyze, similarity).
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,7 @@
 
 #include "engine/cli/live_cmd.h"
 #include "engine/corpus.h"
+#include "models/temp_file.h"
 #include "io/sinks.h"
 #include "io/files.h"
 #include "models/model.h"
@@ -241,6 +243,12 @@ int main(int argc, char** argv) {
   live->add_option("--smoother-ms", lo.live.triangle_ms, "causal triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
   live->add_option("--speech-threshold-db", lo.live.speech_threshold_db, "speech flag: frame energy above this dBFS")->capture_default_str();
   live->add_flag("--quiet", lo.quiet, "no budget or summary on stderr");
+  bool low_latency = false;
+  live->add_flag("--low-latency", low_latency,
+                 "64-frame device buffer and a 66.6 ms causal triangle (1 frame delay): budget ~36 ms, "
+                 "aperture r about 0.02 below the default (bench/RESULTS.md)");
+  live->add_option("--max-candidates", lo.live.weighter.max_candidates, "softmax over the K nearest codewords (0 = whole codebook)")
+      ->capture_default_str()->check(CLI::Range(0, 1 << 30));
 
   auto* demo = app.add_subcommand("demo", "built-in model + built-in speech through the live pipeline in real time");
   sf::cli::DemoOptions dopt;
@@ -256,6 +264,16 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  }
+  // A closed stdout or a file-size limit becomes a failed write (EPIPE, EFBIG) reported as an error,
+  // not a silent death by signal; an interrupt removes any half-written temporary file (live
+  // replaces this with its own graceful stop).
+  signal(SIGPIPE, SIG_IGN);
+  signal(SIGXFSZ, SIG_IGN);
+  sf::models::install_temp_file_cleanup();
+  if (low_latency) {  // explicit --block / --smoother-ms win
+    if (!live->count("--block")) lo.block_frames = 64;
+    if (!live->count("--smoother-ms")) lo.live.triangle_ms = 66.6;
   }
   try {
     if (*train) return cmd_train(manifests, out, af, tc);

@@ -163,6 +163,30 @@ TEST_F(Jack, ListDevicesShowsJackClients) {
   EXPECT_NE(s.find("JACK"), std::string::npos) << s;
 }
 
+// A device that delivers nothing: the server is frozen (SIGSTOP) mid-stream. The 2 s watchdog ends
+// the run with a clear error; the server then resumes and the next test can use it.
+TEST_F(Jack, DeviceDeliveringNothingIsAClearErrorNoHang) {
+  const std::string dir = ::testing::TempDir();
+  const pid_t player = spawn({JACK_PLAYER, data_dir() + "/stem-e2va/audio/CXYFNE10.wav", "sfmute", "0.1"}, dir + "/mute_player.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  const pid_t live = spawn({SPEECHFACE_CLI, "live", "--model", kModel, "--backend", "rtaudio", "--device", "sfmute",
+                            "--out", dir + "/mute.csv"},
+                           dir + "/mute_live.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(jackd_, SIGSTOP);  // the device stops delivering
+  const int rc = wait_exit(live, 20);
+  kill(jackd_, SIGCONT);
+  wait_exit(player, 10);
+  const std::string log = slurp(dir + "/mute_live.log");
+  EXPECT_NE(rc, -1) << "live hung on a silent device\n" << log;
+  EXPECT_EQ(rc, 1) << log;
+  EXPECT_NE(log.find("no audio for 2 s"), std::string::npos) << log;
+  EXPECT_NE(log.find("summary"), std::string::npos) << log;
+  // The server may be wedged after the freeze: restart it for the tests after this one.
+  stop_server();
+  start_server();
+}
+
 TEST_F(Jack, ServerDyingMidStreamIsAClearErrorAndCleanExit) {
   for (const std::string backend : {"portaudio", "rtaudio"}) {
     if (!up_) start_server();

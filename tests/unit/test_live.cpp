@@ -8,7 +8,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <fstream>
 #include <chrono>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -232,4 +234,110 @@ TEST(Live, OscSinkDeliversFrames) {
 TEST(Live, BadSinkSpecsAreClearErrors) {
   EXPECT_THROW(io::make_sink("tcp://x:1", ""), std::invalid_argument);
   EXPECT_THROW(io::make_sink("udp://nohostport", ""), std::invalid_argument);
+}
+
+namespace {
+class RecordingSink final : public io::FrameSink {
+ public:
+  void begin(const std::vector<std::string>&, int) override {}
+  bool write(const io::FaceFrame& f) override {
+    rows.push_back(io::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
+    return true;
+  }
+  bool finish() override { return true; }
+  std::string error() const override { return ""; }
+  std::string description() const override { return "recording"; }
+  std::vector<std::string> rows;
+};
+}  // namespace
+
+// Many streams on a pool of two threads give exactly the frames each would give on its own threads.
+TEST(Live, PoolOfStreamsEqualsSingleStreams) {
+  const auto model = models::load_model(kModel);
+  const auto speech = test_speech(2.0);
+  engine::LiveConfig own;
+  own.lossless = true;
+  RecordingSink alone;
+  {
+    engine::LivePipeline pipe(model, own);
+    auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
+    pipe.start(16000, &alone);
+    src->start();
+    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    pipe.finish();
+  }
+  ASSERT_EQ(alone.rows.size(), 120u);
+
+  constexpr int kStreams = 6;
+  engine::LiveConfig pooled = own;
+  pooled.external_threads = true;
+  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
+  std::vector<RecordingSink> sinks(kStreams);
+  std::vector<std::unique_ptr<io::Source>> sources;
+  engine::LivePool pool(2);
+  for (int s = 0; s < kStreams; ++s) {
+    pipes.push_back(std::make_unique<engine::LivePipeline>(model, pooled));
+    pipes.back()->start(16000, &sinks[s]);
+    pool.add(pipes.back().get());
+    sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
+  }
+  pool.start();
+  for (auto& src : sources) src->start();
+  for (auto& src : sources)
+    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  pool.stop();
+  for (int s = 0; s < kStreams; ++s) {
+    EXPECT_TRUE(pipes[s]->done());
+    EXPECT_EQ(sinks[s].rows, alone.rows) << "stream " << s;
+    EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
+  }
+}
+
+namespace {
+double rss_mb() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+}  // namespace
+
+// Soak: an hour of audio (SPEECHFACE_SOAK_S overrides) through the pipeline as fast as it runs, a
+// consumer that keeps up: no drops, the exact frame count, and resident memory flat after warm-up.
+TEST(Live, SoakOneHourFlatMemoryExactCount) {
+  const char* env = std::getenv("SPEECHFACE_SOAK_S");
+  const double soak_s = env ? std::atof(env) : 3600.0;
+  const auto model = models::load_model(kModel);
+  const auto speech = test_speech(20.0);
+  engine::LiveConfig cfg;
+  cfg.lossless = true;
+  engine::LivePipeline pipe(model, cfg);
+  CountingSink sink;
+  const int64_t total = static_cast<int64_t>(soak_s * 16000);
+  std::vector<double> rss;  // sampled every 5 % of the input
+  pipe.start(16000, &sink);
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t pos = 0;
+  while (pos < total) {
+    const uint32_t n = static_cast<uint32_t>(std::min<int64_t>(256, total - pos));
+    while (pipe.input().size_approx() + 2 >= pipe.input().capacity()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    pipe.input().push(speech.data() + (pos % static_cast<int64_t>(speech.size() - 256)), n, 1, io::steady_now_s());
+    pos += n;
+    if (pos % (total / 20 / 256 * 256 + 256) < 256) rss.push_back(rss_mb());
+  }
+  pipe.finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto st = pipe.stats();
+  dsp::AnalysisConfig ac = model.analysis;
+  EXPECT_EQ(st.frames_emitted, static_cast<uint64_t>(ac.n_frames(total))) << "frame count";
+  EXPECT_EQ(sink.n, st.frames_emitted);
+  EXPECT_EQ(sink.gaps, 0u);
+  EXPECT_EQ(st.frames_dropped, 0u);
+  EXPECT_EQ(st.audio_blocks_dropped, 0u);
+  ASSERT_GE(rss.size(), 10u);
+  const double warm = rss[2], peak = *std::max_element(rss.begin() + 2, rss.end());
+  EXPECT_LT(peak - warm, 2.0) << "RSS grew from " << warm << " MB to " << peak << " MB";
+  std::printf("soak: %.0f s of audio in %.1f s (%.0fx real time), %llu frames, RSS %.1f MB after warm-up, peak %.1f MB\n",
+              soak_s, wall, soak_s / wall, static_cast<unsigned long long>(st.frames_emitted), warm, peak);
 }

@@ -1,0 +1,139 @@
+// Live-engine scale, CPU and memory, measured in one process.
+//
+//   bench_live scale --streams N [--threads 2] [--seconds 10] [--candidates 256]
+//     N live pipelines sharing one model read-only, serviced by a LivePool of --threads workers.
+//     A feeder thread plays real speech into every stream in real time (one 256-sample block per
+//     16 ms per stream, as N microphones or network streams would deliver it). Prints drops,
+//     newest-sample-to-emit latency (block fill + compute + queues) and service latency (arrival
+//     of the completing block -> emit: compute + queues) p50/p99/max over all streams, CPU, RSS.
+//   bench_live rss --streams N
+//     RSS after N idle pipelines are made and started (the memory one stream costs).
+// Output: one line of key=value pairs, for bench/run.sh.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "engine/live.h"
+#include "io/files.h"
+#include "models/model.h"
+
+using namespace speechface;
+
+namespace {
+class NullSink final : public io::FrameSink {
+ public:
+  void begin(const std::vector<std::string>&, int) override {}
+  bool write(const io::FaceFrame&) override { return true; }
+  bool finish() override { return true; }
+  std::string error() const override { return ""; }
+  std::string description() const override { return "null"; }
+};
+
+double rss_mb() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+double cpu_s() {
+  rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_utime.tv_sec + ru.ru_utime.tv_usec * 1e-6 + ru.ru_stime.tv_sec + ru.ru_stime.tv_usec * 1e-6;
+}
+
+std::string arg(int argc, char** argv, const std::string& name, const std::string& def) {
+  for (int i = 1; i + 1 < argc; ++i)
+    if (argv[i] == name) return argv[i + 1];
+  return def;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--model M] [--audio WAV]\n");
+    return 2;
+  }
+  const std::string mode = argv[1];
+  const int n_streams = std::stoi(arg(argc, argv, "--streams", "1"));
+  const int n_threads = std::stoi(arg(argc, argv, "--threads", "2"));
+  const double seconds = std::stod(arg(argc, argv, "--seconds", "10"));
+  const std::string model_path = arg(argc, argv, "--model", std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm");
+  const std::string audio = arg(argc, argv, "--audio", std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE10.wav");
+
+  const double rss0 = rss_mb();
+  const auto model = models::load_model(model_path);
+  const double rss_model = rss_mb();
+  std::vector<float> speech = io::file_exists(audio) ? io::read_audio(audio, 16000) : std::vector<float>(48000, 0.01f);
+
+  engine::LiveConfig cfg;
+  cfg.external_threads = true;
+  cfg.weighter.max_candidates = std::stoi(arg(argc, argv, "--candidates", "256"));
+  cfg.audio_queue_blocks = 64;   // 1 s of 256-sample blocks
+  cfg.frame_queue_frames = 64;   // ~1 s of frames
+  NullSink sink;
+  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
+  engine::LivePool pool(n_threads);
+  for (int s = 0; s < n_streams; ++s) {
+    pipes.push_back(std::make_unique<engine::LivePipeline>(model, cfg));
+    pipes.back()->start(16000, &sink);
+    pool.add(pipes.back().get());
+  }
+  const double rss_streams = rss_mb();
+  if (mode == "rss") {
+    std::printf("mode=rss streams=%d model_codewords=%lld rss_base_mb=%.1f rss_model_mb=%.1f rss_streams_mb=%.1f per_stream_mb=%.2f\n",
+                n_streams, static_cast<long long>(model.codebook.n_codewords()), rss0, rss_model, rss_streams,
+                (rss_streams - rss_model) / n_streams);
+    return 0;
+  }
+
+  pool.start();
+  constexpr uint32_t kBlock = 256;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = cpu_s();
+  const int64_t n_ticks = static_cast<int64_t>(seconds * 16000 / kBlock);
+  size_t pos = 0;
+  for (int64_t tick = 0; tick < n_ticks; ++tick) {
+    std::this_thread::sleep_until(t0 + std::chrono::duration<double>((tick + 1) * kBlock / 16000.0));
+    if (pos + kBlock > speech.size()) pos = 0;
+    const double now = io::steady_now_s();
+    for (auto& p : pipes) p->input().push(speech.data() + pos, kBlock, 1, now);
+    pos += kBlock;
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = cpu_s() - cpu0;
+  const double rss_run = rss_mb();
+  pool.stop();
+  uint64_t audio_drops = 0, frame_drops = 0, frames = 0;
+  double p50 = 0, p99_max = 0, max_ms = 0, p99_sum = 0, s_p50 = 0, s_p99_max = 0, s_max = 0;
+  for (auto& p : pipes) {
+    const auto st = p->stats();
+    audio_drops += st.audio_blocks_dropped;
+    frame_drops += st.frames_dropped;
+    frames += st.frames_emitted;
+    p50 += st.newest_latency.p50_ms / n_streams;
+    p99_sum += st.newest_latency.p99_ms / n_streams;
+    p99_max = std::max(p99_max, st.newest_latency.p99_ms);
+    max_ms = std::max(max_ms, st.newest_latency.max_ms);
+    s_p50 += st.service_latency.p50_ms / n_streams;
+    s_p99_max = std::max(s_p99_max, st.service_latency.p99_ms);
+    s_max = std::max(s_max, st.service_latency.max_ms);
+  }
+  std::printf("mode=scale candidates=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
+              "latency_p50_ms=%.2f latency_p99_mean_ms=%.2f latency_p99_worst_ms=%.2f latency_max_ms=%.2f "
+              "service_p50_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "
+              "cpu_cores=%.3f cpu_per_stream_pct=%.3f rss_mb=%.1f\n",
+              cfg.weighter.max_candidates, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
+              static_cast<unsigned long long>(frame_drops), p50, p99_sum, p99_max, max_ms, s_p50, s_p99_max, s_max, cpu / wall,
+              100.0 * cpu / wall / n_streams, rss_run);
+  return 0;
+}

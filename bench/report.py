@@ -1,0 +1,189 @@
+#!/usr/bin/env python3
+"""bench/run.sh's report: raw outputs in OUT -> DEST/RESULTS.md and DEST/*.svg (no third-party modules)."""
+import json, os, re, sys
+
+out, dest = sys.argv[1], sys.argv[2]
+
+
+def kv_lines(path):
+    rows = []
+    if os.path.exists(path):
+        for line in open(path):
+            d = dict(re.findall(r"(\w+)=(\S+)", line))
+            if d:
+                rows.append(d)
+    return rows
+
+
+def svg_plot(path, title, xlabel, ylabel, series, logx=False, logy=False):
+    """series: [(name, [(x, y), ...])]; a plain line chart with markers."""
+    import math
+    W, H, L, R, T, B = 640, 400, 70, 180, 40, 50
+    pts = [p for _, s in series for p in s]
+    if not pts:
+        return
+    fx = (lambda v: math.log10(v)) if logx else (lambda v: v)
+    fy = (lambda v: math.log10(v)) if logy else (lambda v: v)
+    xs, ys = [fx(p[0]) for p in pts], [fy(p[1]) for p in pts]
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    if x1 == x0: x1 += 1
+    if y1 == y0: y1 += 1
+    pad = (y1 - y0) * 0.08; y0 -= pad; y1 += pad
+    X = lambda v: L + (fx(v) - x0) / (x1 - x0) * (W - L - R)
+    Y = lambda v: H - B - (fy(v) - y0) / (y1 - y0) * (H - T - B)
+    colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+    s = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">',
+         f'<rect width="{W}" height="{H}" fill="white"/>',
+         f'<text x="{W/2}" y="20" text-anchor="middle" font-size="14">{title}</text>',
+         f'<line x1="{L}" y1="{H-B}" x2="{W-R}" y2="{H-B}" stroke="black"/>',
+         f'<line x1="{L}" y1="{T}" x2="{L}" y2="{H-B}" stroke="black"/>',
+         f'<text x="{(L+W-R)/2}" y="{H-12}" text-anchor="middle">{xlabel}</text>',
+         f'<text x="16" y="{(T+H-B)/2}" text-anchor="middle" transform="rotate(-90 16 {(T+H-B)/2})">{ylabel}</text>']
+    for i in range(5):  # ticks
+        xv = x0 + (x1 - x0) * i / 4; yv = y0 + (y1 - y0) * i / 4
+        xl = 10 ** xv if logx else xv; yl = 10 ** yv if logy else yv
+        s.append(f'<text x="{L + (xv-x0)/(x1-x0)*(W-L-R)}" y="{H-B+16}" text-anchor="middle">{xl:.3g}</text>')
+        s.append(f'<text x="{L-6}" y="{H-B-(yv-y0)/(y1-y0)*(H-T-B)+4}" text-anchor="end">{yl:.3g}</text>')
+    for i, (name, pts) in enumerate(series):
+        c = colors[i % len(colors)]
+        pts = sorted(pts)
+        if len(pts) > 1:
+            s.append('<polyline fill="none" stroke="%s" stroke-width="1.5" points="%s"/>' % (c, " ".join(f"{X(x):.1f},{Y(y):.1f}" for x, y in pts)))
+        for x, y in pts:
+            s.append(f'<circle cx="{X(x):.1f}" cy="{Y(y):.1f}" r="3" fill="{c}"/>')
+        s.append(f'<rect x="{W-R+10}" y="{T+18*i}" width="10" height="10" fill="{c}"/><text x="{W-R+26}" y="{T+18*i+9}">{name}</text>')
+    s.append("</svg>")
+    open(path, "w").write("\n".join(s))
+
+
+md = ["# speechface benchmarks", "", "Written by `bash bench/run.sh` (raw outputs in `bench/out/`). Benchmarks never gate tests.", ""]
+machine = open(os.path.join(out, "machine.txt")).read().strip().splitlines() if os.path.exists(os.path.join(out, "machine.txt")) else []
+md += ["## Machine", ""] + [f"- {l}" for l in machine] + [""]
+
+# ---- kernels and weighter vs floor
+kj = os.path.join(out, "kernels.json")
+bench = {}
+if os.path.exists(kj):
+    for b in json.load(open(kj))["benchmarks"]:
+        bench[b["name"]] = b
+def ns(b):
+    f = {"ns": 1, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
+    return b["real_time"] * f
+md += ["## 1. Weighter against the floor", "",
+       "Per frame, text-free, over the whole codebook. Floor: one plain read of the codebook's bytes (LSF + PC vectors, fp32),",
+       "vectorised. Optimised: blocked SIMD Eq. 5 pass over every codeword + exact selection of the 256 nearest + Eq. 6-8 on them",
+       "(the default). Whole softmax: Eq. 6-8 over every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`,",
+       "a double-precision transcription of Eq. 5-8 with exp() per codeword per gamma. Codebooks are real LSF frames of STEM-E2VA.", "",
+       "| codewords | order | bytes | floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor |",
+       "|---|---|---|---|---|---|---|---|---|"]
+sizes, floor_pts, opt_pts, whole_pts = [], {}, {}, {}
+for name, b in bench.items():
+    m = re.match(r"BM_Floor/(\d+)/(\d+)$", name)
+    if m: sizes.append((int(m.group(2)), int(m.group(1))))
+for order, n in sorted(sizes):
+    key = f"{n}/{order}"
+    fl = bench.get(f"BM_Floor/{key}"); op = bench.get(f"BM_WeighterOptimised/{key}")
+    wh = bench.get(f"BM_WeighterWholeSoftmax/{key}"); pl = bench.get(f"BM_WeighterPlain/{key}/iterations:20")
+    if not (fl and op): continue
+    f_us, o_us = ns(fl) / 1e3, ns(op) / 1e3
+    w_us = ns(wh) / 1e3 if wh else float("nan"); p_us = ns(pl) / 1e3 if pl else float("nan")
+    md.append(f"| {n} | {order} | {int(fl['codebook_bytes'])} | {f_us:.1f} | {o_us:.1f} | {w_us:.1f} | {p_us:.0f} | {o_us/p_us:.4f} | {o_us/f_us:.2f} |")
+    if order == 20:
+        floor_pts[n] = f_us; opt_pts[n] = o_us; whole_pts[n] = w_us
+svg_plot(os.path.join(dest, "weighter-vs-floor.svg"), "Weighter per frame vs the read floor (order 20)", "codewords", "us per frame",
+         [("read floor", list(floor_pts.items())), ("optimised (K=256)", list(opt_pts.items())),
+          ("whole softmax", [(k, v) for k, v in whole_pts.items() if v == v])], logx=True, logy=True)
+md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
+
+md += ["## 2. Kernels per frame (order 20, 30 ms window, 14 PCs, 7 points)", "", "| kernel | ns per frame |", "|---|---|"]
+for name, label in [("BM_LpcAutocorrLevinson", "autocorrelation + Levinson-Durbin (LPC)"), ("BM_LpcToLsf", "LPC -> LSF"),
+                    ("BM_AnalyzeFrame", "whole analysis (pre-emphasis, window, LPC, LSF, energy)"),
+                    ("BM_WeighterOptimised/16384/20", "weighter, 16k codewords (with gamma search)"),
+                    ("BM_CausalTriangularPush", "causal triangular smoother (100 ms)"), ("BM_PointRebuild", "point rebuild from PCs")]:
+    if name in bench: md.append(f"| {label} | {ns(bench[name]):.0f} |")
+md.append("")
+
+# ---- offline
+off = kv_lines(os.path.join(out, "offline.txt"))
+md += ["## 3. Offline throughput (analysis + synthesis of the dev set in memory, one thread, best of 3)", "",
+       "| speaker | codewords | softmax candidates | audio s | CPU s | x real time | us per frame |", "|---|---|---|---|---|---|---|"]
+for r in off:
+    if r.get("mode") == "throughput":
+        k = r["candidates"]; k = "whole codebook" if k == "0" else k
+        md.append(f"| {r['speaker']} | {r['codewords']} | {k} | {r['audio_s']} | {r['cpu_s']} | {r['x_realtime']} | {r['us_per_frame']} |")
+md.append("")
+
+# ---- live scale
+live = kv_lines(os.path.join(out, "live.txt"))
+md += ["## 4. Live scale (one process, 2 worker threads, one model shared read-only)", "",
+       "A feeder thread plays real speech into every stream in real time (a 256-sample block per 16 ms per stream). Service",
+       "latency: arrival of the block that completed a frame -> the sink took it (compute + queueing), worst stream's p99.",
+       "", "| softmax K | streams | frames | audio drops | frame drops | service p50 ms | service p99 ms (worst stream) | CPU cores | CPU per stream % | RSS MB |",
+       "|---|---|---|---|---|---|---|---|---|---|"]
+scale = {}
+for r in live:
+    if r.get("mode") == "scale":
+        md.append(f"| {r['candidates']} | {r['streams']} | {r['frames']} | {r['audio_drops']} | {r['frame_drops']} | {r['service_p50_ms']} | "
+                  f"{r['service_p99_worst_ms']} | {r['cpu_cores']} | {r['cpu_per_stream_pct']} | {r['rss_mb']} |")
+        scale.setdefault(f"K={r['candidates']}", []).append((int(r["streams"]), max(0.01, float(r["service_p99_worst_ms"]))))
+svg_plot(os.path.join(dest, "live-scale.svg"), "Live streams on 2 cores: worst p99 service latency", "streams", "p99 ms",
+         list(scale.items()), logy=True)
+sustained = {}
+for r in live:
+    if r.get("mode") == "scale" and r["audio_drops"] == "0" and r["frame_drops"] == "0" and float(r["service_p99_worst_ms"]) < 20:
+        sustained[r["candidates"]] = max(sustained.get(r["candidates"], 0), int(r["streams"]))
+md += ["", "Sustained with zero drops and p99 service latency under 20 ms: " +
+       ", ".join(f"K={k}: {v} streams" for k, v in sorted(sustained.items())), "", "![live scale](live-scale.svg)", ""]
+
+# ---- latency through JACK
+jack = [l for l in open(os.path.join(out, "jack.txt"))] if os.path.exists(os.path.join(out, "jack.txt")) else []
+md += ["## 5. Capture-to-emit through JACK (dummy backend, 16 kHz, PortAudio, 20 s of speech)", "",
+       "Capture-to-emit: capture of the audio at the pose's own time -> the sink took the frame (what an avatar shows late).", "",
+       "| setting | JACK period | device block | triangle ms | budget ms | p50 ms | p99 ms | max ms | p99 - budget ms | drops |", "|---|---|---|---|---|---|---|---|---|---|"]
+for l in jack:
+    d = dict(re.findall(r"(\w+)=(\S+)", l))
+    bud = re.search(r"latency budget ([\d.]+) ms", l); lat = re.search(r"\(pose audio\) p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms", l)
+    drops = re.search(r"drops: audio queue (\d+) blocks, frame queue (\d+) frames", l)
+    if bud and lat:
+        md.append(f"| {d['setting']} | {d['period']} | {d['block']} | {d['triangle_ms']} | {bud.group(1)} | {lat.group(1)} | {lat.group(2)} | "
+                  f"{lat.group(3)} | {float(lat.group(2)) - float(bud.group(1)):+.1f} | {drops.group(1)}+{drops.group(2)} |")
+    else:
+        md.append(f"| {d.get('setting', '?')} | (no measurement: see bench/out/live-{d.get('setting', '')}.log) |")
+md.append("")
+
+# ---- accuracy vs latency
+acc = [r for r in off if r.get("mode") == "accuracy"]
+md += ["## 6. Accuracy against latency (per-speaker models, dev sets, mean of CXY, DPM, JJW)", "",
+       "Added latency: the smoother's delay in a live stream (offline-only settings marked). The budget adds the device buffer,",
+       "half the 30 ms analysis window (15 ms) and compute.", "",
+       "| setting | smoother delay ms | lower lip r | upper lip r | aperture r |", "|---|---|---|---|---|"]
+pts_ap, pts_ll = [], []
+for r in acc:
+    delay = "offline only" if r["live"] == "0" else r["smoother_delay_ms"]
+    md.append(f"| {r['setting']} | {delay} | {r['lower']} | {r['upper']} | {r['aperture']} |")
+    if r["live"] == "1" and "K64" not in r["setting"] and "whole" not in r["setting"]:
+        pts_ap.append((float(r["smoother_delay_ms"]), float(r["aperture"])))
+        pts_ll.append((float(r["smoother_delay_ms"]), float(r["lower"])))
+svg_plot(os.path.join(dest, "accuracy-vs-latency.svg"), "Dev-set correlation against smoother delay (live settings)",
+         "smoother delay (ms)", "correlation", [("aperture", pts_ap), ("lower lip", pts_ll)])
+md += ["", "![accuracy vs latency](accuracy-vs-latency.svg)", ""]
+
+# ---- memory and training
+md += ["## 7. Memory", ""]
+for r in live:
+    if r.get("mode") == "rss":
+        md.append(f"- {r['streams']} stream(s), model of {r['model_codewords']} codewords: process RSS {r['rss_streams_mb']} MB "
+                  f"(model loaded: {r['rss_model_mb']} MB, before: {r['rss_base_mb']} MB), {r['per_stream_mb']} MB per stream")
+model_file = "models/builtin/stem-pooled.sfm"
+if os.path.exists(model_file):
+    n = next((int(r["model_codewords"]) for r in live if r.get("mode") == "rss"), 0)
+    if n:
+        md.append(f"- model file: {os.path.getsize(model_file)} bytes for {n} codewords = {os.path.getsize(model_file)/n:.0f} bytes per codeword "
+                  "(order 20 LSF + 14 PCs as fp32 = 136 B, segment index 4 B; in memory the blocked search copy of the LSFs adds 80 B)")
+md += ["", "## 8. Training the 14-minute corpus (all.tsv, 3 speakers)", "",
+       "| rep | utterances | audio min | codewords | load s (decode, resample, analyse, read trajectories) | train s (PCA, codebook) | total s |", "|---|---|---|---|---|---|---|"]
+for r in off:
+    if r.get("mode") == "train":
+        md.append(f"| {r['rep']} | {r['utterances']} | {r['audio_min']} | {r['codewords']} | {r['load_wall_s']} | {r['train_wall_s']} | {r['total_wall_s']} |")
+md.append("")
+open(os.path.join(dest, "RESULTS.md"), "w").write("\n".join(md) + "\n")

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Runs every benchmark and writes bench/RESULTS.md and bench/*.svg (raw outputs in bench/out/).
+# BENCH_SMOKE=1: a short smoke of each (CI); the tables it writes are then not figures to quote.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh >/dev/null
+B=./build/bench
+OUT=bench/out
+SMOKE="${BENCH_SMOKE:-0}"
+mkdir -p "$OUT"
+export SPEECHFACE_DATA="${SPEECHFACE_DATA:-$(realpath ../shared/data 2>/dev/null || echo ../shared/data)}"
+
+echo "bench: machine" >&2
+{ grep -m1 "model name" /proc/cpuinfo; echo "cores: $(nproc)"; free -g | awk '/Mem:/{print "memory_gib: "$2}';
+  . /etc/os-release; echo "os: $PRETTY_NAME"; g++ --version | head -1; echo "date: $(date -u +%F)"; } > "$OUT/machine.txt"
+
+echo "bench: kernels (Google Benchmark)" >&2
+if [ "$SMOKE" = 1 ]; then KARGS=(--benchmark_min_time=0.01 --benchmark_filter='/(1024|16384)/20|Lpc|Analyze|Causal|Rebuild');
+else KARGS=(--benchmark_min_time=0.5); fi
+$B/bench_kernels "${KARGS[@]}" --benchmark_out="$OUT/kernels.json" --benchmark_out_format=json >/dev/null
+
+echo "bench: offline throughput, training, accuracy against latency" >&2
+$B/bench_offline throughput > "$OUT/offline.txt"
+$B/bench_offline train >> "$OUT/offline.txt"
+if [ "$SMOKE" != 1 ]; then $B/bench_offline accuracy >> "$OUT/offline.txt"; fi
+
+echo "bench: live memory and scale" >&2
+: > "$OUT/live.txt"
+for n in 1 100; do $B/bench_live rss --streams $n >> "$OUT/live.txt"; done
+if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 500 600"; SECS=10; fi
+for k in 256 64; do
+  for n in $SWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates $k >> "$OUT/live.txt"; done
+done
+
+echo "bench: capture-to-emit through JACK (dummy backend)" >&2
+: > "$OUT/jack.txt"
+if command -v jackd >/dev/null; then
+  WAV="$OUT/speech-20s.wav"
+  python3 - "$SPEECHFACE_DATA" "$WAV" <<'PY'
+import sys, wave
+data, out = sys.argv[1], sys.argv[2]
+w = wave.open(out, "wb"); w.setnchannels(1); w.setsampwidth(2); w.setframerate(16000)
+for u in ["CXYFNE10", "CXYFNE11", "CXYFNE12", "DPMNE10", "DPMNE11", "JJWMNE10", "JJWMNE11"]:
+    r = wave.open(f"{data}/stem-e2va/audio/{u}.wav"); w.writeframes(r.readframes(r.getnframes()))
+w.close()
+PY
+  # name period block triangle_ms
+  for setting in "default 256 256 100" "low-latency 64 64 66.6"; do
+    set -- $setting
+    SERVER="sfbench$$"
+    JACK_NO_AUDIO_RESERVATION=1 jackd -n "$SERVER" --no-realtime -d dummy -r 16000 -p "$2" > "$OUT/jackd-$1.log" 2>&1 &
+    JACKD=$!
+    for _ in $(seq 100); do jack_lsp -s "$SERVER" >/dev/null 2>&1 && break; sleep 0.1; done
+    export JACK_DEFAULT_SERVER="$SERVER"
+    ./build/tests/jack_player "$WAV" sfbenchmic 0.3 > "$OUT/player-$1.log" 2>&1 &
+    PLAYER=$!
+    sleep 0.5
+    DUR=22; [ "$SMOKE" = 1 ] && DUR=3
+    ./build/engine/cli/speechface live --model models/builtin/stem-pooled.sfm --backend portaudio --device sfbenchmic \
+      --block "$3" --smoother-ms "$4" --duration "$DUR" --out "$OUT/frames-$1.csv" 2> "$OUT/live-$1.log" || true
+    kill "$PLAYER" 2>/dev/null || true; wait "$PLAYER" 2>/dev/null || true
+    kill "$JACKD" 2>/dev/null || true; wait "$JACKD" 2>/dev/null || true
+    unset JACK_DEFAULT_SERVER
+    echo "setting=$1 period=$2 block=$3 triangle_ms=$4 $(grep -h 'latency budget\|summary' "$OUT/live-$1.log" | tr '\n' ' ')" >> "$OUT/jack.txt"
+  done
+fi
+
+echo "bench: report" >&2
+python3 bench/report.py "$OUT" bench
+echo "bench: wrote bench/RESULTS.md" >&2

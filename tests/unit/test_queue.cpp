@@ -1,0 +1,101 @@
+// Queue stress: the audio block queue (one producer, one consumer) under randomised timing, millions
+// of samples, every one checked for order and value, every dropped block counted. Built and run
+// under ThreadSanitizer by scripts/test.sh (SPEECHFACE_TSAN build).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "io/audio_block.h"
+
+using namespace speechface;
+
+namespace {
+constexpr int64_t kWrap = 1 << 23;  // sample value = frame index mod 2^23 (exact in float)
+
+void jitter(std::mt19937& rng) {
+  const int r = static_cast<int>(rng() % 100);
+  if (r < 2) std::this_thread::sleep_for(std::chrono::microseconds(rng() % 300));
+  else if (r < 20) std::this_thread::yield();
+}
+
+struct Outcome {
+  int64_t frames_pushed = 0, frames_received = 0, blocks_received = 0, gap_blocks = 0;
+  uint64_t dropped_blocks = 0;
+  bool order_ok = true, values_ok = true;
+};
+
+Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed) {
+  io::BlockQueue q(capacity);
+  Outcome o;
+  std::atomic<bool> done{false};
+  std::thread producer([&] {
+    std::mt19937 rng(seed);
+    std::vector<float> buf(3 * io::kMaxBlockFrames);
+    int64_t next = 0;
+    while (next < total_frames) {
+      const uint32_t n = std::min<int64_t>(1 + rng() % buf.size(), total_frames - next);
+      for (uint32_t i = 0; i < n; ++i) buf[i] = static_cast<float>((next + i) % kWrap);
+      q.push(buf.data(), n, 1, 0.0);
+      next += n;
+      jitter(rng);
+    }
+    done = true;
+  });
+  std::thread consumer([&] {
+    std::mt19937 rng(seed + 1);
+    io::AudioBlock b;
+    int64_t expect = 0;
+    for (;;) {
+      if (q.pop(b)) {
+        if (b.first_frame < expect) o.order_ok = false;
+        if (b.first_frame > expect) ++o.gap_blocks;  // the next block starts later: something was dropped
+        for (uint32_t i = 0; i < b.n; ++i)
+          if (b.samples[i] != static_cast<float>((b.first_frame + i) % kWrap)) o.values_ok = false;
+        expect = b.first_frame + b.n;
+        o.frames_received += b.n;
+        ++o.blocks_received;
+        jitter(rng);
+      } else if (done.load()) {
+        if (!q.pop(b)) break;
+        // One more arrived between the checks: handle it the same way.
+        if (b.first_frame < expect) o.order_ok = false;
+        expect = b.first_frame + b.n;
+        o.frames_received += b.n;
+        ++o.blocks_received;
+      }
+    }
+  });
+  producer.join();
+  consumer.join();
+  o.frames_pushed = q.n_frames_in.load();
+  o.dropped_blocks = q.n_dropped_blocks.load();
+  return o;
+}
+}  // namespace
+
+// A queue large enough never to fill: every sample arrives, in order, unchanged.
+TEST(QueueStress, LosslessWhenRoomyOrderAndValuesExact) {
+  const auto o = stress(1 << 14, 4'000'000, 1);
+  EXPECT_TRUE(o.order_ok);
+  EXPECT_TRUE(o.values_ok);
+  EXPECT_EQ(o.dropped_blocks, 0u);
+  EXPECT_EQ(o.frames_received, o.frames_pushed);
+  EXPECT_EQ(o.frames_pushed, 4'000'000);
+}
+
+// A tiny queue under a bursty producer: blocks are dropped, but each drop is counted, what arrives
+// is in order and exact, and received + dropped accounts for every block pushed.
+TEST(QueueStress, OverflowDropsAreCountedNeverSilent) {
+  const auto o = stress(4, 4'000'000, 2);
+  EXPECT_TRUE(o.order_ok);
+  EXPECT_TRUE(o.values_ok);
+  EXPECT_GT(o.dropped_blocks, 0u) << "the test did not overflow the queue";
+  EXPECT_LE(o.frames_received, o.frames_pushed);
+  EXPECT_GE(o.dropped_blocks, static_cast<uint64_t>(o.gap_blocks)) << "a gap without a counted drop";
+  const int64_t lost = o.frames_pushed - o.frames_received;
+  EXPECT_GE(lost, static_cast<int64_t>(o.dropped_blocks)) << "more drops counted than frames lost";
+  EXPECT_LE(lost, static_cast<int64_t>(o.dropped_blocks) * io::kMaxBlockFrames) << "frames lost beyond the counted drops";
+}
