@@ -15,7 +15,7 @@ option(SPEECHFACE_TSAN "Build with ThreadSanitizer" OFF)
 option(SPEECHFACE_FUZZ "Build the libFuzzer targets (clang; everything instrumented, ASan + UBSan)" OFF)
 
 if(SPEECHFACE_ASAN)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(SPEECHFACE_FUZZ)

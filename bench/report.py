@@ -186,4 +186,36 @@ for r in off:
     if r.get("mode") == "train":
         md.append(f"| {r['rep']} | {r['utterances']} | {r['audio_min']} | {r['codewords']} | {r['load_wall_s']} | {r['train_wall_s']} | {r['total_wall_s']} |")
 md.append("")
+# ---- targets
+def first(rows, **kw):
+    return next((r for r in rows if all(r.get(k) == v for k, v in kw.items())), None)
+tgt = ["## Targets: where we stand", "", "| target | measured | met |", "|---|---|---|"]
+thr = [float(r["x_realtime"]) for r in off if r.get("mode") == "throughput" and r["candidates"] == "256"]
+if thr:
+    tgt.append(f"| offline >= 1000x real time (speaker model, ~12k codewords here) | {min(thr):.0f}-{max(thr):.0f}x (K=256); "
+               f"{min(float(r['x_realtime']) for r in off if r.get('mode') == 'throughput' and r['candidates'] == '64'):.0f}x+ (K=64) | no |")
+if 16384 in opt_pts and 16384 in floor_pts:
+    r16 = opt_pts[16384] / floor_pts[16384]; r64 = opt_pts.get(65536, 0) / floor_pts.get(65536, 1)
+    tgt.append(f"| weighter <= 1.5x the fp32 read floor | 16k: {r16:.2f}x, 64k: {r64:.2f}x (order 20) | {'yes' if r16 <= 1.5 else 'at 64k only' if r64 <= 1.5 else 'no'} |")
+if sustained:
+    best = max(sustained.values())
+    tgt.append(f"| >= 500 real-time streams on 2 cores | {sustained.get('256', 0)} (K=256), {sustained.get('64', 0)} (K=64) | {'yes' if best >= 500 else 'no'} |")
+for l in jack:
+    d = dict(re.findall(r"(\w+)=(\S+)", l))
+    bud = re.search(r"latency budget ([\d.]+) ms", l); lat = re.search(r"p99 ([\d.]+) ms, max", l)
+    if bud and lat:
+        gap = float(lat.group(1)) - float(bud.group(1))
+        tgt.append(f"| capture-to-emit p99 within 2 ms of the budget ({d['setting']}) | p99 {lat.group(1)} ms vs budget {bud.group(1)} ms ({gap:+.1f}) | {'yes' if abs(gap) <= 2 else 'no'} |")
+        if d["setting"] == "default":
+            tgt.append(f"| default budget <= 75 ms | {bud.group(1)} ms | {'yes' if float(bud.group(1)) <= 75 else 'no'} |")
+        if d["setting"] == "low-latency":
+            a_def = first(acc, setting="causal-triangular-100ms"); a_low = first(acc, setting="causal-triangular-66.6ms")
+            if a_def and a_low:
+                loss = float(a_def["aperture"]) - float(a_low["aperture"])
+                ok = float(bud.group(1)) <= 40 and loss <= 0.02
+                tgt.append(f"| low-latency setting <= 40 ms losing <= 0.02 aperture r | `--low-latency`: {bud.group(1)} ms, aperture {a_low['aperture']} vs {a_def['aperture']} (-{loss:.3f}) | {'yes' if ok else 'no'} |")
+tr = [float(r["total_wall_s"]) for r in off if r.get("mode") == "train"]
+if tr:
+    tgt.append(f"| training the 14-minute corpus <= 5 s | {min(tr):.2f}-{max(tr):.2f} s (load {min(float(r['load_wall_s']) for r in off if r.get('mode') == 'train'):.2f} s of it) | {'yes' if max(tr) <= 5 else 'no'} |")
+md[4:4] = tgt + [""]
 open(os.path.join(dest, "RESULTS.md"), "w").write("\n".join(md) + "\n")

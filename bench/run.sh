@@ -66,5 +66,6 @@ PY
 fi
 
 echo "bench: report" >&2
-python3 bench/report.py "$OUT" bench
-echo "bench: wrote bench/RESULTS.md" >&2
+DEST=bench; [ "$SMOKE" = 1 ] && DEST="$OUT"  # a smoke never overwrites the committed figures
+python3 bench/report.py "$OUT" "$DEST"
+echo "bench: wrote $DEST/RESULTS.md" >&2

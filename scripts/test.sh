@@ -1,7 +1,30 @@
 #!/usr/bin/env bash
-# The whole test suite: set-up (packages + build), then ctest.
+# The whole test suite. Set-up (packages + Release build), then:
+#   1. ctest on the Release build: unit (SPTK references), live, queue stress, functional (real data,
+#      command line, fault injection), the one-hour soak, JACK device tests
+#   2. the same suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/; UB is fatal;
+#      the soak shortened to 10 minutes of audio)
+#   3. the live pipeline, pool and queue-stress tests under ThreadSanitizer (build-tsan/)
+#   4. a fuzz smoke: each libFuzzer target for FUZZ_SECONDS (default 15) on its seed corpus
+# SPEECHFACE_QUICK=1 runs stage 1 only. On 2 cores the whole run takes about 20 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cd build
-ctest -j2 --output-on-failure --timeout 900
+echo "test: 1/4 Release suite" >&2
+(cd build && ctest -j2 --output-on-failure --timeout 900)
+[ "${SPEECHFACE_QUICK:-0}" = 1 ] && exit 0
+
+echo "test: 2/4 AddressSanitizer + UBSan suite" >&2
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE_ASAN=ON -DSPEECHFACE_BENCH=OFF >/dev/null
+cmake --build build-asan
+(cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions="$PWD/../tests/lsan.supp" \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 SPEECHFACE_SOAK_S=600 ctest -j2 --output-on-failure --timeout 1800)
+
+echo "test: 3/4 ThreadSanitizer: pipeline, pool, queues" >&2
+cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE_TSAN=ON -DSPEECHFACE_BENCH=OFF >/dev/null
+cmake --build build-tsan --target live_tests queue_tests
+TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 SPEECHFACE_SOAK_S=300 ./build-tsan/tests/live_tests
+TSAN_OPTIONS=halt_on_error=1 ./build-tsan/tests/queue_tests
+
+echo "test: 4/4 fuzz smoke" >&2
+FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/fuzz.sh

@@ -42,6 +42,12 @@ inline void note_alloc() {
 }
 }  // namespace
 
+// Sanitizer builds keep their own allocator (replacing malloc with __libc_malloc would bypass it):
+// there the allocation test is skipped.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define SF_COUNT_ALLOCATIONS 0
+#else
+#define SF_COUNT_ALLOCATIONS 1
 extern "C" void* __libc_malloc(size_t);
 extern "C" void* __libc_calloc(size_t, size_t);
 extern "C" void* __libc_realloc(void*, size_t);
@@ -68,6 +74,8 @@ void operator delete(void* p) noexcept { free(p); }
 void operator delete[](void* p) noexcept { free(p); }
 void operator delete(void* p, size_t) noexcept { free(p); }
 void operator delete[](void* p, size_t) noexcept { free(p); }
+#endif
+
 
 namespace {
 const std::string kModel = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
@@ -110,6 +118,7 @@ class CountingSink final : public io::FrameSink {
 }  // namespace
 
 TEST(Live, RealTimeSectionsAllocateNothing) {
+  if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto model = models::load_model(kModel);
   engine::LiveConfig cfg;
   engine::LivePipeline pipe(model, cfg);
@@ -131,6 +140,7 @@ TEST(Live, RealTimeSectionsAllocateNothing) {
 }
 
 TEST(Live, SelfCheckTheAllocationCounterCanFail) {
+  if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced";
   g_rt_allocs = 0;
   probe(true);
   auto* p = new std::vector<int>(100);
