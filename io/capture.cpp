@@ -161,6 +161,7 @@ class PortAudioSource final : public Source {
 
 // ---------------------------------------------------------------- RtAudio
 std::atomic<int> g_rtaudio_errors{0};
+RtAudio* volatile g_abandoned_rtaudio = nullptr;  // see ~RtAudioSource (volatile: the store is kept)
 void rtaudio_error_callback(RtAudioError::Type type, const std::string&) {
   if (type != RtAudioError::WARNING && type != RtAudioError::DEBUG_WARNING) g_rtaudio_errors.fetch_add(1);
 }
@@ -201,7 +202,9 @@ class RtAudioSource final : public Source {
   }
   ~RtAudioSource() override {
     stop();
-    if (abandoned_) (void)rt_.release();  // RtAudio's destructor closes the stream: skip it
+    // RtAudio's destructor closes the stream, which hangs on a dead server: skip it, and keep the
+    // object reachable (an intended, bounded leak of one object per dead device, not a lost one).
+    if (abandoned_) g_abandoned_rtaudio = rt_.release();
   }
   void abandon() noexcept override { abandoned_ = true; }
   void start() override {

@@ -62,7 +62,7 @@ class Reader {
                                                       " values, expected " + std::to_string(expected));
     if (n > static_cast<uint64_t>(end_ - p_) / sizeof(T)) fail(std::string("truncated in ") + what);
     std::vector<T> v(n);
-    std::memcpy(v.data(), p_, n * sizeof(T));
+    if (n) std::memcpy(v.data(), p_, n * sizeof(T));  // (memcpy from/to null is UB even for 0 bytes)
     p_ += n * sizeof(T);
     return v;
   }

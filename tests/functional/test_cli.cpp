@@ -1,6 +1,7 @@
 // The command line on bad input: a one-line error naming the file/line/flag, non-zero exit,
 // and no output file left behind.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -18,7 +19,7 @@ struct Run {
 };
 
 Run run(const std::string& args) {
-  const std::string err_path = ::testing::TempDir() + "/cli_stderr.txt";
+  const std::string err_path = ::testing::TempDir() + "/cli_stderr." + std::to_string(getpid()) + ".txt";
   const std::string cmd = std::string(SPEECHFACE_CLI) + " " + args + " >/dev/null 2>" + err_path;
   const int status = std::system(cmd.c_str());
   std::ifstream in(err_path);
@@ -27,7 +28,8 @@ Run run(const std::string& args) {
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
 }
 
-std::string tmp(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+// Per process: ctest runs this binary's tests in parallel processes.
+std::string tmp(const std::string& name) { return ::testing::TempDir() + "/" + std::to_string(getpid()) + "-" + name; }
 
 void write(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::trunc) << text;

@@ -24,15 +24,16 @@ struct Shell {
 // command reports it (the command echoes it to the file status.txt).
 Shell shell(const std::string& cmd) {
   const std::string dir = ::testing::TempDir();
-  const std::string full = "timeout 60 bash -c '" + cmd + "' 2>" + dir + "/fault_err.txt";
+  const std::string err = dir + "/fault_err." + std::to_string(getpid()) + ".txt";
+  const std::string full = "timeout 60 bash -c '" + cmd + "' 2>" + err;
   const int st = std::system(full.c_str());
-  std::ifstream in(dir + "/fault_err.txt");
+  std::ifstream in(err);
   std::stringstream ss;
   ss << in.rdbuf();
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
 }
 std::string cli() { return SPEECHFACE_CLI; }
-std::string tmp(const std::string& n) { return ::testing::TempDir() + "/" + n; }
+std::string tmp(const std::string& n) { return ::testing::TempDir() + "/" + std::to_string(getpid()) + "-" + n; }
 std::string stem(const std::string& rel) { return data_dir() + "/stem-e2va/" + rel; }
 bool any_temp_left(const std::string& path) {
   const std::string cmd = "ls " + path + ".tmp.* >/dev/null 2>&1";
