@@ -67,6 +67,7 @@ bool parse_number(const std::string& field, double* v, bool* missing) {
   return end && *end == '\0' && errno == 0 && std::isfinite(*v);
 }
 
+constexpr float kMaxSample = 1000.0f;  // 60 dB over full scale
 }  // namespace
 
 bool file_exists(const std::string& path) {
@@ -99,10 +100,10 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
   info.source_rate_hz = sfi.samplerate;
   info.source_channels = sfi.channels;
   info.source_frames = sfi.frames;
-  if (sfi.channels < 1 || sfi.samplerate < 1000) {
+  if (sfi.channels < 1 || sfi.channels > 256 || sfi.samplerate < 1000 || sfi.samplerate > 768000) {
     sf_close(sf);
     fail(path, "audio has " + std::to_string(sfi.channels) + " channels at " + std::to_string(sfi.samplerate) +
-                   " Hz: expected >= 1 channel at >= 1000 Hz");
+                   " Hz: expected 1-256 channels at 1000-768000 Hz");
   }
   std::vector<float> interleaved(static_cast<size_t>(sfi.frames) * sfi.channels);
   const sf_count_t got = sf_readf_float(sf, interleaved.data(), sfi.frames);
@@ -121,12 +122,21 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
         v = 0.0f;
       }
       if (std::fabs(v) >= 0.9999f) ++info.n_clipped;
+      // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
+      // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
+      v = std::clamp(v, -kMaxSample, kMaxSample);
       acc += v;
     }
     mono[i] = static_cast<float>(acc / sfi.channels);
   }
+  auto out = resample(mono, sfi.samplerate, out_rate_hz);
+  for (float& v : out)  // belt and braces: the resampler of clamped input stays finite
+    if (!std::isfinite(v)) {
+      ++info.n_nonfinite;
+      v = 0.0f;
+    }
   if (info_out) *info_out = info;
-  return resample(mono, sfi.samplerate, out_rate_hz);
+  return out;
 }
 
 void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32) {

@@ -13,8 +13,9 @@ namespace speechface::models {
 namespace {
 constexpr int kB = Codebook::kBlock;
 // GCC: one build for x86-64-v3 (AVX2 + FMA), one for plain x86-64, picked at load time by what the
-// CPU supports. Other compilers (clang for the fuzz build): the plain one.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+// CPU supports. Other compilers (clang for the fuzz build) and ThreadSanitizer builds (TSan cannot run
+// an ifunc resolver before it is initialised): the plain one.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
 #define SF_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define SF_SIMD_CLONES

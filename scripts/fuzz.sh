@@ -4,6 +4,8 @@
 # files from ../shared/data (copied at run time, never committed).
 #   FUZZ_RUNS      executions per target (default 1000000)
 #   FUZZ_SECONDS   time cap per target in seconds (default 1800)
+#   FUZZ_TARGETS   which targets (default: all six)
+#   FUZZ_NO_BUILD=1  use build-fuzz/ as it is (parallel campaigns)
 # Exit status 1 if any target found a crash, a leak, UB or a timeout (its reproducer is kept in
 # build-fuzz/findings/). Prints one line per target with its execution count.
 set -euo pipefail
@@ -11,14 +13,18 @@ cd "$(dirname "$0")/.."
 RUNS="${FUZZ_RUNS:-1000000}"
 SECS="${FUZZ_SECONDS:-1800}"
 DATA="${SPEECHFACE_DATA:-../shared/data}"
-bash scripts/setup.sh >/dev/null  # packages, and the normal build (it makes the seed model)
-cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
-  -DCMAKE_CXX_COMPILER=clang++-14 -DSPEECHFACE_FUZZ=ON >/dev/null
-cmake --build build-fuzz >/dev/null
+TARGETS="${FUZZ_TARGETS:-manifest trajectory labels audio model analysis}"
+if [ "${FUZZ_NO_BUILD:-0}" != 1 ]; then
+  bash scripts/setup.sh >/dev/null  # packages, and the normal build (it makes the seed model)
+  cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
+    -DCMAKE_CXX_COMPILER=clang++-14 -DSPEECHFACE_FUZZ=ON >/dev/null
+  cmake --build build-fuzz >/dev/null
+fi
 
 C=build-fuzz/corpus
-rm -rf "$C" && mkdir -p "$C" build-fuzz/findings
-for t in manifest trajectory labels audio model analysis; do
+mkdir -p "$C"/{manifest,trajectory,labels,audio,model,analysis} build-fuzz/findings
+for t in $TARGETS; do
+  rm -rf "${C:?}/$t"
   mkdir -p "$C/$t"
   cp tests/fuzz/seeds/$t/* "$C/$t/" 2>/dev/null || true
 done
@@ -60,7 +66,7 @@ if [ -f "$DATA/fixtures/hprc/labelled.tsv" ]; then
 fi
 
 found=0
-for t in manifest trajectory labels audio model analysis; do
+for t in $TARGETS; do
   maxlen=8192; [ "$t" = model ] && maxlen=$(( $(stat -c %s "$C/model/hprc.sfm" 2>/dev/null || echo 65536) + 64 ))
   [ "$t" = audio ] && maxlen=32768; [ "$t" = analysis ] && maxlen=2048
   log="build-fuzz/fuzz_$t.log"

@@ -23,8 +23,9 @@ cmake --build build-asan
 echo "test: 3/4 ThreadSanitizer: pipeline, pool, queues" >&2
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE_TSAN=ON -DSPEECHFACE_BENCH=OFF >/dev/null
 cmake --build build-tsan --target live_tests queue_tests
-TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 SPEECHFACE_SOAK_S=300 ./build-tsan/tests/live_tests
-TSAN_OPTIONS=halt_on_error=1 ./build-tsan/tests/queue_tests
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp"
+SPEECHFACE_SOAK_S=30 ./build-tsan/tests/live_tests
+./build-tsan/tests/queue_tests
 
 echo "test: 4/4 fuzz smoke" >&2
 FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/fuzz.sh

@@ -269,3 +269,29 @@ TEST(Cli, DemoRunsEndToEnd) {
   const std::string csv = slurp(out);
   EXPECT_GT(std::count(csv.begin(), csv.end(), '\n'), 30);
 }
+
+// Found by fuzz_audio: float samples of 1e30 overflowed the resampler to Inf. Now clamped (and NaN/Inf
+// replaced), so synthesis of such a file is finite; an absurd sample rate is a clear error.
+TEST(Cli, HugeFloatSamplesAndAbsurdRatesAreHandled) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
+  std::vector<float> x(22050);
+  for (size_t i = 0; i < x.size(); ++i) x[i] = (i % 97 == 0) ? 1e30f : (i % 101 == 0 ? -3e38f : 0.1f * std::sin(0.05f * i));
+  const std::string wav = tmp("huge.wav"), out = tmp("huge.csv");
+  io::write_wav(wav, x, 22050, /*float32=*/true);
+  auto r = run("synth --model " + small_model() + " --audio " + wav + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream in(out);
+  std::string line;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    ++rows;
+    EXPECT_EQ(line.find("nan"), std::string::npos) << line;
+    EXPECT_EQ(line.find("inf"), std::string::npos) << line;
+  }
+  EXPECT_EQ(rows, 61);
+  const std::string fast = tmp("fast.wav");
+  io::write_wav(fast, std::vector<float>(1000, 0.1f), 1000000, true);
+  r = run("synth --model " + small_model() + " --audio " + fast + " --out " + tmp("fast.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("1000000 Hz"), std::string::npos) << r.err;
+}
