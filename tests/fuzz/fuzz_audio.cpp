@@ -17,7 +17,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return 0;
   }
   for (float v : x) FUZZ_CHECK(std::isfinite(v));
-  if (x.size() > 8000) x.resize(8000);  // half a second is enough frames; keeps executions fast
+  if (x.size() > 2400) x.resize(2400);  // 150 ms: a few frames (fuzz_analysis covers the analysis itself)
   const auto f = speechface::dsp::analyze_signal(x, speechface::dsp::AnalysisConfig{});
   for (int64_t t = 0; t < f.n_frames; ++t) {
     const double* l = f.lsf(t);
