@@ -214,6 +214,7 @@ TEST(Live, OscSinkDeliversFrames) {
   std::atomic<int> n_args{0};
   lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
   ASSERT_NE(st, nullptr);
+  std::pair<std::atomic<int>*, std::atomic<int>*> counters(&n_rx, &n_args);  // outlives the server
   lo_server_thread_add_method(
       st, "/speechface/frame", nullptr,
       [](const char*, const char*, lo_arg**, int argc, lo_message, void* user) -> int {
@@ -222,7 +223,7 @@ TEST(Live, OscSinkDeliversFrames) {
         counters->second->store(argc);
         return 0;
       },
-      new std::pair<std::atomic<int>*, std::atomic<int>*>(&n_rx, &n_args));
+      &counters);
   lo_server_thread_start(st);
   const int port = lo_server_thread_get_port(st);
   const auto model = models::load_model(kModel);
