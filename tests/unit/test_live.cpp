@@ -348,7 +348,9 @@ TEST(Live, SoakOneHourFlatMemoryExactCount) {
   EXPECT_EQ(st.audio_blocks_dropped, 0u);
   ASSERT_GE(rss.size(), 10u);
   const double warm = rss[2], peak = *std::max_element(rss.begin() + 2, rss.end());
-  EXPECT_LT(peak - warm, 2.0) << "RSS grew from " << warm << " MB to " << peak << " MB";
+  // Sanitizer runtimes grow their own memory (TSan history, ASan quarantine): RSS is asserted in
+  // the plain build only (stage 1 of scripts/test.sh, the full hour).
+  if (SF_COUNT_ALLOCATIONS) EXPECT_LT(peak - warm, 2.0) << "RSS grew from " << warm << " MB to " << peak << " MB";
   std::printf("soak: %.0f s of audio in %.1f s (%.0fx real time), %llu frames, RSS %.1f MB after warm-up, peak %.1f MB\n",
               soak_s, wall, soak_s / wall, static_cast<unsigned long long>(st.frames_emitted), warm, peak);
 }
