@@ -27,7 +27,9 @@ struct Outcome {
   bool order_ok = true, values_ok = true;
 };
 
-Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed) {
+// stall_every > 0: every stall_every blocks the consumer stops reading until the writer overflows (a reader that falls
+// behind in bursts, so that the small queue certainly overflows whatever the machine's speed).
+Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_every = 0) {
   io::BlockQueue q(capacity);
   Outcome o;
   std::atomic<bool> done{false};
@@ -58,6 +60,12 @@ Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed) {
         o.frames_received += b.n;
         ++o.blocks_received;
         jitter(rng);
+        if (stall_every > 0 && o.blocks_received % stall_every == 0) {
+          // Stall until the writer overflows the queue (or 2 s pass): an overflow on any machine speed.
+          const uint64_t before = q.n_dropped_blocks.load();
+          for (int i = 0; i < 2000 && q.n_dropped_blocks.load() == before && !done.load(); ++i)
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
       } else if (done.load()) {
         if (!q.pop(b)) break;
         // One more arrived between the checks: handle it the same way.
@@ -86,10 +94,14 @@ TEST(QueueStress, LosslessWhenRoomyOrderAndValuesExact) {
   EXPECT_EQ(o.frames_pushed, 4'000'000);
 }
 
-// A tiny queue under a bursty producer: blocks are dropped, but each drop is counted, what arrives
+// A tiny queue (moodycamel rounds it up to two 32-slot blocks) and a reader that stalls: blocks are
+// dropped, but each drop is counted, what arrives
 // is in order and exact, and received + dropped accounts for every block pushed.
 TEST(QueueStress, OverflowDropsAreCountedNeverSilent) {
-  const auto o = stress(4, 4'000'000, 2);
+  const auto o = stress(4, 4'000'000, 2, /*stall_every=*/1000);
+  SCOPED_TRACE("pushed " + std::to_string(o.frames_pushed) + " received " + std::to_string(o.frames_received) +
+               " blocks " + std::to_string(o.blocks_received) + " dropped " + std::to_string(o.dropped_blocks) +
+               " gaps " + std::to_string(o.gap_blocks));
   EXPECT_TRUE(o.order_ok);
   EXPECT_TRUE(o.values_ok);
   EXPECT_GT(o.dropped_blocks, 0u) << "the test did not overflow the queue";
