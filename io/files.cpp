@@ -202,6 +202,11 @@ models::RawTrajectory read_trajectory_csv(const std::string& path) {
     }
   }
   if (raw.time_s.size() < 2) fail(path, "trajectory has fewer than 2 rows");
+  // Point trackers run at 100-1000 Hz; a mean row rate far above that is a broken time column.
+  const double rate_hz = static_cast<double>(raw.time_s.size() - 1) / (raw.time_s.back() - raw.time_s.front());
+  if (!(rate_hz <= kMaxTrajectoryRateHz))
+    fail(path, "time_s gives a mean rate of " + std::to_string(rate_hz) + " rows per second, above the " +
+                   std::to_string(static_cast<int>(kMaxTrajectoryRateHz)) + " Hz limit: is time_s in seconds?");
   return raw;
 }
 

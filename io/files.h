@@ -31,7 +31,9 @@ std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, dou
 // Writes mono float samples as a WAV (atomically): 16-bit PCM, or 32-bit float (bit-exact).
 void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32 = false);
 
-// Header "time_s,<POINT>_<axis>,..."; an empty field (or nan) = not tracked.
+// Header "time_s,<POINT>_<axis>,..."; an empty field (or nan) = not tracked. time_s strictly increasing,
+// mean row rate at most kMaxTrajectoryRateHz.
+inline constexpr double kMaxTrajectoryRateHz = 10000.0;
 models::RawTrajectory read_trajectory_csv(const std::string& path);
 
 // "start_s end_s label" per line, seconds, ascending, start < end.

@@ -31,7 +31,9 @@ FrameTrajectory resample_trajectory(const RawTrajectory& raw, const std::vector<
   if (n_rows < 2 || n_frames == 0) return out;
   const double period = (raw.time_s[n_rows - 1] - raw.time_s[0]) / static_cast<double>(n_rows - 1);
   const bool box = period > 0.0 && 1.0 / period >= 2.0 * config.frame_rate_hz;
-  const int n_sub = box ? static_cast<int>(std::ceil(1.0 / (period * config.frame_rate_hz))) : 1;
+  // Box-filter sample points per frame: one per source row, capped (the reader refuses rates above 10 kHz).
+  constexpr double kMaxSubSamples = 256.0;
+  const int n_sub = box ? static_cast<int>(std::min(kMaxSubSamples, std::ceil(1.0 / (period * config.frame_rate_hz)))) : 1;
   const double sub_step = 1.0 / (config.frame_rate_hz * n_sub);
 
   std::vector<double> col(static_cast<size_t>(n_rows));

@@ -5,6 +5,7 @@
 #   FUZZ_RUNS      executions per target (default 1000000)
 #   FUZZ_SECONDS   time cap per target in seconds (default 1800)
 #   FUZZ_TARGETS   which targets (default: all six)
+#   FUZZ_SEED      libFuzzer's random seed (default 0 = from the clock; CI's smoke fixes it)
 #   FUZZ_NO_BUILD=1  use build-fuzz/ as it is (parallel campaigns)
 # Exit status 1 if any target found a crash, a leak, UB or a timeout (its reproducer is kept in
 # build-fuzz/findings/). Prints one line per target with its execution count.
@@ -12,6 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS="${FUZZ_RUNS:-1000000}"
 SECS="${FUZZ_SECONDS:-1800}"
+SEED="${FUZZ_SEED:-0}"
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 TARGETS="${FUZZ_TARGETS:-manifest trajectory labels audio model analysis}"
 if [ "${FUZZ_NO_BUILD:-0}" != 1 ]; then
@@ -71,7 +73,7 @@ for t in $TARGETS; do
   [ "$t" = audio ] && maxlen=32768; [ "$t" = analysis ] && maxlen=2048
   log="build-fuzz/fuzz_$t.log"
   set +e
-  (cd build-fuzz/findings && ../tests/fuzz/fuzz_$t -runs="$RUNS" -max_total_time="$SECS" -max_len="$maxlen" -timeout=10 \
+  (cd build-fuzz/findings && ../tests/fuzz/fuzz_$t -runs="$RUNS" -max_total_time="$SECS" -max_len="$maxlen" -timeout=10 -seed="$SEED" \
      -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix="$t-" "../corpus/$t") > "$log" 2>&1
   rc=$?
   set -e

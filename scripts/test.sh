@@ -5,7 +5,7 @@
 #   2. the same suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/; UB is fatal;
 #      the soak shortened to 10 minutes of audio)
 #   3. the live pipeline, pool and queue-stress tests under ThreadSanitizer (build-tsan/)
-#   4. a fuzz smoke: each libFuzzer target for FUZZ_SECONDS (default 15) on its seed corpus
+#   4. a fuzz smoke: each libFuzzer target for FUZZ_SECONDS (default 15, fixed seed 1) on its seed corpus
 # SPEECHFACE_QUICK=1 runs stage 1 only. On 2 cores the whole run takes about 20 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,4 +28,4 @@ SPEECHFACE_SOAK_S=30 ./build-tsan/tests/live_tests
 ./build-tsan/tests/queue_tests
 
 echo "test: 4/4 fuzz smoke" >&2
-FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/fuzz.sh
+FUZZ_SEED="${FUZZ_SEED:-1}" FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/fuzz.sh

@@ -89,6 +89,12 @@ TEST(Cli, BadTrajectoryCsvNamesLineAndColumn) {
   r = run("train --manifest " + man + " --out " + tmp("m4.sfm"));
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("expected 3"), std::string::npos) << r.err;
+  // A time column that is not in seconds (a fuzz finding: 3e-11 s rows made resampling run for minutes).
+  write(csv, "time_s,UL_x,UL_z\n0,1.0,2.0\n0.00000000003,1.3,2.0\n");
+  r = run("train --manifest " + man + " --out " + tmp("m4.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(csv), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("is time_s in seconds"), std::string::npos) << r.err;
   EXPECT_FALSE(io::file_exists(tmp("m4.sfm")));
 }
 

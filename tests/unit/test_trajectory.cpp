@@ -36,6 +36,23 @@ TEST(Trajectory, ResamplesLinearMotionExactlyFromAnyRate) {
   }
 }
 
+TEST(Trajectory, AbsurdRowRateIsBoundedAndStillExact) {
+  // Two rows 3e-11 s apart: the box filter's sample count is capped, so this returns at once.
+  RawTrajectory raw;
+  raw.columns = {"P_x"};
+  raw.time_s = {0.0, 3e-11};
+  raw.values = {1.0, 1.0};
+  const auto f = resample_trajectory(raw, {0}, 10, {});
+  ASSERT_EQ(f.n_frames, 10);
+  EXPECT_TRUE(f.valid[0]);
+  EXPECT_DOUBLE_EQ(f.values[0], 1.0);
+  EXPECT_EQ(f.n_valid(), 1);  // only frame 0 lies inside the samples
+  // A ramp at 50 kHz (above the cap) still resamples linear motion exactly.
+  const auto fast = ramp(50000.0, 0.2);
+  const auto g = resample_trajectory(fast, {0}, 12, {});
+  for (int n = 1; n < 11; ++n) EXPECT_NEAR(g.values[n], 10.0 * n / 60.0, 1e-9) << n;
+}
+
 TEST(Trajectory, ShortGapsInterpolatedLongGapsMasked) {
   auto raw = ramp(250.0, 2.0);
   // 40 ms gap around 0.5 s (interpolated) and a 300 ms gap from 1.0 s (masked).
