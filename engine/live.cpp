@@ -13,6 +13,19 @@ constexpr size_t kClockEntries = 64;
 constexpr double kLatencyBinMs = 0.1;
 constexpr size_t kLatencyBins = 20000;      // up to 2 s
 constexpr auto kIdleSleep = std::chrono::microseconds(500);
+constexpr double kIdleSleepS = 0.0005;
+constexpr double kMaxIdleSleepS = 0.02;     // bounds how late end of input is noticed
+constexpr double kArrivalMarginPeriods = 0.25;  // wake this much of a callback period early (jitter),
+constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
+
+// Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
+void idle_until(double wake_s) {
+  const double wait_s = wake_s - io::steady_now_s();
+  if (wait_s > kIdleSleepS)
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(wait_s, kMaxIdleSleepS)));
+  else
+    std::this_thread::sleep_for(kIdleSleep);
+}
 }  // namespace
 
 LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
@@ -132,7 +145,9 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
     }
   } else if (!frames_.try_enqueue(*frame_token_, frame_)) {
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
   }
+  if (!config_.external_threads) frames_ready_.signal();  // a futex wake only if the sink sleeps; never waits
 }
 
 // Real-time: fixed buffers only.
@@ -173,6 +188,14 @@ void LivePipeline::analyse_ready_frames(bool final) {
 }
 
 void LivePipeline::handle_block(const io::AudioBlock& b) {
+  if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
+    if (last_clock_frame_ >= 0) {
+      callback_frames_ = b.clock_frame - last_clock_frame_;
+      paced_ = b.capture_time_s - last_arrival_s_ >= 0.9 * static_cast<double>(callback_frames_) / source_rate_hz_;
+    }
+    last_clock_frame_ = b.clock_frame;
+    last_arrival_s_ = b.capture_time_s;
+  }
   if (resampler_) {
     const size_t n = resampler_->process(b.samples, b.n);
     append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
@@ -193,6 +216,19 @@ void LivePipeline::finish_analysis() {
   if (pose < 0) pose = 0;
   while (smoother_.flush(smoothed_.data())) emit_pose(smoothed_.data(), pose++);
   analysis_done_ = true;
+  if (!config_.external_threads) frames_ready_.signal();
+}
+
+double LivePipeline::input_expected_s() const {
+  if (analysis_done_.load(std::memory_order_relaxed)) return std::numeric_limits<double>::infinity();
+  if (!paced_ || callback_frames_ <= 0 || input_done_.load(std::memory_order_relaxed)) return 0.0;
+  // The next frame needs 16 kHz samples up to the end of its window; callbacks bring callback_frames_
+  // device frames every callback period.
+  const double missing = static_cast<double>(ac_.window_start(next_frame_) + ac_.window_samples() - n_samples_);
+  if (missing <= 0) return 0.0;
+  const double period_s = static_cast<double>(callback_frames_) / source_rate_hz_;
+  const double callbacks = std::ceil(missing / ratio_ / static_cast<double>(callback_frames_));
+  return last_arrival_s_ + callbacks * period_s - std::min(kArrivalMarginPeriods * period_s, kMaxArrivalMarginS);
 }
 
 bool LivePipeline::analysis_step() {
@@ -210,9 +246,14 @@ bool LivePipeline::analysis_step() {
   return got;
 }
 
+// Idle: sleep until the callback that completes the next frame is due, then poll (the audio
+// callback never signals: it stays free of syscalls).
 void LivePipeline::analysis_loop() {
-  while (!analysis_done_.load(std::memory_order_relaxed))
-    if (!analysis_step()) std::this_thread::sleep_for(kIdleSleep);
+  while (!analysis_done_.load(std::memory_order_relaxed)) {
+    if (analysis_step()) continue;
+    idle_until(input_expected_s());
+    analysis_wakeups_.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 void LivePipeline::deliver(io::FaceFrame& f) {
@@ -266,9 +307,16 @@ bool LivePipeline::sink_step() {
   return got;
 }
 
+// Idle: wait for the analysis thread's signal (a frame queued, or analysis finished); the timeout
+// only bounds the drain deadline check.
 void LivePipeline::sink_loop() {
-  while (!sink_done_.load(std::memory_order_relaxed))
-    if (!sink_step()) std::this_thread::sleep_for(kIdleSleep);
+  while (!sink_done_.load(std::memory_order_relaxed)) {
+    if (sink_step()) continue;
+    if (frames_ready_.wait(static_cast<std::int64_t>(kMaxIdleSleepS * 1e6)))
+      while (frames_ready_.tryWait()) {
+      }
+    sink_wakeups_.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 bool LivePipeline::service() {
@@ -285,6 +333,8 @@ LiveStats LivePipeline::stats() const {
   s.xruns = input_->n_xruns.load();
   s.samples_in = n_samples_;
   s.frames_analysed = frames_analysed_.load();
+  s.analysis_wakeups = analysis_wakeups_.load();
+  s.sink_wakeups = sink_wakeups_.load();
   s.compute_max_ms = 1000.0 * compute_max_s_.load();
   s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / s.frames_analysed : 0.0;
   auto summarise = [](const std::vector<uint32_t>& hist, double max_ms) {
@@ -327,12 +377,14 @@ void LivePool::start() {
     workers_.emplace_back([this, t] {
       for (;;) {
         bool busy = false, all_done = true;
+        double wake_s = std::numeric_limits<double>::infinity();
         for (size_t i = static_cast<size_t>(t); i < pipes_.size(); i += static_cast<size_t>(n_threads_)) {
           busy |= pipes_[i]->service();
           all_done &= pipes_[i]->done();
+          wake_s = std::min(wake_s, pipes_[i]->input_expected_s());
         }
         if (all_done && stopping_.load()) break;
-        if (!busy) std::this_thread::sleep_for(kIdleSleep);
+        if (!busy) idle_until(all_done ? 0.0 : wake_s);
       }
     });
 }

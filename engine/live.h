@@ -9,11 +9,15 @@
 // The analysis thread uses the same functions as offline `synth --smoother causal-triangular`, so a
 // file run equals offline synthesis exactly. Per-frame work is real-time safe (buffers sized in
 // the constructor); the sink thread may block without stalling analysis: frames it cannot take
-// are dropped and counted.
+// are dropped and counted. Idle threads do not spin: the analysis thread sleeps until the callback
+// that completes the next frame is due (from the callbacks' arrival times; 0.5 ms polls after
+// that, and always for a source faster than real time), the sink thread waits on a semaphore the
+// analysis thread posts per frame. The audio callback itself never signals anyone.
 #pragma once
 
 #include <atomic>
 #include <concurrentqueue/concurrentqueue.h>
+#include <concurrentqueue/lightweightsemaphore.h>
 #include <memory>
 #include <string>
 #include <thread>
@@ -60,6 +64,7 @@ struct LiveStats {
   uint64_t xruns = 0;                // device overflow flags
   int64_t samples_in = 0;            // 16 kHz samples analysed
   uint64_t frames_analysed = 0;
+  uint64_t analysis_wakeups = 0, sink_wakeups = 0;  // idle sleeps ended (own threads only)
   double compute_max_ms = 0, compute_mean_ms = 0;  // analysis time per frame
   LatencyStats latency;              // capture of the pose's own audio -> sink write (compare: budget)
   LatencyStats newest_latency;       // capture of the newest sample used -> sink write (block fill + compute + queues)
@@ -107,6 +112,9 @@ class LivePipeline {
   void analyse_frame(int64_t m);
   void emit_pose(const double* pcs, int64_t pose);
   double capture_time_of(int64_t sample) const;
+  // Steady time before which no block completing the next frame can arrive from a paced source
+  // (0: poll now; +inf: analysis finished).
+  double input_expected_s() const;
 
   const models::Model& model_;
   LiveConfig config_;
@@ -135,6 +143,11 @@ class LivePipeline {
   int c_ll_ = -1, c_ul_ = -1;
   std::vector<float> record_;
 
+  int64_t last_clock_frame_ = -1;      // newest device frame of the last callback seen (analysis side)
+  double last_arrival_s_ = 0;          // steady time that callback ran
+  int64_t callback_frames_ = 0;        // frames per callback, from the last two callbacks
+  bool paced_ = false;                 // callbacks arrive at about real time (not a fast file)
+  moodycamel::LightweightSemaphore frames_ready_{0, 0};  // analysis -> own sink thread: a frame is queued
   io::AudioBlock block_;               // analysis side scratch
   io::FaceFrame sink_frame_;           // sink side scratch
   bool sink_write_failed_ = false;
@@ -143,6 +156,7 @@ class LivePipeline {
   std::thread analysis_thread_, sink_thread_;
   std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false};
   std::atomic<uint64_t> frames_dropped_{0}, frames_emitted_{0}, frames_analysed_{0};
+  std::atomic<uint64_t> analysis_wakeups_{0}, sink_wakeups_{0};
   std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};
   std::vector<uint32_t> latency_hist_, newest_hist_, service_hist_;  // 0.1 ms bins up to 2 s (sink side only)
   double latency_max_ms_ = 0, newest_max_ms_ = 0, service_max_ms_ = 0;
@@ -150,7 +164,8 @@ class LivePipeline {
 };
 
 // Many live streams on a few threads: each worker services its share of the pipelines (made with
-// external_threads) in turn, sleeping briefly after a round with nothing to do. Add pipelines
+// external_threads) in turn; after a round with nothing to do it sleeps until the earliest time one
+// of its streams can next complete a frame (0.5 ms polls once that time has passed). Add pipelines
 // before start(); stop() ends every stream's input, drains them and joins the workers.
 class LivePool {
  public:

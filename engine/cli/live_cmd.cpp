@@ -132,13 +132,14 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model, std::unique
                  "live: summary: %llu frames emitted (%lld samples, %.2f s of audio), drops: audio queue %llu blocks, "
                  "frame queue %llu frames; xruns %llu; capture-to-emit latency (pose audio) p50 %.1f ms, p99 %.1f ms, "
                  "max %.1f ms (%llu frames); newest sample to emit p50 %.1f ms, p99 %.1f ms; compute per frame mean "
-                 "%.3f ms, max %.3f ms\n",
+                 "%.3f ms, max %.3f ms; idle wake-ups analysis %llu, sink %llu\n",
                  static_cast<unsigned long long>(st.frames_emitted), static_cast<long long>(st.samples_in),
                  st.samples_in / 16000.0, static_cast<unsigned long long>(st.audio_blocks_dropped),
                  static_cast<unsigned long long>(st.frames_dropped), static_cast<unsigned long long>(st.xruns),
                  st.latency.p50_ms, st.latency.p99_ms, st.latency.max_ms, static_cast<unsigned long long>(st.latency.n),
                  st.newest_latency.p50_ms, st.newest_latency.p99_ms,
-                 st.compute_mean_ms, st.compute_max_ms);
+                 st.compute_mean_ms, st.compute_max_ms, static_cast<unsigned long long>(st.analysis_wakeups),
+                 static_cast<unsigned long long>(st.sink_wakeups));
     if (g_signal.load()) std::cerr << "live: stopped by signal " << g_signal.load() << "\n";
   }
   if (!st.sink_error.empty()) {
