@@ -171,6 +171,29 @@ TEST(Live, StalledSinkNeverStallsAnalysis) {
   EXPECT_LT(wall, 3.0 + cfg.sink_drain_timeout_s + 1.0) << "shutdown waited too long for a stalled sink";
 }
 
+TEST(Live, IdleThreadsSleepUntilTheNextCallbackIsDue) {
+  // A paced source (256-sample callbacks, 62.5 per second): the analysis thread sleeps until the
+  // callback completing the next frame is due and the sink waits for frames. Polling every 0.5 ms
+  // would wake each thread about 2000 times per second.
+  const auto model = models::load_model(kModel);
+  engine::LivePipeline pipe(model, {});
+  CountingSink sink;
+  const double seconds = 2.0;
+  auto source = io::open_memory_source(test_speech(seconds), 16000, true, 256, pipe.input(), "test");
+  pipe.start(16000, &sink);
+  source->start();
+  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  source->stop();
+  pipe.finish();
+  const auto st = pipe.stats();
+  EXPECT_EQ(sink.n, 120u);
+  EXPECT_EQ(sink.gaps, 0u);
+  EXPECT_EQ(st.audio_blocks_dropped + st.frames_dropped, 0u);
+  EXPECT_LT(st.analysis_wakeups, static_cast<uint64_t>(400 * seconds)) << "analysis thread polls";
+  EXPECT_LT(st.sink_wakeups, static_cast<uint64_t>(150 * seconds)) << "sink thread polls";
+  EXPECT_GT(st.analysis_wakeups + st.sink_wakeups, 0u);
+}
+
 TEST(Live, UdpJsonSinkDeliversFrames) {
   const int rx = socket(AF_INET, SOCK_DGRAM, 0);
   sockaddr_in addr{};
