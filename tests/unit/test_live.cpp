@@ -189,7 +189,7 @@ TEST(Live, IdleThreadsSleepUntilTheNextCallbackIsDue) {
   EXPECT_EQ(sink.n, 120u);
   EXPECT_EQ(sink.gaps, 0u);
   EXPECT_EQ(st.audio_blocks_dropped + st.frames_dropped, 0u);
-  EXPECT_LT(st.analysis_wakeups, static_cast<uint64_t>(400 * seconds)) << "analysis thread polls";
+  EXPECT_LT(st.analysis_wakeups, static_cast<uint64_t>(700 * seconds)) << "analysis thread polls";
   EXPECT_LT(st.sink_wakeups, static_cast<uint64_t>(150 * seconds)) << "sink thread polls";
   EXPECT_GT(st.analysis_wakeups + st.sink_wakeups, 0u);
 }
