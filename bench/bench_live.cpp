@@ -6,6 +6,9 @@
 //     16 ms per stream, as N microphones or network streams would deliver it). Prints drops,
 //     newest-sample-to-emit latency (block fill + compute + queues) and service latency (arrival
 //     of the completing block -> emit: compute + queues) p50/p99/max over all streams, CPU, RSS.
+//     --phases P: streams fall into P groups whose blocks arrive P-th of a block period apart.
+//     1 (default) = every stream's block in the same instant, the worst case; 16 = independent
+//     sources (microphones, calls), whose callbacks are not in step.
 //   bench_live rss --streams N
 //     RSS after N idle pipelines are made and started (the memory one stream costs).
 // Output: one line of key=value pairs, for bench/run.sh.
@@ -60,13 +63,14 @@ std::string arg(int argc, char** argv, const std::string& name, const std::strin
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--model M] [--audio WAV]\n");
+    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--phases P] [--candidates K] [--model M] [--audio WAV]\n");
     return 2;
   }
   const std::string mode = argv[1];
   const int n_streams = std::stoi(arg(argc, argv, "--streams", "1"));
   const int n_threads = std::stoi(arg(argc, argv, "--threads", "2"));
   const double seconds = std::stod(arg(argc, argv, "--seconds", "10"));
+  const int n_phases = std::max(1, std::stoi(arg(argc, argv, "--phases", "1")));
   const std::string model_path = arg(argc, argv, "--model", std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm");
   const std::string audio = arg(argc, argv, "--audio", std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE10.wav");
 
@@ -102,11 +106,15 @@ int main(int argc, char** argv) {
   const double cpu0 = cpu_s();
   const int64_t n_ticks = static_cast<int64_t>(seconds * 16000 / kBlock);
   size_t pos = 0;
+  constexpr double kBlockS = kBlock / 16000.0;
   for (int64_t tick = 0; tick < n_ticks; ++tick) {
-    std::this_thread::sleep_until(t0 + std::chrono::duration<double>((tick + 1) * kBlock / 16000.0));
     if (pos + kBlock > speech.size()) pos = 0;
-    const double now = io::steady_now_s();
-    for (auto& p : pipes) p->input().push(speech.data() + pos, kBlock, 1, now);
+    for (int g = 0; g < n_phases; ++g) {
+      std::this_thread::sleep_until(t0 + std::chrono::duration<double>((tick + 1 + static_cast<double>(g) / n_phases) * kBlockS));
+      const double now = io::steady_now_s();
+      for (size_t s = static_cast<size_t>(g); s < pipes.size(); s += static_cast<size_t>(n_phases))
+        pipes[s]->input().push(speech.data() + pos, kBlock, 1, now);
+    }
     pos += kBlock;
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -128,12 +136,15 @@ int main(int argc, char** argv) {
     s_p99_max = std::max(s_p99_max, st.service_latency.p99_ms);
     s_max = std::max(s_max, st.service_latency.max_ms);
   }
-  std::printf("mode=scale candidates=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
+  std::vector<const engine::LivePipeline*> all;
+  for (auto& p : pipes) all.push_back(p.get());
+  const auto service_all = engine::LivePipeline::merged_service_latency(all);
+  std::printf("mode=scale candidates=%d phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
               "latency_p50_ms=%.2f latency_p99_mean_ms=%.2f latency_p99_worst_ms=%.2f latency_max_ms=%.2f "
-              "service_p50_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "
+              "service_p50_ms=%.2f service_p99_all_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "
               "cpu_cores=%.3f cpu_per_stream_pct=%.3f rss_mb=%.1f\n",
-              cfg.weighter.max_candidates, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
-              static_cast<unsigned long long>(frame_drops), p50, p99_sum, p99_max, max_ms, s_p50, s_p99_max, s_max, cpu / wall,
+              cfg.weighter.max_candidates, n_phases, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
+              static_cast<unsigned long long>(frame_drops), p50, p99_sum, p99_max, max_ms, s_p50, service_all.p99_ms, s_p99_max, s_max, cpu / wall,
               100.0 * cpu / wall / n_streams, rss_run);
   return 0;
 }

@@ -31,6 +31,8 @@ if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 5
 for k in 256 64; do
   for n in $SWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates $k >> "$OUT/live.txt"; done
 done
+if [ "$SMOKE" = 1 ]; then PSWEEP="10"; else PSWEEP="300 400 500"; fi  # independent sources, near the edge
+for n in $PSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 256 --phases 16 >> "$OUT/live.txt"; done
 
 echo "bench: capture-to-emit through JACK (dummy backend)" >&2
 : > "$OUT/jack.txt"

@@ -18,6 +18,26 @@ constexpr double kMaxIdleSleepS = 0.02;     // bounds how late end of input is n
 constexpr double kArrivalMarginPeriods = 0.25;  // wake this much of a callback period early (jitter),
 constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
 
+template <typename Count>
+LatencyStats summarise(const std::vector<Count>& hist, double max_ms) {
+  LatencyStats l;
+  for (Count c : hist) l.n += c;
+  if (!l.n) return l;
+  auto pct = [&](double q) {
+    const uint64_t target = static_cast<uint64_t>(std::ceil(q * l.n));
+    uint64_t acc = 0;
+    for (size_t i = 0; i < hist.size(); ++i) {
+      acc += hist[i];
+      if (acc >= target) return (i + 0.5) * kLatencyBinMs;
+    }
+    return max_ms;
+  };
+  l.p50_ms = pct(0.5);
+  l.p99_ms = pct(0.99);
+  l.max_ms = max_ms;
+  return l;
+}
+
 // Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
 void idle_until(double wake_s) {
   const double wait_s = wake_s - io::steady_now_s();
@@ -337,29 +357,21 @@ LiveStats LivePipeline::stats() const {
   s.sink_wakeups = sink_wakeups_.load();
   s.compute_max_ms = 1000.0 * compute_max_s_.load();
   s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / s.frames_analysed : 0.0;
-  auto summarise = [](const std::vector<uint32_t>& hist, double max_ms) {
-    LatencyStats l;
-    for (uint32_t c : hist) l.n += c;
-    if (!l.n) return l;
-    auto pct = [&](double q) {
-      const uint64_t target = static_cast<uint64_t>(std::ceil(q * l.n));
-      uint64_t acc = 0;
-      for (size_t i = 0; i < hist.size(); ++i) {
-        acc += hist[i];
-        if (acc >= target) return (i + 0.5) * kLatencyBinMs;
-      }
-      return max_ms;
-    };
-    l.p50_ms = pct(0.5);
-    l.p99_ms = pct(0.99);
-    l.max_ms = max_ms;
-    return l;
-  };
   s.latency = summarise(latency_hist_, latency_max_ms_);
   s.newest_latency = summarise(newest_hist_, newest_max_ms_);
   s.service_latency = summarise(service_hist_, service_max_ms_);
   s.sink_error = sink_done_ ? sink_error_ : "";
   return s;
+}
+
+LatencyStats LivePipeline::merged_service_latency(const std::vector<const LivePipeline*>& pipes) {
+  std::vector<uint64_t> hist(kLatencyBins + 1, 0);
+  double max_ms = 0;
+  for (const auto* p : pipes) {
+    for (size_t i = 0; i < hist.size(); ++i) hist[i] += p->service_hist_[i];
+    max_ms = std::max(max_ms, p->service_max_ms_);
+  }
+  return summarise(hist, max_ms);
 }
 
 }  // namespace speechface::engine

@@ -85,6 +85,8 @@ class LivePipeline {
   // Stop now (SIGINT / device error): drain what has been analysed, flush.
   void stop();
   LiveStats stats() const;
+  // Service latency over every frame of several finished streams (one histogram, not per stream).
+  static LatencyStats merged_service_latency(const std::vector<const LivePipeline*>& pipes);
   bool sink_failed() const { return sink_failed_.load(); }
   // external_threads: one non-blocking turn of analysis and delivery; true if it did any work.
   bool service();
