@@ -81,10 +81,32 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
-// candidates (v rows of stride v_stride, candidate rows of `order` values). Real-time safe; cloned like the above.
+// candidates (v rows of stride v_stride, candidate rows of `order` values). One gamma at a time with
+// its `order` sums held in registers (ORDER fixed at compile time for the usual orders). Real-time
+// safe; cloned like the above.
+template <int ORDER>
+inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf,
+                                double* out, double* wsum) noexcept {
+  for (int g = 0; g < n_g; ++g) {
+    const double* vg = v + g * v_stride;
+    double acc[ORDER] = {};
+    double ws = 0.0;
+    for (int64_t c = 0; c < m; ++c) {
+      const double x = vg[c];
+      const double* lc = lsf + c * ORDER;
+      ws += x;
+      for (int k = 0; k < ORDER; ++k) acc[k] += x * lc[k];
+    }
+    for (int k = 0; k < ORDER; ++k) out[g * ORDER + k] += acc[k];
+    wsum[g] += ws;
+  }
+}
+
 SF_SIMD_CLONES
 void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf, int order, double* out,
                    double* wsum) noexcept {
+  if (order == 20) return weighted_sums_fixed<20>(v, n_g, v_stride, m, lsf, out, wsum);
+  if (order == 16) return weighted_sums_fixed<16>(v, n_g, v_stride, m, lsf, out, wsum);
   for (int64_t c = 0; c < m; ++c) {
     const double* lc = lsf + c * order;
     for (int g = 0; g < n_g; ++g) {
@@ -138,7 +160,8 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   heap_.reserve(n);
   block_min_.assign(n_padded / kB, 0.0f);
   hist_.assign(1024, 0u);
-  keys_.assign(n, 0u);
+  keys_.assign(2 * (n_padded + kB), 0u);  // collected keys, then the split's scratch
+  sel_.assign(n_padded / kB + 1, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
 }
@@ -200,18 +223,53 @@ void Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcep
   }
   // Collected as 64-bit keys (distance bits, index): non-negative floats order as their bits, so
   // integer order is (distance, index) order.
-  size_t n_keys = 0;
+  // Branch-free (which blocks and codewords pass is data, not a pattern a predictor learns): every
+  // candidate is written, and the count advances only for those within T (and not padding).
+  int64_t n_sel = 0;
   for (int64_t b = 0; b < n_blocks; ++b) {
-    if (block_min_[b] > threshold) continue;
-    for (int64_t i = b * kB; i < std::min(n, (b + 1) * kB); ++i) {
-      if (distance_[i] > threshold) continue;
+    sel_[n_sel] = static_cast<int32_t>(b);
+    n_sel += block_min_[b] <= threshold;
+  }
+  size_t n_keys = 0;
+  for (int64_t s = 0; s < n_sel; ++s) {
+    const int64_t i0 = static_cast<int64_t>(sel_[s]) * kB;
+    for (int64_t i = i0; i < i0 + kB; ++i) {
       uint32_t bits;
       std::memcpy(&bits, &distance_[i], 4);
-      keys_[n_keys++] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(i);
+      keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(i);
+      n_keys += static_cast<size_t>((distance_[i] <= threshold) & (i < n));
     }
   }
   collected_ += static_cast<int64_t>(n_keys);
-  std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
+  k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));  // fewer only if distances were not finite
+  if (static_cast<int64_t>(n_keys) > k && k > 0) {
+    // The k smallest keys: a histogram of the collected distances' bits (1024 bins spanning
+    // [d_min, largest collected]) finds the bin holding the k-th; keys below it are in, keys above it
+    // out, and only that bin's few are partially sorted.
+    uint32_t lo_bits, hi_bits = 0;
+    std::memcpy(&lo_bits, &d_min, 4);
+    for (size_t j = 0; j < n_keys; ++j) hi_bits = std::max(hi_bits, static_cast<uint32_t>(keys_[j] >> 32));
+    int shift = 0;
+    while (((hi_bits - lo_bits) >> shift) >= hist_.size()) ++shift;
+    std::fill(hist_.begin(), hist_.end(), 0u);
+    for (size_t j = 0; j < n_keys; ++j) ++hist_[(static_cast<uint32_t>(keys_[j] >> 32) - lo_bits) >> shift];
+    int64_t below = 0;
+    uint32_t bin = 0;
+    while (below + hist_[bin] < k) below += hist_[bin++];
+    // Stable branch-free split in place: keys in bins < bin to the front, then that bin's keys.
+    size_t n_front = 0, n_edge = 0;
+    uint64_t* edge = keys_.data() + n_keys + kB;  // scratch beyond the collected keys
+    for (size_t j = 0; j < n_keys; ++j) {
+      const uint64_t key = keys_[j];
+      const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
+      keys_[n_front] = key;
+      n_front += kb < bin;
+      edge[n_edge] = key;
+      n_edge += kb == bin;
+    }
+    std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
+    std::copy(edge, edge + (k - below), keys_.begin() + below);
+  }
   for (int64_t c = 0; c < k; ++c) {
     const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
     float dist;

@@ -169,6 +169,49 @@ TEST(Weighter, NearestSelectionEqualsFullSortAndReference) {
   }
 }
 
+// The selection on the shapes that reach its other paths: fewer blocks than K (no threshold), a
+// codebook that is not a whole number of blocks (padding lanes), small K, and exact ties (repeated
+// codewords: the (distance, index) order decides within the histogram's edge bin).
+TEST(Weighter, NearestSelectionExactOnEdgeShapesAndTies) {
+  std::mt19937 rng(9);
+  const int order = 20, n_pcs = 4;
+  struct Shape { int n, k, repeats; };
+  for (const Shape sh : {Shape{1000, 256, 1}, Shape{2049, 256, 1}, Shape{3001, 64, 1}, Shape{4000, 256, 4},
+                         Shape{777, 5, 8}}) {
+    auto cb = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
+    // Each codeword repeated `repeats` times in a row: equal distances across neighbouring indices.
+    models::Codebook rep;
+    rep.lsf_order = order;
+    rep.n_pcs = n_pcs;
+    for (int i = 0; i < sh.n; ++i) {
+      const int src = i / sh.repeats;
+      rep.lsf_rad.insert(rep.lsf_rad.end(), cb.lsf_rad.begin() + src * order, cb.lsf_rad.begin() + (src + 1) * order);
+      rep.pcs.insert(rep.pcs.end(), cb.pcs.begin() + src * n_pcs, cb.pcs.begin() + (src + 1) * n_pcs);
+      rep.segment_of.push_back(i / 5);
+    }
+    rep.build_search_layout();
+    models::WeighterConfig cfg;
+    cfg.max_candidates = sh.k;
+    cfg.prune_nats = 0;  // no pruning after the selection: every selected codeword is reported
+    models::Weighter wt;
+    wt.prepare(rep, cfg);
+    for (int trial = 0; trial < 10; ++trial) {
+      const auto w = query_near(rep, (trial * 397) % sh.n, 0.02, rng);
+      std::vector<double> p(n_pcs);
+      const auto r = wt.process(w.data(), nullptr, 0, p.data());
+      ASSERT_EQ(r.n_candidates, sh.k) << sh.n;
+      std::vector<std::pair<float, int32_t>> all(sh.n);
+      for (int i = 0; i < sh.n; ++i) all[i] = {wt.distances()[i], i};
+      std::sort(all.begin(), all.end());
+      std::vector<int32_t> want(sh.k), got(wt.candidates(), wt.candidates() + sh.k);
+      for (int i = 0; i < sh.k; ++i) want[i] = all[i].second;
+      std::sort(want.begin(), want.end());
+      std::sort(got.begin(), got.end());
+      ASSERT_EQ(got, want) << "n " << sh.n << " k " << sh.k << " repeats " << sh.repeats << " trial " << trial;
+    }
+  }
+}
+
 // Whole-codebook mode on a codebook too big for the default K still equals the plain reference.
 TEST(Weighter, WholeCodebookModeEqualsReference) {
   std::mt19937 rng(5);
