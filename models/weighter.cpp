@@ -21,6 +21,7 @@ constexpr int kB = Codebook::kBlock;
 #define SF_SIMD_CLONES
 #endif
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
+constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
 // registers in the default one).
@@ -160,7 +161,8 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   heap_.reserve(n);
   block_min_.assign(n_padded / kB, 0.0f);
   hist_.assign(1024, 0u);
-  keys_.assign(2 * (n_padded + kB), 0u);  // collected keys, then the split's scratch
+  keys_.assign(n_padded + kB, 0u);
+  edge_.assign(std::min<size_t>(n_padded + kB, kEdgeKeys), 0u);
   sel_.assign(n_padded / kB + 1, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
@@ -191,8 +193,9 @@ void Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_m
 // The k nearest of all codewords by (distance, index), from the blocked pass. T = the k-th smallest
 // block minimum: at least k blocks hold a codeword within T, so at least k codewords lie within T,
 // and every codeword within T is in a block whose minimum is within T. Collecting those blocks'
-// codewords with d <= T and partially sorting them gives exactly the k a full sort would give, at
-// the cost of a selection over n/8 block minima and a scan of at most k blocks.
+// codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
+// the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
+// is a second histogram over the collected few hundred and a partial sort of one bin.
 void Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept {
   const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
@@ -256,19 +259,23 @@ void Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcep
     int64_t below = 0;
     uint32_t bin = 0;
     while (below + hist_[bin] < k) below += hist_[bin++];
-    // Stable branch-free split in place: keys in bins < bin to the front, then that bin's keys.
-    size_t n_front = 0, n_edge = 0;
-    uint64_t* edge = keys_.data() + n_keys + kB;  // scratch beyond the collected keys
-    for (size_t j = 0; j < n_keys; ++j) {
-      const uint64_t key = keys_[j];
-      const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
-      keys_[n_front] = key;
-      n_front += kb < bin;
-      edge[n_edge] = key;
-      n_edge += kb == bin;
+    if (hist_[bin] + kB <= edge_.size()) {
+      // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
+      size_t n_front = 0, n_edge = 0;
+      uint64_t* edge = edge_.data();
+      for (size_t j = 0; j < n_keys; ++j) {
+        const uint64_t key = keys_[j];
+        const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
+        keys_[n_front] = key;
+        n_front += kb < bin;
+        edge[n_edge] = key;
+        n_edge += kb == bin;
+      }
+      std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
+      std::copy(edge, edge + (k - below), keys_.begin() + below);
+    } else {  // an edge bin too crowded for the scratch (mass ties): partial sort of everything
+      std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
     }
-    std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
-    std::copy(edge, edge + (k - below), keys_.begin() + below);
   }
   for (int64_t c = 0; c < k; ++c) {
     const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);

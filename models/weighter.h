@@ -67,6 +67,7 @@ class Weighter {
   std::vector<float> block_min_;      // per block of kBlock codewords: smallest distance
   std::vector<uint64_t> keys_;        // collected (distance bits << 32 | index) for the final selection
   std::vector<int32_t> sel_;          // blocks whose minimum is within the selection threshold
+  std::vector<uint64_t> edge_;        // keys of the bin holding the k-th (scratch, bounded)
   std::vector<uint32_t> hist_;        // selection histogram over block minima (1024 bins from d_min)
   bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:

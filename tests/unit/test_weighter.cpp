@@ -177,7 +177,7 @@ TEST(Weighter, NearestSelectionExactOnEdgeShapesAndTies) {
   const int order = 20, n_pcs = 4;
   struct Shape { int n, k, repeats; };
   for (const Shape sh : {Shape{1000, 256, 1}, Shape{2049, 256, 1}, Shape{3001, 64, 1}, Shape{4000, 256, 4},
-                         Shape{777, 5, 8}}) {
+                         Shape{777, 5, 8}, Shape{5000, 256, 5000}}) {  // the last: all equal (crowded edge bin)
     auto cb = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
     // Each codeword repeated `repeats` times in a row: equal distances across neighbouring indices.
     models::Codebook rep;
