@@ -82,9 +82,10 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
-// candidates (v rows of stride v_stride, candidate rows of `order` values). One gamma at a time with
-// its `order` sums held in registers (ORDER fixed at compile time for the usual orders). Real-time
-// safe; cloned like the above.
+// candidates (v rows of stride v_stride, candidate rows of `order` values). Order 20 (the default):
+// one gamma at a time with its 20 sums held in registers (measured 20 % faster); a fixed order of 16
+// measured slower than the generic loop, so other orders use the generic loop. Real-time safe;
+// cloned like the above.
 template <int ORDER>
 inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf,
                                 double* out, double* wsum) noexcept {
@@ -107,7 +108,6 @@ SF_SIMD_CLONES
 void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf, int order, double* out,
                    double* wsum) noexcept {
   if (order == 20) return weighted_sums_fixed<20>(v, n_g, v_stride, m, lsf, out, wsum);
-  if (order == 16) return weighted_sums_fixed<16>(v, n_g, v_stride, m, lsf, out, wsum);
   for (int64_t c = 0; c < m; ++c) {
     const double* lc = lsf + c * order;
     for (int g = 0; g < n_g; ++g) {
