@@ -33,7 +33,7 @@ using namespace speechface;
 namespace {
 class NullSink final : public io::FrameSink {
  public:
-  void begin(const std::vector<std::string>&, int) override {}
+  void begin(const io::FrameLayout&) override {}
   bool write(const io::FaceFrame&) override { return true; }
   bool finish() override { return true; }
   std::string error() const override { return ""; }
@@ -84,6 +84,8 @@ int main(int argc, char** argv) {
   cfg.weighter.max_candidates = std::stoi(arg(argc, argv, "--candidates", "256"));
   cfg.audio_queue_blocks = 64;   // 1 s of 256-sample blocks
   cfg.frame_queue_frames = 64;   // ~1 s of frames
+  const auto calibration = models::calibrate_controls(model);  // one per model, shared by every stream
+  cfg.calibration = &calibration;
   NullSink sink;
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   engine::LivePool pool(n_threads);

@@ -99,6 +99,7 @@ EvalReport evaluate(const models::Model& model, const std::vector<io::ManifestRo
     return static_cast<int>(it - cols.begin());
   };
   const int c_ll = col_index(rep.lower_column), c_ul = col_index(rep.upper_column);
+  const auto calibration = models::calibrate_controls(model, config.lower_lip, config.upper_lip);
   CorpusConfig cc;
   cc.analysis = model.analysis;
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -130,6 +131,15 @@ EvalReport evaluate(const models::Model& model, const std::vector<io::ManifestRo
       ap_true[t] = u.trajectory.values[t * D + c_ul] - u.trajectory.values[t * D + c_ll];
     }
     s.aperture = models::pearson(ap_syn.data(), ap_true.data(), n, 1, 1, mask);
+    const auto ctl = models::compute_controls(calibration, config.controls, model.analysis.frame_rate_hz,
+                                              config.speech_threshold_db, syn.points.data(), D, u.features.energy_db.data(), n);
+    std::vector<double> jaw(n), aa(n);
+    for (int64_t t = 0; t < n; ++t) {
+      jaw[t] = ctl[t * models::kNumControls + models::kJawOpen];
+      aa[t] = ctl[t * models::kNumControls + models::kVisemeAa];
+    }
+    s.jaw_open = models::pearson(jaw.data(), ap_true.data(), n, 1, 1, mask);
+    s.viseme_aa = models::pearson(aa.data(), ap_true.data(), n, 1, 1, mask);
     rep.utterances.push_back(s);
   }
   auto mean_of = [&](double models::UtteranceScore::*f) {
@@ -142,6 +152,8 @@ EvalReport evaluate(const models::Model& model, const std::vector<io::ManifestRo
   rep.mean.lower = mean_of(&models::UtteranceScore::lower);
   rep.mean.upper = mean_of(&models::UtteranceScore::upper);
   rep.mean.aperture = mean_of(&models::UtteranceScore::aperture);
+  rep.mean.jaw_open = mean_of(&models::UtteranceScore::jaw_open);
+  rep.mean.viseme_aa = mean_of(&models::UtteranceScore::viseme_aa);
   for (const auto& s : rep.utterances) rep.mean.n_speech_frames += s.n_speech_frames;
   return rep;
 }

@@ -7,6 +7,7 @@
 
 #include "dsp/analysis.h"
 #include "io/files.h"
+#include "models/controls.h"
 #include "models/eval.h"
 #include "models/synth.h"
 #include "models/trainer.h"
@@ -46,6 +47,8 @@ struct EvalConfig {
   bool text = false;                 // use labels (text-assisted)
   std::string lower_lip = "LL", upper_lip = "UL";
   std::string vertical_axis;         // "" = z when present, else y
+  models::ControlsConfig controls;   // for the jawOpen / aa correlations
+  double speech_threshold_db = -45.0;  // the controls' speech gate (as live)
 };
 
 struct EvalReport {

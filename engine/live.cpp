@@ -71,12 +71,17 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   latency_hist_.assign(kLatencyBins + 1, 0);
   newest_hist_.assign(kLatencyBins + 1, 0);
   service_hist_.assign(kLatencyBins + 1, 0);
-  const auto& cols = model.point_columns;
-  const std::string axis = std::find(cols.begin(), cols.end(), config.lower_lip + "_z") != cols.end() ? "_z" : "_y";
-  for (size_t d = 0; d < cols.size(); ++d) {
-    if (cols[d] == config.lower_lip + axis) c_ll_ = static_cast<int>(d);
-    if (cols[d] == config.upper_lip + axis) c_ul_ = static_cast<int>(d);
-  }
+  const auto calibration = config.calibration ? *config.calibration
+                                               : models::calibrate_controls(model, config.lower_lip, config.upper_lip);
+  mapper_.prepare(calibration, config.controls, ac_.frame_rate_hz, config.speech_threshold_db);
+  c_ll_ = calibration.points.ll_v;
+  c_ul_ = calibration.points.ul_v;
+  layout_.point_columns = model.point_columns;
+  layout_.n_pcs = model.pca.n_components;
+  layout_.controls = config.controls.enabled;
+  for (int c = 0; c < models::kNumControls; ++c)
+    if (calibration.control_supported[c]) (models::is_viseme(c) ? layout_.visemes : layout_.blendshapes).push_back(c);
+  layout_.rename = config.controls.rename;
   if (config.record_max_s > 0) record_.reserve(static_cast<size_t>(config.record_max_s * ac_.sample_rate_hz));
   frame_.n_pcs = model.pca.n_components;
   frame_.n_dims = model.pca.n_dims;
@@ -115,7 +120,7 @@ void LivePipeline::start(double source_rate_hz, io::FrameSink* sink) {
   if (source_rate_hz != ac_.sample_rate_hz)
     resampler_ = std::make_unique<io::StreamResampler>(source_rate_hz, ac_.sample_rate_hz, io::kMaxBlockFrames);
   sink_ = sink;
-  sink_->begin(model_.point_columns, model_.pca.n_components);
+  sink_->begin(layout_);
   started_ = true;
   if (config_.external_threads) return;
   analysis_thread_ = std::thread([this] { analysis_loop(); });
@@ -158,6 +163,8 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
   model_.pca.reconstruct(pcs, frame_.points);
   frame_.aperture_mm = (c_ll_ >= 0 && c_ul_ >= 0) ? frame_.points[c_ul_] - frame_.points[c_ll_]
                                                    : std::numeric_limits<double>::quiet_NaN();
+  frame_.has_controls = config_.controls.enabled;
+  if (frame_.has_controls) mapper_.map(frame_.points, frame_.energy_db, frame_.controls);
   if (config_.lossless) {
     while (!frames_.try_enqueue(*frame_token_, frame_)) {
       if (config_.external_threads) sink_step();  // this thread is also the consumer

@@ -28,6 +28,7 @@
 #include "io/audio_block.h"
 #include "io/resampler.h"
 #include "io/sinks.h"
+#include "models/controls.h"
 #include "models/model.h"
 #include "models/weighter.h"
 
@@ -50,6 +51,10 @@ struct LiveConfig {
   // true: start() makes no threads; the owner calls service() (a LivePool serving many streams on
   // a few threads). The sink is then written from that thread and must not block.
   bool external_threads = false;
+  // Avatar controls (ARKit blendshapes, VRM visemes) per frame; controls.enabled = false leaves them out.
+  models::ControlsConfig controls;
+  // Calibration shared by many streams of one model (e.g. a pool); null: computed in the constructor.
+  const models::ControlCalibration* calibration = nullptr;
 };
 
 struct LatencyStats {
@@ -99,6 +104,8 @@ class LivePipeline {
   double smoother_delay_s() const;
   double measure_compute_s();  // one warm-up frame, timed (before start)
   const std::vector<float>& recorded() const { return record_; }
+  const io::FrameLayout& layout() const { return layout_; }
+  const models::ControlCalibration& calibration() const { return mapper_.calibration(); }
 
  private:
   friend class LivePool;
@@ -131,6 +138,8 @@ class LivePipeline {
   dsp::LsfAnalyzer analyzer_;
   models::Weighter weighter_;
   dsp::CausalTriangular smoother_;
+  models::ControlMapper mapper_;
+  io::FrameLayout layout_;
   std::vector<float> ring_;            // 16 kHz samples, power-of-two ring
   int64_t ring_mask_ = 0;
   int64_t n_samples_ = 0;              // 16 kHz samples received

@@ -307,4 +307,17 @@ void AtomicFile::commit() {
   committed_ = true;
 }
 
+std::string read_text_file(const std::string& path, size_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open: " + std::strerror(errno));
+  std::string s;
+  char buf[4096];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    s.append(buf, static_cast<size_t>(in.gcount()));
+    if (s.size() > max_bytes) throw std::runtime_error(path + ": larger than " + std::to_string(max_bytes) + " bytes");
+  }
+  if (in.bad()) throw std::runtime_error(path + ": read failed");
+  return s;
+}
+
 }  // namespace speechface::io

@@ -64,5 +64,7 @@ class AtomicFile {
 };
 
 bool file_exists(const std::string& path);
+// A small text file (config), at most max_bytes; throws naming the path.
+std::string read_text_file(const std::string& path, size_t max_bytes = 1 << 20);
 
 }  // namespace speechface::io

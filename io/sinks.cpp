@@ -36,9 +36,48 @@ std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* p
   return s + "\n";
 }
 
-namespace {
+std::string FrameLayout::name(int c, const std::string& set) const {
+  if (c < 0 || c >= models::kNumControls) return "";
+  if (!rename[c].empty()) return rename[c];
+  if (models::is_viseme(c)) return set == "vrm0" ? models::vrm0_name(c) : models::vrm1_name(c);
+  return models::arkit_name(c);
+}
 
-std::string json_frame(const FaceFrame& f, const std::vector<std::string>& cols) {
+std::string csv_controls_header(const FrameLayout& layout) {
+  std::string s;
+  if (!layout.controls) return s;
+  for (int c : layout.blendshapes) s += ",bs_" + layout.name(c);
+  for (int c : layout.visemes) s += ",vis_" + layout.name(c);
+  return s;
+}
+
+std::string csv_controls(const FrameLayout& layout, const float* v) {
+  std::string s;
+  if (!layout.controls) return s;
+  for (int c : layout.blendshapes) s += "," + format_number(v[c], "%.4f");
+  for (int c : layout.visemes) s += "," + format_number(v[c], "%.4f");
+  return s;
+}
+
+namespace {
+// JSON string body for names (ours are plain; a rig's rename may hold anything).
+std::string json_escape(const std::string& in) {
+  std::string s;
+  for (char ch : in) {
+    const unsigned char u = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == '\\') s += '\\', s += ch;
+    else if (u < 0x20) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\u%04x", u);
+      s += b;
+    } else s += ch;
+  }
+  return s;
+}
+}  // namespace
+
+std::string json_frame(const FaceFrame& f, const FrameLayout& layout) {
+  const auto& cols = layout.point_columns;
   std::string s = "{\"frame\":" + std::to_string(f.index) + ",\"pose_time_s\":" + format_number(f.pose_time_s, "%.6f") +
                   ",\"capture_time_s\":" + format_number(f.capture_time_s, "%.6f") +
                   ",\"pose_capture_time_s\":" + format_number(f.pose_capture_time_s, "%.6f") +
@@ -49,8 +88,21 @@ std::string json_frame(const FaceFrame& f, const std::vector<std::string>& cols)
   for (int k = 0; k < f.n_pcs; ++k) s += (k ? "," : "") + format_number(f.pcs[k]);
   s += "],\"points\":{";
   for (int d = 0; d < f.n_dims; ++d) s += (d ? ",\"" : "\"") + cols[d] + "\":" + format_number(f.points[d], "%.4f");
-  return s + "}}";
+  s += "}";
+  if (layout.controls && f.has_controls) {
+    auto group = [&](const char* key, const std::vector<int>& ids) {
+      s += std::string(",\"") + key + "\":{";
+      for (size_t i = 0; i < ids.size(); ++i)
+        s += (i ? ",\"" : "\"") + json_escape(layout.name(ids[i])) + "\":" + format_number(f.controls[ids[i]], "%.4f");
+      s += "}";
+    };
+    group("blendshapes", layout.blendshapes);
+    group("visemes", layout.visemes);
+  }
+  return s + "}";
 }
+
+namespace {
 
 // stdout or an atomically written file.
 class StreamSink : public FrameSink {
@@ -58,13 +110,21 @@ class StreamSink : public FrameSink {
   StreamSink(bool json, const std::string& out_path) : json_(json), path_(out_path) {
     if (!path_.empty()) file_ = std::make_unique<AtomicFile>(path_);
   }
-  void begin(const std::vector<std::string>& cols, int n_pcs) override {
-    cols_ = cols;
-    if (!json_) put(csv_header(cols, n_pcs));
+  void begin(const FrameLayout& layout) override {
+    layout_ = layout;
+    if (json_) return;
+    std::string h = csv_header(layout.point_columns, layout.n_pcs);
+    h.pop_back();  // the newline
+    put(h + csv_controls_header(layout) + "\n");
   }
   bool write(const FaceFrame& f) override {
-    if (json_) return put(json_frame(f, cols_) + "\n");
-    return put(csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
+    if (json_) return put(json_frame(f, layout_) + "\n");
+    std::string row = csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims);
+    if (layout_.controls) {
+      row.pop_back();
+      row += csv_controls(layout_, f.controls) + "\n";
+    }
+    return put(row);
   }
   bool finish() override {
     if (failed_) return false;
@@ -106,7 +166,7 @@ class StreamSink : public FrameSink {
   bool json_;
   std::string path_, error_;
   std::unique_ptr<AtomicFile> file_;
-  std::vector<std::string> cols_;
+  FrameLayout layout_;
   bool failed_ = false;
 };
 
@@ -118,17 +178,33 @@ void split_host_port(const std::string& rest, const std::string& spec, std::stri
   *port = rest.substr(colon + 1);
 }
 
+// getaddrinfo for a datagram peer; an unresolvable host or a bad port is an error naming the spec.
+addrinfo* resolve_udp(const std::string& host, const std::string& port, const std::string& spec) {
+  char* end = nullptr;
+  const long p = std::strtol(port.c_str(), &end, 10);
+  if (*end || p < 1 || p > 65535) throw std::invalid_argument("--sink " + spec + ": port must be 1-65535, got '" + port + "'");
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_DGRAM;
+  addrinfo* res = nullptr;
+  if (getaddrinfo(host.c_str(), port.c_str(), &hints, &res) != 0 || !res)
+    throw std::runtime_error("--sink " + spec + ": cannot resolve " + host);
+  return res;
+}
+
+// The numeric host of a resolved address (liblo then never resolves again on the sink thread).
+std::string numeric_host(const addrinfo* a) {
+  char buf[NI_MAXHOST];
+  if (getnameinfo(a->ai_addr, a->ai_addrlen, buf, sizeof buf, nullptr, 0, NI_NUMERICHOST) != 0) return "";
+  return buf;
+}
+
 class UdpJsonSink : public FrameSink {
  public:
   explicit UdpJsonSink(const std::string& spec) : spec_(spec) {
     std::string host, port;
     split_host_port(spec.substr(6), spec, &host, &port);
-    addrinfo hints{};
-    hints.ai_family = AF_UNSPEC;
-    hints.ai_socktype = SOCK_DGRAM;
-    addrinfo* res = nullptr;
-    if (getaddrinfo(host.c_str(), port.c_str(), &hints, &res) != 0 || !res)
-      throw std::runtime_error("--sink " + spec + ": cannot resolve " + host);
+    addrinfo* res = resolve_udp(host, port, spec);
     fd_ = socket(res->ai_family, res->ai_socktype, res->ai_protocol);
     if (fd_ < 0 || connect(fd_, res->ai_addr, res->ai_addrlen) != 0) {
       freeaddrinfo(res);
@@ -139,9 +215,9 @@ class UdpJsonSink : public FrameSink {
   ~UdpJsonSink() override {
     if (fd_ >= 0) ::close(fd_);
   }
-  void begin(const std::vector<std::string>& cols, int) override { cols_ = cols; }
+  void begin(const FrameLayout& layout) override { layout_ = layout; }
   bool write(const FaceFrame& f) override {
-    const std::string s = json_frame(f, cols_);
+    const std::string s = json_frame(f, layout_);
     // Unreachable peers (ICMP refused) are not fatal for a datagram feed: count and go on.
     if (send(fd_, s.data(), s.size(), MSG_DONTWAIT) < 0) ++n_send_errors_;
     return true;
@@ -155,25 +231,42 @@ class UdpJsonSink : public FrameSink {
  private:
   std::string spec_;
   int fd_ = -1;
-  std::vector<std::string> cols_;
+  FrameLayout layout_;
   uint64_t n_send_errors_ = 0;
 };
 
-// OSC: /speechface/frame ,hdddTfd b... -> index, pose time, capture time, emit time, speech,
-// aperture, then the PCs as floats (/speechface/pcs) and points (/speechface/points).
+// A liblo address for a resolved datagram peer; sends counted when they fail.
+class LoPeer {
+ public:
+  LoPeer(const std::string& host, const std::string& port, const std::string& spec) {
+    addrinfo* res = resolve_udp(host, port, spec);
+    const std::string numeric = numeric_host(res);
+    freeaddrinfo(res);
+    addr_ = lo_address_new(numeric.empty() ? host.c_str() : numeric.c_str(), port.c_str());
+    if (!addr_) throw std::runtime_error("--sink " + spec + ": cannot make an OSC address");
+  }
+  ~LoPeer() { lo_address_free(addr_); }
+  LoPeer(const LoPeer&) = delete;
+  LoPeer& operator=(const LoPeer&) = delete;
+  lo_address get() const { return addr_; }
+
+ private:
+  lo_address addr_ = nullptr;
+};
+
+// OSC: one bundle per frame: /speechface/frame ,hdddifff... (index, pose time, capture time, emit
+// time, speech, aperture, then the PCs and points as floats) and, with controls,
+// /speechface/controls ,sfsf... (name, value per blendshape then viseme).
 class OscSink : public FrameSink {
  public:
   explicit OscSink(const std::string& spec) : spec_(spec) {
     std::string host, port;
     split_host_port(spec.substr(6), spec, &host, &port);
-    addr_ = lo_address_new(host.c_str(), port.c_str());
-    if (!addr_) throw std::runtime_error("--sink " + spec + ": cannot make an OSC address");
+    peer_ = std::make_unique<LoPeer>(host, port, spec);
   }
-  ~OscSink() override {
-    if (addr_) lo_address_free(addr_);
-  }
-  void begin(const std::vector<std::string>&, int) override {}
+  void begin(const FrameLayout& layout) override { layout_ = layout; }
   bool write(const FaceFrame& f) override {
+    lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
     lo_message m = lo_message_new();
     lo_message_add_int64(m, f.index);
     lo_message_add_double(m, f.pose_time_s);
@@ -183,30 +276,90 @@ class OscSink : public FrameSink {
     lo_message_add_float(m, static_cast<float>(f.aperture_mm));
     for (int k = 0; k < f.n_pcs; ++k) lo_message_add_float(m, static_cast<float>(f.pcs[k]));
     for (int d = 0; d < f.n_dims; ++d) lo_message_add_float(m, static_cast<float>(f.points[d]));
-    if (lo_send_message(addr_, "/speechface/frame", m) < 0) ++n_send_errors_;
-    lo_message_free(m);
+    lo_bundle_add_message(b, "/speechface/frame", m);
+    if (layout_.controls && f.has_controls) {
+      lo_message c = lo_message_new();
+      for (const auto* ids : {&layout_.blendshapes, &layout_.visemes})
+        for (int id : *ids) {
+          lo_message_add_string(c, layout_.name(id).c_str());
+          lo_message_add_float(c, f.controls[id]);
+        }
+      lo_bundle_add_message(b, "/speechface/controls", c);
+    }
+    if (lo_send_bundle(peer_->get(), b) < 0) ++n_send_errors_;
+    lo_bundle_free_recursive(b);
     return true;
   }
   bool finish() override { return true; }
   std::string error() const override {
-    return n_send_errors_ ? std::to_string(n_send_errors_) + " OSC messages not delivered to " + spec_ : "";
+    return n_send_errors_ ? std::to_string(n_send_errors_) + " OSC bundles not delivered to " + spec_ : "";
   }
   std::string description() const override { return "osc to " + spec_.substr(6); }
 
  private:
   std::string spec_;
-  lo_address addr_ = nullptr;
+  std::unique_ptr<LoPeer> peer_;
+  FrameLayout layout_;
+  uint64_t n_send_errors_ = 0;
+};
+
+// VMC protocol (sh-akira/VirtualMotionCaptureProtocol): per frame one bundle of
+// /VMC/Ext/Blend/Val ,sf (name, value) for every control of the chosen name set, then
+// /VMC/Ext/Blend/Apply (no arguments). Sent through liblo at the frame rate.
+class VmcSink : public FrameSink {
+ public:
+  VmcSink(const std::string& spec, const std::string& names) : spec_(spec), set_(names) {
+    if (set_ != "vrm0" && set_ != "vrm1" && set_ != "arkit")
+      throw std::invalid_argument("--vmc-names must be vrm0, vrm1 or arkit, got '" + set_ + "'");
+    std::string rest = spec.substr(6), host, port;
+    if (rest.find(':') == std::string::npos) rest += ":" + std::to_string(kVmcDefaultPort);
+    split_host_port(rest, spec, &host, &port);
+    peer_ = std::make_unique<LoPeer>(host, port, spec);
+    target_ = host + ":" + port;
+  }
+  void begin(const FrameLayout& layout) override {
+    if (!layout.controls) throw std::invalid_argument("--sink " + spec_ + ": the VMC sink sends controls; drop --no-controls");
+    ids_ = set_ == "arkit" ? layout.blendshapes : layout.visemes;
+    names_.clear();
+    for (int id : ids_) names_.push_back(layout.name(id, set_));
+  }
+  bool write(const FaceFrame& f) override {
+    if (!f.has_controls) return true;
+    lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
+    for (size_t i = 0; i < ids_.size(); ++i) {
+      lo_message m = lo_message_new();
+      lo_message_add_string(m, names_[i].c_str());
+      lo_message_add_float(m, f.controls[ids_[i]]);
+      lo_bundle_add_message(b, "/VMC/Ext/Blend/Val", m);
+    }
+    lo_bundle_add_message(b, "/VMC/Ext/Blend/Apply", lo_message_new());
+    if (lo_send_bundle(peer_->get(), b) < 0) ++n_send_errors_;
+    lo_bundle_free_recursive(b);
+    return true;
+  }
+  bool finish() override { return true; }
+  std::string error() const override {
+    return n_send_errors_ ? std::to_string(n_send_errors_) + " VMC bundles not delivered to " + target_ : "";
+  }
+  std::string description() const override { return "vmc (" + set_ + " names) to " + target_; }
+
+ private:
+  std::string spec_, set_, target_;
+  std::unique_ptr<LoPeer> peer_;
+  std::vector<int> ids_;
+  std::vector<std::string> names_;
   uint64_t n_send_errors_ = 0;
 };
 
 }  // namespace
 
-std::unique_ptr<FrameSink> make_sink(const std::string& spec, const std::string& out_path) {
+std::unique_ptr<FrameSink> make_sink(const std::string& spec, const std::string& out_path, const SinkOptions& options) {
   if (spec == "csv") return std::make_unique<StreamSink>(false, out_path);
   if (spec == "jsonl") return std::make_unique<StreamSink>(true, out_path);
   if (spec.rfind("udp://", 0) == 0) return std::make_unique<UdpJsonSink>(spec);
   if (spec.rfind("osc://", 0) == 0) return std::make_unique<OscSink>(spec);
-  throw std::invalid_argument("--sink must be csv, jsonl, udp://host:port or osc://host:port, got '" + spec + "'");
+  if (spec.rfind("vmc://", 0) == 0) return std::make_unique<VmcSink>(spec, options.vmc_names);
+  throw std::invalid_argument("--sink must be csv, jsonl, udp://host:port, osc://host:port or vmc://host[:port], got '" + spec + "'");
 }
 
 }  // namespace speechface::io

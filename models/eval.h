@@ -25,6 +25,7 @@ double pearson(const double* x, const double* y, int64_t n, int64_t stride_x, in
 struct UtteranceScore {
   std::string utt;
   double whole = 0, lower = 0, upper = 0, aperture = 0;  // r (NaN when undefined)
+  double jaw_open = 0, viseme_aa = 0;  // r of the jawOpen / aa controls with the true aperture
   int64_t n_speech_frames = 0;
 };
 

@@ -8,10 +8,10 @@ set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the s
 
 add_executable(unit_tests
   unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
-  unit/test_trajectory.cpp unit/test_trainer.cpp)
+  unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
 target_link_libraries(unit_tests PRIVATE sf_engine ${SPTK_LIBRARY} GTest::gtest_main m)
-target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
+target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
 pkg_check_modules(LIBLO_T REQUIRED IMPORTED_TARGET liblo)
@@ -24,8 +24,9 @@ add_executable(queue_tests unit/test_queue.cpp)
 target_link_libraries(queue_tests PRIVATE sf_io GTest::gtest_main)
 gtest_discover_tests(queue_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
-add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp)
-target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main)
+add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp
+  functional/test_vmc.cpp)
+target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main PkgConfig::LIBLO_T)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(functional_tests speechface)

@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -46,9 +47,10 @@ std::string ms(double s) {
 class TeeSink final : public io::FrameSink {
  public:
   TeeSink(io::FrameSink* inner, int c_ul, int c_ll) : inner_(inner), c_ul_(c_ul), c_ll_(c_ll) {}
-  void begin(const std::vector<std::string>& cols, int n_pcs) override { inner_->begin(cols, n_pcs); }
+  void begin(const io::FrameLayout& layout) override { inner_->begin(layout); }
   bool write(const io::FaceFrame& f) override {
     t.push_back(f.pose_time_s);
+    if (f.has_controls) controls.emplace_back(f.controls, f.controls + models::kNumControls);
     aperture.push_back(f.aperture_mm);
     if (c_ul_ >= 0) ul.push_back(f.points[c_ul_]);
     if (c_ll_ >= 0) ll.push_back(f.points[c_ll_]);
@@ -60,6 +62,7 @@ class TeeSink final : public io::FrameSink {
   std::string description() const override { return inner_->description(); }
   std::vector<double> t, aperture, ul, ll;
   std::vector<bool> speech;
+  std::vector<std::vector<float>> controls;
 
  private:
   io::FrameSink* inner_;
@@ -82,9 +85,11 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model, std::unique
                  io::FrameSink& sink) {
   install_signals();
   engine::LiveConfig lc = opt.live;
+  lc.controls = controls_config(opt.controls_config, opt.no_controls);
   lc.lossless = !opt.input.empty() && !opt.realtime;  // a file as fast as possible: nothing dropped
   if (!opt.record.empty() && lc.record_max_s <= 0) lc.record_max_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
   engine::LivePipeline pipe(model, lc);
+  if (!opt.quiet && lc.controls.enabled) std::cerr << "live: controls: " << models::describe_support(pipe.calibration()) << "\n";
   auto source = make_source(opt, pipe.input());
   const double compute_s = pipe.measure_compute_s();
   const double budget = source->buffer_latency_s() + pipe.half_window_s() + pipe.smoother_delay_s() + compute_s;
@@ -169,18 +174,27 @@ int run_live(const LiveOptions& opt) {
     }
     return 0;
   }
-  if (opt.model.empty()) throw std::runtime_error("live: --model is required");
-  const auto model = models::load_model(opt.model);
-  auto sink = io::make_sink(opt.sink, opt.out);
+  const std::string path = opt.model.empty() ? builtin_model_path() : opt.model;
+  const auto model = models::load_model(path);
+  if (opt.model.empty() && !opt.quiet) std::cerr << "live: built-in model " << path << "\n";
+  auto sink = io::make_sink(opt.sink, opt.out, opt.sink_options);
   return run_pipeline(opt, model, &source_for, *sink);
 }
 
-namespace {
 std::string builtin_model_path() {
   const char* env = std::getenv("SPEECHFACE_BUILTIN_MODEL");
   if (env) return env;
   return std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
 }
+
+models::ControlsConfig controls_config(const std::string& path, bool disabled) {
+  models::ControlsConfig c;
+  if (!path.empty()) c = models::parse_controls_config(io::read_text_file(path), path);
+  if (disabled) c.enabled = false;
+  return c;
+}
+
+namespace {
 
 const char* kDemoText =
     "Speech driven face synthesis. My mouth opens for the vowels and closes for the bilabials: "
@@ -230,7 +244,9 @@ int run_demo(const DemoOptions& d) {
   }
   opt.sink = d.sink;
   opt.out = d.out;
-  auto inner = io::make_sink(opt.sink, opt.out);
+  opt.controls_config = d.controls_config;
+  opt.sink_options = d.sink_options;
+  auto inner = io::make_sink(opt.sink, opt.out, opt.sink_options);
   auto col = [&](const std::string& name) {
     for (size_t i = 0; i < model.point_columns.size(); ++i)
       if (model.point_columns[i] == name) return static_cast<int>(i);
@@ -248,6 +264,29 @@ int run_demo(const DemoOptions& d) {
                         {"lip aperture UL - LL (mm)", "#c0392b", tee.aperture}},
                        tee.speech);
     std::cerr << "demo: wrote " << d.svg << "\n";
+  }
+  if (!d.controls_svg.empty() && tee.controls.size() == tee.t.size() && !tee.t.empty()) {
+    // Controls beside the aperture (scaled to [0, 1] over the run) on one axis.
+    double lo = 1e300, hi = -1e300;
+    for (double a : tee.aperture) if (std::isfinite(a)) lo = std::min(lo, a), hi = std::max(hi, a);
+    std::vector<double> ap01;
+    for (double a : tee.aperture) ap01.push_back(hi > lo ? (a - lo) / (hi - lo) : 0.0);
+    auto series = [&](int c) {
+      std::vector<double> y;
+      for (const auto& row : tee.controls) y.push_back(row[c]);
+      return y;
+    };
+    const auto slash = d.controls_svg.find_last_of('/');
+    if (slash != std::string::npos) ::mkdir(d.controls_svg.substr(0, slash).c_str(), 0755);
+    io::write_svg_plot(d.controls_svg, "speechface demo: avatar controls (0-1) beside the lip aperture (scaled to 0-1)", tee.t,
+                       {{"lip aperture (scaled)", "#bbbbbb", ap01},
+                        {"jawOpen", "#c0392b", series(models::kJawOpen)},
+                        {"mouthClose", "#2c3e50", series(models::kMouthClose)},
+                        {"mouthPucker", "#8e44ad", series(models::kMouthPucker)},
+                        {"mouthSmileLeft", "#27ae60", series(models::kMouthSmileLeft)},
+                        {"viseme aa", "#e67e22", series(models::kVisemeAa)}},
+                       tee.speech);
+    std::cerr << "demo: wrote " << d.controls_svg << "\n";
   }
   return rc;
 }

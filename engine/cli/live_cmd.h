@@ -3,11 +3,15 @@
 
 #include "engine/live.h"
 #include "io/capture.h"
+#include "io/sinks.h"
 
 namespace speechface::cli {
 
 struct LiveOptions {
   std::string model, backend = "portaudio", device, sink = "csv", out, input, record, svg;
+  std::string controls_config;  // JSON: per-control gain / smoothing / rename
+  bool no_controls = false;
+  io::SinkOptions sink_options;
   double duration_s = 0;     // 0 = until SIGINT / end of input
   double rate_hz = 0;        // device rate (0 = device default)
   int block_frames = 256;
@@ -18,9 +22,15 @@ struct LiveOptions {
 };
 
 int run_live(const LiveOptions& opt);
+// The built-in model: $SPEECHFACE_BUILTIN_MODEL, else the source tree's models/builtin/stem-pooled.sfm.
+std::string builtin_model_path();
+// --controls-config (may be empty) and --no-controls -> the controls settings.
+models::ControlsConfig controls_config(const std::string& path, bool disabled);
 
 struct DemoOptions {
-  std::string model, out, svg = "out/demo-lips.svg", text, sink = "csv";
+  std::string model, out, svg = "out/demo-lips.svg", controls_svg = "out/demo-controls.svg", text, sink = "csv";
+  std::string controls_config;
+  io::SinkOptions sink_options;
   bool mic = false;
   double duration_s = 0;
 };

@@ -80,7 +80,7 @@ int cmd_train(const std::vector<std::string>& manifests, const std::string& out,
 }
 
 int cmd_synth(const std::string& model_path, const std::string& audio, const std::string& labels_path,
-              SynthFlags& sfl, const std::string& out) {
+              SynthFlags& sfl, const std::string& out, const std::string& controls_out, const std::string& controls_cfg) {
   auto cfg = sfl.resolve();
   const auto model = sf::models::load_model(model_path);
   const auto features = sf::engine::analyze_audio_file(audio, model.analysis, note);
@@ -99,6 +99,25 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
   os << sf::io::csv_header(model.point_columns, r.n_pcs);
   for (int64_t t = 0; t < r.n_frames; ++t)
     os << sf::io::csv_row(t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
+  if (!controls_out.empty()) {  // offline controls, one row per 60 Hz frame (the live frames' bs_/vis_ columns)
+    const auto cc = sf::cli::controls_config(controls_cfg, false);
+    const auto cal = sf::models::calibrate_controls(model);
+    note("synth: controls: " + sf::models::describe_support(cal));
+    sf::io::FrameLayout layout;
+    layout.controls = true;
+    layout.rename = cc.rename;
+    for (int c = 0; c < sf::models::kNumControls; ++c)
+      if (cal.control_supported[c]) (sf::models::is_viseme(c) ? layout.visemes : layout.blendshapes).push_back(c);
+    const auto ctl = sf::models::compute_controls(cal, cc, model.analysis.frame_rate_hz, -45.0, r.points.data(), r.n_dims,
+                                                  features.energy_db.data(), r.n_frames);
+    sf::io::AtomicFile cf(controls_out);
+    cf.stream() << "time_s" << sf::io::csv_controls_header(layout) << "\n";
+    for (int64_t t = 0; t < r.n_frames; ++t)
+      cf.stream() << sf::io::format_number(t / model.analysis.frame_rate_hz, "%.6f")
+                  << sf::io::csv_controls(layout, &ctl[static_cast<size_t>(t) * sf::models::kNumControls]) << "\n";
+    cf.commit();
+    note("synth: wrote " + std::to_string(r.n_frames) + " control rows to " + controls_out);
+  }
   file.commit();
   note("synth: wrote " + std::to_string(r.n_frames) + " frames to " + out);
   return 0;
@@ -122,20 +141,23 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
     j["upper_column"] = rep.upper_column;
     for (const auto& s : rep.utterances)
       j["utterances"].push_back({{"utt", s.utt}, {"whole", num(s.whole)}, {"lower", num(s.lower)}, {"upper", num(s.upper)},
-                                 {"aperture", num(s.aperture)}, {"speech_frames", s.n_speech_frames}});
+                                 {"aperture", num(s.aperture)}, {"jaw_open", num(s.jaw_open)}, {"viseme_aa", num(s.viseme_aa)},
+                                 {"speech_frames", s.n_speech_frames}});
     j["mean"] = {{"whole", num(rep.mean.whole)}, {"lower", num(rep.mean.lower)}, {"upper", num(rep.mean.upper)},
-                 {"aperture", num(rep.mean.aperture)}, {"utterances", rep.utterances.size()}};
+                 {"aperture", num(rep.mean.aperture)}, {"jaw_open", num(rep.mean.jaw_open)},
+                 {"viseme_aa", num(rep.mean.viseme_aa)}, {"utterances", rep.utterances.size()}};
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  std::printf("%-24s %8s %8s %8s %8s %7s\n", "utterance", "whole", "lower", "upper", "aperture", "frames");
+  std::printf("%-24s %8s %8s %8s %8s %8s %8s %7s\n", "utterance", "whole", "lower", "upper", "aperture", "jawOpen", "aa", "frames");
   for (const auto& s : rep.utterances)
-    std::printf("%-24s %8s %8s %8s %8s %7lld\n", s.utt.c_str(), fmt(s.whole, "%.3f").c_str(), fmt(s.lower, "%.3f").c_str(),
-                fmt(s.upper, "%.3f").c_str(), fmt(s.aperture, "%.3f").c_str(), static_cast<long long>(s.n_speech_frames));
-  std::printf("%-24s %8s %8s %8s %8s %7lld\n", "MEAN", fmt(rep.mean.whole, "%.3f").c_str(), fmt(rep.mean.lower, "%.3f").c_str(),
-              fmt(rep.mean.upper, "%.3f").c_str(), fmt(rep.mean.aperture, "%.3f").c_str(),
-              static_cast<long long>(rep.mean.n_speech_frames));
-  std::printf("(lower = %s, upper = %s, aperture = %s - %s; smoother %s, %s)\n", rep.lower_column.c_str(),
+    std::printf("%-24s %8s %8s %8s %8s %8s %8s %7lld\n", s.utt.c_str(), fmt(s.whole, "%.3f").c_str(), fmt(s.lower, "%.3f").c_str(),
+                fmt(s.upper, "%.3f").c_str(), fmt(s.aperture, "%.3f").c_str(), fmt(s.jaw_open, "%.3f").c_str(),
+                fmt(s.viseme_aa, "%.3f").c_str(), static_cast<long long>(s.n_speech_frames));
+  std::printf("%-24s %8s %8s %8s %8s %8s %8s %7lld\n", "MEAN", fmt(rep.mean.whole, "%.3f").c_str(), fmt(rep.mean.lower, "%.3f").c_str(),
+              fmt(rep.mean.upper, "%.3f").c_str(), fmt(rep.mean.aperture, "%.3f").c_str(), fmt(rep.mean.jaw_open, "%.3f").c_str(),
+              fmt(rep.mean.viseme_aa, "%.3f").c_str(), static_cast<long long>(rep.mean.n_speech_frames));
+  std::printf("(lower = %s, upper = %s, aperture = %s - %s, jawOpen/aa: controls vs true aperture; smoother %s, %s)\n", rep.lower_column.c_str(),
               rep.upper_column.c_str(), rep.upper_column.c_str(), rep.lower_column.c_str(), sfl.smoother.c_str(),
               text ? "text-assisted" : "text-free");
   return 0;
@@ -201,6 +223,9 @@ int main(int argc, char** argv) {
   synth->add_option("--audio", audio, "speech file (any rate/format libsndfile reads)")->required();
   synth->add_option("--labels", labels, "phone labels 'start_s end_s label' (text-assisted)");
   synth->add_option("--out", out, "CSV to write")->required();
+  std::string controls_out, synth_controls_cfg;
+  synth->add_option("--controls-out", controls_out, "also write the avatar controls (time_s, bs_<ARKit>, vis_<VRM1>) per frame to this CSV");
+  synth->add_option("--controls-config", synth_controls_cfg, "JSON: per-control gain, smoothing_ms, rename");
   sfl.add(synth);
 
   auto* eval = app.add_subcommand("eval", "the paper's Table 2 on a manifest");
@@ -228,12 +253,20 @@ int main(int argc, char** argv) {
 
   auto* live = app.add_subcommand("live", "the live engine: microphone (or file) -> 60 Hz face frames");
   sf::cli::LiveOptions lo;
-  live->add_option("--model", lo.model, "model file");
+  live->add_option("--model", lo.model, "model file (default: the built-in model)");
   live->add_option("--backend", lo.backend, "portaudio | rtaudio")->capture_default_str();
   live->add_option("--device", lo.device, "input device name (substring) or index; default input if empty");
   live->add_option("--rate", lo.rate_hz, "device rate in Hz (0 = device default)")->capture_default_str();
   live->add_option("--block", lo.block_frames, "device buffer in frames")->capture_default_str()->check(CLI::Range(16, 8192));
-  live->add_option("--sink", lo.sink, "csv | jsonl | udp://host:port | osc://host:port")->capture_default_str();
+  live->add_option("--sink", lo.sink, "csv | jsonl | udp://host:port | osc://host:port | vmc://host[:port] (VMC protocol, port 39539)")->capture_default_str();
+  live->add_option("--vmc-names", lo.sink_options.vmc_names, "vmc:// name set: vrm0 (A I U E O) | vrm1 (aa ih ou ee oh) | arkit (blendshapes)")
+      ->capture_default_str()->check(CLI::IsMember({"vrm0", "vrm1", "arkit"}));
+  live->add_option("--controls-config", lo.controls_config, "JSON: per-control gain, smoothing_ms, rename (docs in README)");
+  live->add_flag("--no-controls", lo.no_controls,
+                 "leave the avatar controls out (frames then carry points, PCs, aperture only). Controls: ARKit jawOpen "
+                 "mouthClose mouthFunnel mouthPucker mouthStretch/Smile/LowerDown/UpperUp Left/Right, visemes aa ih ou ee oh; "
+                 "width-based ones need LC/RC corner points, rounding needs protrusion (x) or corners; the measures a "
+                 "model supports are printed at start");
   live->add_option("--out", lo.out, "write the csv/jsonl frames to this file instead of stdout");
   live->add_option("--duration", lo.duration_s, "stop after this many seconds (a file: of its audio; 0 = until SIGINT / end of input)")->capture_default_str();
   live->add_option("--input", lo.input, "a speech file instead of a device");
@@ -255,7 +288,11 @@ int main(int argc, char** argv) {
   demo->add_flag("--mic", dopt.mic, "use the default microphone instead of built-in speech");
   demo->add_option("--model", dopt.model, "model file (default: the built-in model)");
   demo->add_option("--out", dopt.out, "frames to this file (default stdout)");
-  demo->add_option("--sink", dopt.sink, "csv | jsonl | udp://host:port | osc://host:port")->capture_default_str();
+  demo->add_option("--sink", dopt.sink, "csv | jsonl | udp://host:port | osc://host:port | vmc://host[:port]")->capture_default_str();
+  demo->add_option("--vmc-names", dopt.sink_options.vmc_names, "vmc:// name set: vrm0 | vrm1 | arkit")
+      ->capture_default_str()->check(CLI::IsMember({"vrm0", "vrm1", "arkit"}));
+  demo->add_option("--controls-config", dopt.controls_config, "JSON: per-control gain, smoothing_ms, rename");
+  demo->add_option("--controls-svg", dopt.controls_svg, "SVG plot of the controls beside the aperture")->capture_default_str();
   demo->add_option("--svg", dopt.svg, "SVG plot of the lip trajectories")->capture_default_str();
   demo->add_option("--text", dopt.text, "what the built-in voice says");
   demo->add_option("--duration", dopt.duration_s, "with --mic: seconds to listen")->capture_default_str();
@@ -277,7 +314,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*train) return cmd_train(manifests, out, af, tc);
-    if (*synth) return cmd_synth(model, audio, labels, sfl, out);
+    if (*synth) return cmd_synth(model, audio, labels, sfl, out, controls_out, synth_controls_cfg);
     if (*eval) return cmd_eval(model, manifests, efl, text, json, ec);
     if (*analyze) return cmd_analyze(audio, out, aaf);
     if (*sim) return cmd_similarity(model);

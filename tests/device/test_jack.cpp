@@ -14,15 +14,12 @@
 #include <sstream>
 #include <thread>
 
+#include "../functional/common.h"
 #include "io/files.h"
 
 using namespace speechface;
 
 namespace {
-std::string data_dir() {
-  const char* env = std::getenv("SPEECHFACE_DATA");
-  return env ? env : SPEECHFACE_DATA_DIR;
-}
 const std::string kModel = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
 
 pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
@@ -92,8 +89,8 @@ class Jack : public ::testing::Test {
     up_ = false;
   }
   void SetUp() override {
-    if (!up_) GTEST_SKIP() << "jackd (dummy backend) could not start; see " << ::testing::TempDir() << "/jackd.log";
-    if (!io::file_exists(data_dir() + "/stem-e2va/audio/CXYFNE10.wav")) GTEST_SKIP() << "no shared data at " << data_dir();
+    if (!up_) SKIP_OR_FAIL("jackd (dummy backend) could not start; see " << ::testing::TempDir() << "/jackd.log");
+    if (!io::file_exists(data_dir() + "/stem-e2va/audio/CXYFNE10.wav")) SKIP_OR_FAIL("no shared data at " << data_dir());
   }
 
   void capture_and_compare(const std::string& backend) {
@@ -136,12 +133,12 @@ class Jack : public ::testing::Test {
 
     // The live frames equal offline synthesis (causal triangle) of the same audio.
     const pid_t synth = spawn({SPEECHFACE_CLI, "synth", "--model", kModel, "--audio", rec, "--smoother", "causal-triangular",
-                               "--out", off_csv},
+                               "--out", off_csv, "--controls-out", off_csv + ".controls"},
                               dir + "/synth.log");
     ASSERT_EQ(wait_exit(synth, 60), 0) << slurp(dir + "/synth.log");
-    const std::string a = slurp(live_csv), b = slurp(off_csv);
+    const std::string a = slurp(live_csv), b = join_csv_columns(slurp(off_csv), slurp(off_csv + ".controls"));
     EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 300);
-    EXPECT_EQ(a, b) << backend << ": live and offline CSVs differ";
+    EXPECT_EQ(a, b) << backend << ": live and offline CSVs (points, PCs, controls) differ";
   }
 
   static inline std::string server_;

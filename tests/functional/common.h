@@ -1,6 +1,7 @@
 #pragma once
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -12,10 +13,36 @@ inline std::string data_dir() {
   return env ? env : SPEECHFACE_DATA_DIR;
 }
 
+// A part the test needs is missing: skipped on a developer's machine, a failure under CI=true
+// (CI must run every test; only skips listed by design, such as allocation counting under
+// sanitizers, are allowed there).
+#define SKIP_OR_FAIL(message)                                              \
+  do {                                                                     \
+    if (std::getenv("CI")) FAIL() << message << " (CI=true: required)";    \
+    else GTEST_SKIP() << message;                                          \
+  } while (0)
+
 #define REQUIRE_DATA(rel)                                                                       \
   if (!speechface::io::file_exists(data_dir() + "/" + (rel)))                                   \
-  GTEST_SKIP() << "shared data not found at " << data_dir() << "/" << (rel)                    \
-               << " (set SPEECHFACE_DATA to ../shared/data)"
+  SKIP_OR_FAIL("shared data not found at " << data_dir() << "/" << (rel)                       \
+               << " (set SPEECHFACE_DATA to ../shared/data)")
+
+// Line by line: a's line, then b's line without its first field (time_s), e.g. synth --out joined
+// with synth --controls-out = the live CSV.
+inline std::string join_csv_columns(const std::string& a, const std::string& b) {
+  std::string out;
+  size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    const size_t ie = a.find('\n', i), je = b.find('\n', j);
+    const std::string la = a.substr(i, ie - i), lb = b.substr(j, je - j);
+    const size_t comma = lb.find(',');
+    out += la + (comma == std::string::npos ? "" : lb.substr(comma)) + "\n";
+    if (ie == std::string::npos || je == std::string::npos) break;
+    i = ie + 1;
+    j = je + 1;
+  }
+  return out;
+}
 
 inline speechface::models::Model train_on(const std::vector<std::string>& manifests,
                                           speechface::models::TrainConfig tc = {}) {

@@ -217,20 +217,29 @@ std::string slurp(const std::string& p) {
 }  // namespace
 
 // The live pipeline from a file is the same computation as offline synthesis with the causal
-// triangle: byte-identical CSVs (as fast as possible and paced in real time).
+// triangle: byte-identical CSVs, the points and PCs (--no-controls: synth's own columns) and the
+// avatar controls (synth --controls-out).
 TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
-  const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("off.csv"), live = tmp("live.csv");
-  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off);
+  const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("off.csv"), ctl = tmp("off-controls.csv"),
+                    live = tmp("live.csv"), bare = tmp("live-bare.csv");
+  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off +
+               " --controls-out " + ctl);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("delay"), std::string::npos) << "the causal smoother states its delay: " << r.err;
-  r = run("live --model " + small_model() + " --input " + wav + " --out " + live);
+  r = run("live --model " + small_model() + " --input " + wav + " --out " + bare + " --no-controls");
   ASSERT_EQ(r.code, 0) << r.err;
-  const std::string a = slurp(off), b = slurp(live);
+  const std::string a = slurp(off), b = slurp(bare);
   EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 150);
-  EXPECT_EQ(a, b) << "live --input and synth --smoother causal-triangular differ";
+  EXPECT_EQ(a, b) << "live --input --no-controls and synth --smoother causal-triangular differ";
   EXPECT_NE(r.err.find("summary"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("frame queue 0 frames"), std::string::npos) << r.err;
+  r = run("live --model " + small_model() + " --input " + wav + " --out " + live);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string with = slurp(live), controls = slurp(ctl);
+  EXPECT_NE(with.substr(0, with.find('\n')).find(",bs_jawOpen,"), std::string::npos) << with.substr(0, 400);
+  EXPECT_NE(with.substr(0, with.find('\n')).find(",vis_aa,"), std::string::npos) << with.substr(0, 400);
+  EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
 }
 
 TEST(Cli, LiveJsonLinesCarryEveryField) {
@@ -245,7 +254,7 @@ TEST(Cli, LiveJsonLinesCarryEveryField) {
   while (std::getline(in, line)) {
     ++n;
     for (const char* key : {"\"frame\"", "\"pose_time_s\"", "\"capture_time_s\"", "\"emit_time_s\"", "\"speech\"",
-                            "\"pcs\"", "\"points\"", "\"aperture_mm\""})
+                            "\"pcs\"", "\"points\"", "\"aperture_mm\"", "\"blendshapes\":{\"jawOpen\"", "\"visemes\":{\"aa\""})
       ASSERT_NE(line.find(key), std::string::npos) << key << " missing in " << line;
   }
   EXPECT_NEAR(n, 60, 8) << "one second of 60 Hz frames";
@@ -263,9 +272,10 @@ TEST(Cli, LiveInputErrorsAreNamed) {
 
 // The README's main job: built-in model, espeak-ng speech, real-time pipeline, summary and plot.
 TEST(Cli, DemoRunsEndToEnd) {
-  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) GTEST_SKIP() << "espeak-ng not installed (scripts/setup.sh)";
-  const std::string svg = tmp("demo.svg"), out = tmp("demo.csv");
-  const auto r = run("demo --text 'hello world' --out " + out + " --svg " + svg);
+  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) SKIP_OR_FAIL("espeak-ng not installed (scripts/setup.sh)");
+  const std::string svg = tmp("demo.svg"), out = tmp("demo.csv"), csvg = tmp("demo-controls.svg");
+  const auto r = run("demo --text 'hello world' --out " + out + " --svg " + svg + " --controls-svg " + csvg);
+  EXPECT_NE(slurp(csvg).find("jawOpen"), std::string::npos) << "controls plot";
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("latency budget"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("capture-to-emit"), std::string::npos) << r.err;

@@ -24,6 +24,12 @@ TEST_P(PerSpeaker, TextFreeDevCorrelationAboveFloors) {
   EXPECT_GT(rep.mean.aperture, 0.5) << spk;
   EXPECT_GT(rep.mean.lower, 0.45) << spk;
   EXPECT_GT(rep.mean.upper, 0.3) << spk;
+  // The avatar controls keep the accuracy: jawOpen follows the true aperture as well as the
+  // synthesized aperture does (minus 0.02); the aa viseme follows it too.
+  EXPECT_GE(rep.mean.jaw_open, rep.mean.aperture - 0.02) << spk;
+  EXPECT_GT(rep.mean.viseme_aa, 0.45) << spk;
+  std::cerr << spk << ": aperture r " << rep.mean.aperture << ", jawOpen r " << rep.mean.jaw_open << ", aa r "
+            << rep.mean.viseme_aa << "\n";
   // Smoothing helps (FINDINGS: none loses about 0.09 aperture).
   const auto none = eval_on(m, "stem-e2va/" + spk + "-dev.tsv", dsp::SmootherKind::kNone);
   EXPECT_LT(none.mean.aperture, rep.mean.aperture) << spk;

@@ -98,7 +98,7 @@ std::vector<float> test_speech(double seconds) {
 class CountingSink final : public io::FrameSink {
  public:
   explicit CountingSink(double stall_s = 0) : stall_s_(stall_s) {}
-  void begin(const std::vector<std::string>&, int) override {}
+  void begin(const io::FrameLayout&) override {}
   bool write(const io::FaceFrame& f) override {
     if (stall_s_ > 0) std::this_thread::sleep_for(std::chrono::duration<double>(stall_s_));
     if (f.index != last_ + 1) ++gaps;
@@ -273,7 +273,7 @@ TEST(Live, BadSinkSpecsAreClearErrors) {
 namespace {
 class RecordingSink final : public io::FrameSink {
  public:
-  void begin(const std::vector<std::string>&, int) override {}
+  void begin(const io::FrameLayout&) override {}
   bool write(const io::FaceFrame& f) override {
     rows.push_back(io::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
     return true;

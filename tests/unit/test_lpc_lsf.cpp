@@ -1,4 +1,5 @@
 // LPC and LSF kernels against SPTK 3.9 (levdur, lpc2lsp) and closed forms.
+#include <cstdlib>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -113,7 +114,10 @@ TEST(Analyzer, RealFramesMatchSptkPipeline) {
   // Real speech frames: our analyzer's LPC (before lag window) against SPTK's lpc() on the same
   // pre-emphasised Hamming-windowed samples, then LSFs against lpc2lsp.
   const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE01.wav";
-  if (!io::file_exists(wav)) GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
+  if (!io::file_exists(wav)) {
+    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
+    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
+  }
   const auto x = io::read_audio(wav, 16000);
   dsp::AnalysisConfig cfg;
   cfg.lag_window_hz = 0.0;
