@@ -19,6 +19,14 @@ for S in CXY DPM JJW; do
   done
 done
 echo
+echo "### Avatar controls (per-speaker models, dev, text-free, triangular): r with the true lip aperture"
+echo "| speaker | synthesized aperture | jawOpen | viseme aa (VRM0 A) |"
+echo "|---|---|---|---|"
+for S in CXY DPM JJW; do
+  echo "| $S | $($SF eval --model "$OUT/$S.sfm" --manifest "$DATA/stem-e2va/$S-dev.tsv" --json 2>/dev/null | \
+    python3 -c "import json,sys; m=json.load(sys.stdin)['mean']; print(' | '.join('%.3f' % m[k] for k in ('aperture','jaw_open','viseme_aa')))") |"
+done
+echo
 echo "### Pooled model (three speakers' train sets, per-utterance mean pose removed)"
 echo "| speaker | smoother | LL | UL | AP | whole |"
 echo "|---|---|---|---|---|---|"
