@@ -1,9 +1,10 @@
 cmake_minimum_required(VERSION 3.20)
-project(speechface VERSION 0.1.0 LANGUAGES C CXX)
+project(speechface VERSION 0.2.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the core's objects also make the shared library
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
@@ -45,8 +46,28 @@ endfunction()
 
 add_subdirectory(dsp)
 add_subdirectory(models)
-add_subdirectory(io)
 add_subdirectory(engine)
+add_subdirectory(io)
+
+# The installable library: the core's objects (dsp, models, engine) as libspeechface.so (exporting
+# only the C API of include/speechface/speechface.h) and libspeechface.a.
+include(GNUInstallDirs)
+set(SPEECHFACE_CORE_OBJECTS $<TARGET_OBJECTS:sf_dsp> $<TARGET_OBJECTS:sf_models> $<TARGET_OBJECTS:sf_engine>)
+add_library(speechface_shared SHARED ${SPEECHFACE_CORE_OBJECTS})
+add_library(speechface_static STATIC ${SPEECHFACE_CORE_OBJECTS})
+foreach(t speechface_shared speechface_static)
+  set_target_properties(${t} PROPERTIES OUTPUT_NAME speechface)
+  target_include_directories(${t} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+endforeach()
+pkg_check_modules(SPEEXDSP_LIB REQUIRED IMPORTED_TARGET speexdsp)
+set_target_properties(speechface_shared PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+  LINK_FLAGS "-Wl,--version-script=${PROJECT_SOURCE_DIR}/engine/speechface.map -Wl,--exclude-libs,ALL"
+  LINK_DEPENDS ${PROJECT_SOURCE_DIR}/engine/speechface.map)
+target_link_libraries(speechface_shared PRIVATE PkgConfig::SPEEXDSP_LIB ZLIB::ZLIB Threads::Threads)
+target_link_libraries(speechface_static INTERFACE $<BUILD_INTERFACE:PkgConfig::SPEEXDSP_LIB> ZLIB::ZLIB Threads::Threads
+  $<INSTALL_INTERFACE:speexdsp>)
+add_library(speechface::speechface ALIAS speechface_shared)
 
 if(SPEECHFACE_TESTS)
   enable_testing()
@@ -58,3 +79,46 @@ endif()
 if(SPEECHFACE_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# cmake --install build --prefix P: bin/speechface, the library (shared + static), the headers,
+# share/speechface/ (built-in model, web viewer), a CMake package (find_package(speechface CONFIG),
+# target speechface::speechface) and a pkg-config file. Relocatable: nothing records the prefix.
+install(TARGETS speechface RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS speechface_shared speechface_static EXPORT speechfaceTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES include/speechface/speechface.h include/speechface/speechface.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/speechface)
+install(FILES models/builtin/stem-pooled.sfm models/builtin/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/models)
+install(EXPORT speechfaceTargets NAMESPACE speechface:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
+include(CMakePackageConfigHelpers)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake.in [=[
+@PACKAGE_INIT@
+include(CMakeFindDependencyMacro)
+find_dependency(ZLIB)
+find_dependency(Threads)
+include("${CMAKE_CURRENT_LIST_DIR}/speechfaceTargets.cmake")
+if(NOT TARGET speechface::speechface)
+  add_library(speechface::speechface INTERFACE IMPORTED)
+  set_target_properties(speechface::speechface PROPERTIES INTERFACE_LINK_LIBRARIES speechface::speechface_shared)
+endif()
+]=])
+configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc.in [=[
+prefix=${pcfiledir}/../..
+exec_prefix=${prefix}
+libdir=${prefix}/@CMAKE_INSTALL_LIBDIR@
+includedir=${prefix}/@CMAKE_INSTALL_INCLUDEDIR@
+
+Name: speechface
+Description: speech-driven 60 Hz face frames (points, ARKit blendshapes, VRM visemes)
+Version: @PROJECT_VERSION@
+Libs: -L${libdir} -lspeechface
+Libs.private: -lspeexdsp -lz -lpthread -lstdc++ -lm
+Cflags: -I${includedir}
+]=])
+configure_file(${CMAKE_CURRENT_BINARY_DIR}/speechface.pc.in ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

@@ -3,17 +3,17 @@ find_package(benchmark REQUIRED)
 set(SPEECHFACE_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the shared real recordings")
 
 add_executable(bench_kernels bench_kernels.cpp)
-target_link_libraries(bench_kernels PRIVATE sf_engine benchmark::benchmark)
+target_link_libraries(bench_kernels PRIVATE sf_io sf_engine benchmark::benchmark)
 target_compile_definitions(bench_kernels PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}")
 speechface_warnings(bench_kernels)
 
 add_executable(bench_live bench_live.cpp)
-target_link_libraries(bench_live PRIVATE sf_engine)
+target_link_libraries(bench_live PRIVATE sf_io sf_engine)
 target_compile_definitions(bench_live PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}"
   SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 speechface_warnings(bench_live)
 
 add_executable(bench_offline bench_offline.cpp)
-target_link_libraries(bench_offline PRIVATE sf_engine)
+target_link_libraries(bench_offline PRIVATE sf_io sf_engine)
 target_compile_definitions(bench_offline PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}")
 speechface_warnings(bench_offline)

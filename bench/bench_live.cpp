@@ -31,10 +31,10 @@
 using namespace speechface;
 
 namespace {
-class NullSink final : public io::FrameSink {
+class NullSink final : public engine::FrameSink {
  public:
-  void begin(const io::FrameLayout&) override {}
-  bool write(const io::FaceFrame&) override { return true; }
+  void begin(const engine::FrameLayout&) override {}
+  bool write(const engine::FaceFrame&) override { return true; }
   bool finish() override { return true; }
   std::string error() const override { return ""; }
   std::string description() const override { return "null"; }
@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
     if (pos + kBlock > speech.size()) pos = 0;
     for (int g = 0; g < n_phases; ++g) {
       std::this_thread::sleep_until(t0 + std::chrono::duration<double>((tick + 1 + static_cast<double>(g) / n_phases) * kBlockS));
-      const double now = io::steady_now_s();
+      const double now = engine::steady_now_s();
       for (size_t s = static_cast<size_t>(g); s < pipes.size(); s += static_cast<size_t>(n_phases))
         pipes[s]->input().push(speech.data() + pos, kBlock, 1, now);
     }

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/corpus.h"
+#include "io/corpus.h"
 
 using namespace speechface;
 
@@ -40,10 +40,10 @@ Loaded load(const std::vector<std::string>& manifests) {
   Loaded l;
   std::vector<std::string> paths;
   for (const auto& m : manifests) paths.push_back(data_dir() + "/stem-e2va/" + m);
-  l.rows = engine::read_manifests(paths);
-  l.cols = engine::common_columns(l.rows);
-  engine::CorpusConfig cc;
-  for (const auto& r : l.rows) l.utts.push_back(engine::load_utterance(r, l.cols, cc));
+  l.rows = io::read_manifests(paths);
+  l.cols = io::common_columns(l.rows);
+  io::CorpusConfig cc;
+  for (const auto& r : l.rows) l.utts.push_back(io::load_utterance(r, l.cols, cc));
   return l;
 }
 models::Model train(const Loaded& l) { return models::train(l.utts, l.cols, dsp::AnalysisConfig{}, models::TrainConfig{}); }
@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   if (mode == "throughput") {
     for (const char* spk : kSpeakers) {
       const auto model = train(load({std::string(spk) + "-train.tsv"}));
-      const auto dev = engine::read_manifests({data_dir() + "/stem-e2va/" + spk + "-dev.tsv"});
+      const auto dev = io::read_manifests({data_dir() + "/stem-e2va/" + spk + "-dev.tsv"});
       std::vector<std::vector<float>> audio;
       double audio_s = 0;
       for (const auto& r : dev) {
@@ -134,18 +134,18 @@ int main(int argc, char** argv) {
     std::vector<std::vector<io::ManifestRow>> devs;
     for (const char* spk : kSpeakers) {
       models.push_back(train(load({std::string(spk) + "-train.tsv"})));
-      devs.push_back(engine::read_manifests({data_dir() + "/stem-e2va/" + spk + "-dev.tsv"}));
+      devs.push_back(io::read_manifests({data_dir() + "/stem-e2va/" + spk + "-dev.tsv"}));
     }
     for (const auto& s : settings) {
       double ll = 0, ap = 0, ul = 0;
       int delay = 0;
       for (size_t i = 0; i < models.size(); ++i) {
-        engine::EvalConfig ec;
+        io::EvalConfig ec;
         ec.synth.smoother = s.kind;
         ec.synth.triangle_ms = s.ms;
         ec.synth.spline_knot_ms = s.ms;
         ec.synth.weighter.max_candidates = s.candidates;
-        const auto rep = engine::evaluate(models[i], devs[i], ec);
+        const auto rep = io::evaluate(models[i], devs[i], ec);
         ll += rep.mean.lower / 3;
         ul += rep.mean.upper / 3;
         ap += rep.mean.aperture / 3;

@@ -1,5 +1,10 @@
-# engine: corpus glue, evaluation, (live pipeline). Depends on io, models, dsp.
-add_library(sf_engine corpus.cpp live.cpp)
-target_link_libraries(sf_engine PUBLIC sf_io sf_models sf_dsp)
+# engine: the core's live side: frame type, lock-free queues, clock, stream resampler (speexdsp),
+# LivePipeline / LivePool / LiveSession, Source / FrameSink interfaces, the C API. Depends on
+# models and dsp only: no device, file or network library.
+pkg_check_modules(SPEEXDSP REQUIRED IMPORTED_TARGET speexdsp)
+add_library(sf_engine queue.cpp resampler.cpp frame.cpp live.cpp session.cpp capi.cpp)
+target_include_directories(sf_engine PUBLIC ${PROJECT_SOURCE_DIR}/include)
+set_source_files_properties(capi.cpp PROPERTIES COMPILE_DEFINITIONS "SPEECHFACE_VERSION=\"${PROJECT_VERSION}\"")
+target_link_libraries(sf_engine PUBLIC sf_models sf_dsp Threads::Threads PRIVATE PkgConfig::SPEEXDSP)
 speechface_warnings(sf_engine)
 add_subdirectory(cli)

@@ -18,10 +18,9 @@ constexpr double kMaxIdleSleepS = 0.02;     // bounds how late end of input is n
 constexpr double kArrivalMarginPeriods = 0.25;  // wake this much of a callback period early (jitter),
 constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
 
-template <typename Count>
-LatencyStats summarise(const std::vector<Count>& hist, double max_ms) {
+LatencyStats summarise(const std::vector<uint64_t>& hist, double max_ms) {
   LatencyStats l;
-  for (Count c : hist) l.n += c;
+  for (uint64_t c : hist) l.n += c;
   if (!l.n) return l;
   auto pct = [&](double q) {
     const uint64_t target = static_cast<uint64_t>(std::ceil(q * l.n));
@@ -38,9 +37,20 @@ LatencyStats summarise(const std::vector<Count>& hist, double max_ms) {
   return l;
 }
 
+std::vector<uint64_t> snapshot(const std::atomic<uint32_t>* hist) {
+  std::vector<uint64_t> h(kLatencyBins + 1);
+  for (size_t i = 0; i <= kLatencyBins; ++i) h[i] = hist[i].load(std::memory_order_relaxed);
+  return h;
+}
+
+void record(std::atomic<uint32_t>* hist, std::atomic<double>& max_ms, double ms) {
+  if (ms > max_ms.load(std::memory_order_relaxed)) max_ms.store(ms, std::memory_order_relaxed);
+  hist[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))].fetch_add(1, std::memory_order_relaxed);
+}
+
 // Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
 void idle_until(double wake_s) {
-  const double wait_s = wake_s - io::steady_now_s();
+  const double wait_s = wake_s - steady_now_s();
   if (wait_s > kIdleSleepS)
     std::this_thread::sleep_for(std::chrono::duration<double>(std::min(wait_s, kMaxIdleSleepS)));
   else
@@ -50,11 +60,11 @@ void idle_until(double wake_s) {
 
 LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
     : model_(model), config_(config), ac_(model.analysis), frames_(config.frame_queue_frames, 1, 0) {
-  if (model.pca.n_components > io::kMaxFramePcs || model.pca.n_dims > io::kMaxFrameDims)
+  if (model.pca.n_components > kMaxFramePcs || model.pca.n_dims > kMaxFrameDims)
     throw std::runtime_error("model has " + std::to_string(model.pca.n_components) + " PCs and " +
                              std::to_string(model.pca.n_dims) + " point coordinates; the live engine takes at most " +
-                             std::to_string(io::kMaxFramePcs) + " and " + std::to_string(io::kMaxFrameDims));
-  input_ = std::make_unique<io::BlockQueue>(config.audio_queue_blocks);
+                             std::to_string(kMaxFramePcs) + " and " + std::to_string(kMaxFrameDims));
+  input_ = std::make_unique<BlockQueue>(config.audio_queue_blocks);
   frame_token_ = std::make_unique<moodycamel::ProducerToken>(frames_);
   analyzer_.prepare(ac_);
   weighter_.prepare(model.codebook, config.weighter);
@@ -68,20 +78,16 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   energy_ring_.assign(static_cast<size_t>(2 * smoother_.delay() + 2), -120.0);
   clock_time_.assign(kClockEntries, 0.0);
   clock_sample_.assign(kClockEntries, -1);
-  latency_hist_.assign(kLatencyBins + 1, 0);
-  newest_hist_.assign(kLatencyBins + 1, 0);
-  service_hist_.assign(kLatencyBins + 1, 0);
+  for (auto* h : {&latency_hist_, &newest_hist_, &service_hist_}) {
+    h->reset(new std::atomic<uint32_t>[kLatencyBins + 1]);
+    for (size_t i = 0; i <= kLatencyBins; ++i) (*h)[i].store(0, std::memory_order_relaxed);
+  }
   const auto calibration = config.calibration ? *config.calibration
                                                : models::calibrate_controls(model, config.lower_lip, config.upper_lip);
   mapper_.prepare(calibration, config.controls, ac_.frame_rate_hz, config.speech_threshold_db);
   c_ll_ = calibration.points.ll_v;
   c_ul_ = calibration.points.ul_v;
-  layout_.point_columns = model.point_columns;
-  layout_.n_pcs = model.pca.n_components;
-  layout_.controls = config.controls.enabled;
-  for (int c = 0; c < models::kNumControls; ++c)
-    if (calibration.control_supported[c]) (models::is_viseme(c) ? layout_.visemes : layout_.blendshapes).push_back(c);
-  layout_.rename = config.controls.rename;
+  layout_ = make_frame_layout(model.point_columns, model.pca.n_components, calibration, config.controls);
   if (config.record_max_s > 0) record_.reserve(static_cast<size_t>(config.record_max_s * ac_.sample_rate_hz));
   frame_.n_pcs = model.pca.n_components;
   frame_.n_dims = model.pca.n_dims;
@@ -104,21 +110,21 @@ double LivePipeline::measure_compute_s() {
   }
   double best = std::numeric_limits<double>::infinity();
   for (int i = 0; i < 5; ++i) {
-    const double t0 = io::steady_now_s();
+    const double t0 = steady_now_s();
     double e;
     analyzer_.analyze(noise.data(), lsf_.data(), &e);
     weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());
-    best = std::min(best, io::steady_now_s() - t0);
+    best = std::min(best, steady_now_s() - t0);
   }
   return best;
 }
 
-void LivePipeline::start(double source_rate_hz, io::FrameSink* sink) {
+void LivePipeline::start(double source_rate_hz, FrameSink* sink) {
   if (!(source_rate_hz > 0)) throw std::invalid_argument("live: source rate must be positive");
   source_rate_hz_ = source_rate_hz;
   ratio_ = ac_.sample_rate_hz / source_rate_hz;
   if (source_rate_hz != ac_.sample_rate_hz)
-    resampler_ = std::make_unique<io::StreamResampler>(source_rate_hz, ac_.sample_rate_hz, io::kMaxBlockFrames);
+    resampler_ = std::make_unique<StreamResampler>(source_rate_hz, ac_.sample_rate_hz, kMaxBlockFrames);
   sink_ = sink;
   sink_->begin(layout_);
   started_ = true;
@@ -135,7 +141,10 @@ void LivePipeline::finish() {
     while (!done()) service();
 }
 
-void LivePipeline::stop() { finish(); }
+void LivePipeline::stop() {
+  stop_requested_ = true;
+  finish();
+}
 
 double LivePipeline::capture_time_of(int64_t sample) const {
   const size_t last = (clock_pos_ + kClockEntries - 1) % kClockEntries;
@@ -148,6 +157,7 @@ void LivePipeline::append_samples(const float* x, size_t n, double capture_time_
   if (config_.record_max_s > 0)
     for (size_t i = 0; i < n && record_.size() < record_.capacity(); ++i) record_.push_back(x[i]);
   n_samples_ += static_cast<int64_t>(n);
+  samples_published_.store(n_samples_, std::memory_order_relaxed);
   clock_time_[clock_pos_] = capture_time_s;
   clock_sample_[clock_pos_] = clock_sample;
   clock_pos_ = (clock_pos_ + 1) % kClockEntries;
@@ -179,8 +189,8 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
 
 // Real-time: fixed buffers only.
 void LivePipeline::analyse_frame(int64_t m) {
-  const io::RtSection rt;
-  const double t0 = io::steady_now_s();
+  const RtSection rt;
+  const double t0 = steady_now_s();
   const int n_win = ac_.window_samples();
   const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
   for (int i = 0; i <= n_win; ++i) {
@@ -194,7 +204,7 @@ void LivePipeline::analyse_frame(int64_t m) {
   frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
   frame_.ready_time_s = clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries];
   if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
-  const double dt = io::steady_now_s() - t0;
+  const double dt = steady_now_s() - t0;
   if (dt > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(dt, std::memory_order_relaxed);
   compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + dt, std::memory_order_relaxed);
   frames_analysed_.fetch_add(1, std::memory_order_relaxed);
@@ -214,7 +224,7 @@ void LivePipeline::analyse_ready_frames(bool final) {
   }
 }
 
-void LivePipeline::handle_block(const io::AudioBlock& b) {
+void LivePipeline::handle_block(const AudioBlock& b) {
   if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
     if (last_clock_frame_ >= 0) {
       callback_frames_ = b.clock_frame - last_clock_frame_;
@@ -260,6 +270,11 @@ double LivePipeline::input_expected_s() const {
 
 bool LivePipeline::analysis_step() {
   if (analysis_done_.load(std::memory_order_relaxed)) return false;
+  if (stop_requested_.load(std::memory_order_relaxed)) {  // stop now: what is queued is not analysed
+    while (input_->pop(block_)) blocks_discarded_.fetch_add(1, std::memory_order_relaxed);
+    finish_analysis();
+    return true;
+  }
   bool got = false;
   while (input_->pop(block_)) {
     got = true;
@@ -283,14 +298,14 @@ void LivePipeline::analysis_loop() {
   }
 }
 
-void LivePipeline::deliver(io::FaceFrame& f) {
-  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = io::steady_now_s();
-  const bool late = !config_.lossless && drain_started_s_ >= 0 && io::steady_now_s() - drain_started_s_ > config_.sink_drain_timeout_s;
+void LivePipeline::deliver(FaceFrame& f) {
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = steady_now_s();
+  const bool late = !config_.lossless && drain_started_s_ >= 0 && steady_now_s() - drain_started_s_ > config_.sink_drain_timeout_s;
   if (sink_write_failed_ || late) {
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
     return;
   }
-  f.emit_time_s = io::steady_now_s();
+  f.emit_time_s = steady_now_s();
   if (!sink_->write(f)) {
     sink_write_failed_ = true;
     sink_error_ = sink_->error();
@@ -300,21 +315,15 @@ void LivePipeline::deliver(io::FaceFrame& f) {
   }
   frames_emitted_.fetch_add(1, std::memory_order_relaxed);
   if (f.capture_time_s > 0) {
-    const double ms = 1000.0 * (f.emit_time_s - f.capture_time_s);
-    newest_max_ms_ = std::max(newest_max_ms_, ms);
-    newest_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))]++;
-    const double service_ms = 1000.0 * (f.emit_time_s - f.ready_time_s);
-    service_max_ms_ = std::max(service_max_ms_, service_ms);
-    service_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, service_ms) / kLatencyBinMs))]++;
-    const double pose_ms = 1000.0 * (f.emit_time_s - f.pose_capture_time_s);
-    latency_max_ms_ = std::max(latency_max_ms_, pose_ms);
-    latency_hist_[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, pose_ms) / kLatencyBinMs))]++;
+    record(newest_hist_.get(), newest_max_ms_, 1000.0 * (f.emit_time_s - f.capture_time_s));
+    record(service_hist_.get(), service_max_ms_, 1000.0 * (f.emit_time_s - f.ready_time_s));
+    record(latency_hist_.get(), latency_max_ms_, 1000.0 * (f.emit_time_s - f.pose_capture_time_s));
   }
 }
 
 bool LivePipeline::sink_step() {
   if (sink_done_.load(std::memory_order_relaxed)) return false;
-  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = io::steady_now_s();
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = steady_now_s();
   bool got = false;
   while (frames_.try_dequeue(sink_frame_)) {
     got = true;
@@ -358,16 +367,17 @@ LiveStats LivePipeline::stats() const {
   s.frames_dropped = frames_dropped_.load();
   s.audio_blocks_dropped = input_->n_dropped_blocks.load();
   s.xruns = input_->n_xruns.load();
-  s.samples_in = n_samples_;
+  s.audio_blocks_discarded = blocks_discarded_.load();
+  s.samples_in = samples_published_.load(std::memory_order_relaxed);
   s.frames_analysed = frames_analysed_.load();
   s.analysis_wakeups = analysis_wakeups_.load();
   s.sink_wakeups = sink_wakeups_.load();
   s.compute_max_ms = 1000.0 * compute_max_s_.load();
   s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / s.frames_analysed : 0.0;
-  s.latency = summarise(latency_hist_, latency_max_ms_);
-  s.newest_latency = summarise(newest_hist_, newest_max_ms_);
-  s.service_latency = summarise(service_hist_, service_max_ms_);
-  s.sink_error = sink_done_ ? sink_error_ : "";
+  s.latency = summarise(snapshot(latency_hist_.get()), latency_max_ms_.load());
+  s.newest_latency = summarise(snapshot(newest_hist_.get()), newest_max_ms_.load());
+  s.service_latency = summarise(snapshot(service_hist_.get()), service_max_ms_.load());
+  s.sink_error = sink_done_.load() ? sink_error_ : "";
   return s;
 }
 
@@ -375,8 +385,8 @@ LatencyStats LivePipeline::merged_service_latency(const std::vector<const LivePi
   std::vector<uint64_t> hist(kLatencyBins + 1, 0);
   double max_ms = 0;
   for (const auto* p : pipes) {
-    for (size_t i = 0; i < hist.size(); ++i) hist[i] += p->service_hist_[i];
-    max_ms = std::max(max_ms, p->service_max_ms_);
+    for (size_t i = 0; i < hist.size(); ++i) hist[i] += p->service_hist_[i].load(std::memory_order_relaxed);
+    max_ms = std::max(max_ms, p->service_max_ms_.load());
   }
   return summarise(hist, max_ms);
 }

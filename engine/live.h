@@ -4,7 +4,7 @@
 //     resample to 16 kHz (if needed) -> re-block to 60 Hz hops with the window's look-ahead ->
 //     dsp::LsfAnalyzer -> models::Weighter over all 5L codewords (text-free, Eq. 5-8) ->
 //     dsp::CausalTriangular -> Pca::reconstruct
-//   --frame queue (lock-free)--> sink thread -> io::FrameSink
+//   --frame queue (lock-free)--> sink thread -> FrameSink
 //
 // The analysis thread uses the same functions as offline `synth --smoother causal-triangular`, so a
 // file run equals offline synthesis exactly. Per-frame work is real-time safe (buffers sized in
@@ -25,9 +25,9 @@
 
 #include "dsp/analysis.h"
 #include "dsp/smoother.h"
-#include "io/audio_block.h"
-#include "io/resampler.h"
-#include "io/sinks.h"
+#include "frame.h"
+#include "queue.h"
+#include "resampler.h"
 #include "models/controls.h"
 #include "models/model.h"
 #include "models/weighter.h"
@@ -62,11 +62,14 @@ struct LatencyStats {
   double p50_ms = 0, p99_ms = 0, max_ms = 0;
 };
 
+// Counters are atomics: stats() may be read from any thread while the stream runs (each field is
+// current, the set is not one instant); after finish() it is final.
 struct LiveStats {
   uint64_t frames_emitted = 0;       // frames the sink took
   uint64_t audio_blocks_dropped = 0; // audio queue full (analysis too slow)
   uint64_t frames_dropped = 0;       // frame queue full (sink too slow)
   uint64_t xruns = 0;                // device overflow flags
+  uint64_t audio_blocks_discarded = 0;  // queued but not analysed because stop() was called
   int64_t samples_in = 0;            // 16 kHz samples analysed
   uint64_t frames_analysed = 0;
   uint64_t analysis_wakeups = 0, sink_wakeups = 0;  // idle sleeps ended (own threads only)
@@ -77,17 +80,21 @@ struct LiveStats {
   std::string sink_error;
 };
 
+// Lifetimes: the model must outlive the pipeline (its codebook is read in place); the sink given to
+// start() must outlive finish()/stop() (or the pipeline). Threads: one producer pushes into
+// input() (the audio callback); stats() from any thread; everything else from the owner's thread.
 class LivePipeline {
  public:
   LivePipeline(const models::Model& model, const LiveConfig& config);
   ~LivePipeline();
-  io::BlockQueue& input() { return *input_; }
+  BlockQueue& input() { return *input_; }
 
   // Starts analysis and sink threads; source_rate_hz = the rate of the blocks pushed into input().
-  void start(double source_rate_hz, io::FrameSink* sink);
+  void start(double source_rate_hz, FrameSink* sink);
   // End of input: analyse what remains (zero padding as offline), flush the smoother, drain the sink.
   void finish();
-  // Stop now (SIGINT / device error): drain what has been analysed, flush.
+  // Stop now (SIGINT / device error): audio still queued is discarded (counted), the frames already
+  // analysed are flushed through the smoother and drained to the sink. Idempotent; then as finish().
   void stop();
   LiveStats stats() const;
   // Service latency over every frame of several finished streams (one histogram, not per stream).
@@ -102,9 +109,10 @@ class LivePipeline {
   int delay_frames() const { return smoother_.delay(); }
   double half_window_s() const;
   double smoother_delay_s() const;
+  double resampler_delay_s() const { return resampler_ ? resampler_->delay_s() : 0.0; }  // after start()
   double measure_compute_s();  // one warm-up frame, timed (before start)
   const std::vector<float>& recorded() const { return record_; }
-  const io::FrameLayout& layout() const { return layout_; }
+  const FrameLayout& layout() const { return layout_; }
   const models::ControlCalibration& calibration() const { return mapper_.calibration(); }
 
  private:
@@ -113,9 +121,9 @@ class LivePipeline {
   void sink_loop();
   bool analysis_step();
   bool sink_step();
-  void handle_block(const io::AudioBlock& b);
+  void handle_block(const AudioBlock& b);
   void finish_analysis();
-  void deliver(io::FaceFrame& f);
+  void deliver(FaceFrame& f);
   void append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample);
   void analyse_ready_frames(bool final);
   void analyse_frame(int64_t m);
@@ -128,18 +136,18 @@ class LivePipeline {
   const models::Model& model_;
   LiveConfig config_;
   dsp::AnalysisConfig ac_;
-  std::unique_ptr<io::BlockQueue> input_;
-  moodycamel::ConcurrentQueue<io::FaceFrame> frames_;
+  std::unique_ptr<BlockQueue> input_;
+  moodycamel::ConcurrentQueue<FaceFrame> frames_;
   std::unique_ptr<moodycamel::ProducerToken> frame_token_;
-  std::unique_ptr<io::StreamResampler> resampler_;
+  std::unique_ptr<StreamResampler> resampler_;
   double source_rate_hz_ = 0;
-  io::FrameSink* sink_ = nullptr;
+  FrameSink* sink_ = nullptr;
 
   dsp::LsfAnalyzer analyzer_;
   models::Weighter weighter_;
   dsp::CausalTriangular smoother_;
   models::ControlMapper mapper_;
-  io::FrameLayout layout_;
+  FrameLayout layout_;
   std::vector<float> ring_;            // 16 kHz samples, power-of-two ring
   int64_t ring_mask_ = 0;
   int64_t n_samples_ = 0;              // 16 kHz samples received
@@ -150,7 +158,7 @@ class LivePipeline {
   std::vector<int64_t> clock_sample_;
   size_t clock_pos_ = 0;
   double ratio_ = 1.0;                 // 16000 / source rate
-  io::FaceFrame frame_;
+  FaceFrame frame_;
   int c_ll_ = -1, c_ul_ = -1;
   std::vector<float> record_;
 
@@ -159,18 +167,21 @@ class LivePipeline {
   int64_t callback_frames_ = 0;        // frames per callback, from the last two callbacks
   bool paced_ = false;                 // callbacks arrive at about real time (not a fast file)
   moodycamel::LightweightSemaphore frames_ready_{0, 0};  // analysis -> own sink thread: a frame is queued
-  io::AudioBlock block_;               // analysis side scratch
-  io::FaceFrame sink_frame_;           // sink side scratch
+  AudioBlock block_;               // analysis side scratch
+  FaceFrame sink_frame_;           // sink side scratch
   bool sink_write_failed_ = false;
   double drain_started_s_ = -1.0;      // when analysis finished (drain deadline)
   bool started_ = false, pooled_ = false;
   std::thread analysis_thread_, sink_thread_;
-  std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false};
+  std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false}, stop_requested_{false};
+  std::atomic<uint64_t> blocks_discarded_{0};
+  std::atomic<int64_t> samples_published_{0};
   std::atomic<uint64_t> frames_dropped_{0}, frames_emitted_{0}, frames_analysed_{0};
   std::atomic<uint64_t> analysis_wakeups_{0}, sink_wakeups_{0};
   std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};
-  std::vector<uint32_t> latency_hist_, newest_hist_, service_hist_;  // 0.1 ms bins up to 2 s (sink side only)
-  double latency_max_ms_ = 0, newest_max_ms_ = 0, service_max_ms_ = 0;
+  // 0.1 ms bins up to 2 s, written by the sink side only (relaxed atomics: stats() reads them live)
+  std::unique_ptr<std::atomic<uint32_t>[]> latency_hist_, newest_hist_, service_hist_;
+  std::atomic<double> latency_max_ms_{0}, newest_max_ms_{0}, service_max_ms_{0};
   std::string sink_error_;
 };
 

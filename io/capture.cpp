@@ -11,9 +11,9 @@
 #include <mutex>
 #include <stdexcept>
 
-#include "files.h"
 
 namespace speechface::io {
+using engine::steady_now_s;
 namespace {
 
 // PortAudio's ALSA probing prints pages of warnings to stderr on a machine without a sound card;
@@ -249,55 +249,6 @@ class RtAudioSource final : public Source {
   int errors_at_open_ = 0;
 };
 
-// ---------------------------------------------------------------- memory / file
-class MemorySource final : public Source {
- public:
-  MemorySource(std::vector<float> samples, double rate, bool realtime, int block, BlockQueue& queue, std::string name)
-      : samples_(std::move(samples)), rate_(rate), realtime_(realtime), block_(std::min(block, kMaxBlockFrames)),
-        queue_(queue), name_(std::move(name)) {}
-  ~MemorySource() override { stop(); }
-  void start() override {
-    running_ = true;
-    thread_ = std::thread([this] { run(); });
-  }
-  void stop() noexcept override {
-    running_ = false;
-    if (thread_.joinable()) thread_.join();
-  }
-  double rate_hz() const override { return rate_; }
-  double buffer_latency_s() const override { return realtime_ ? block_ / rate_ : 0.0; }
-  bool finished() const override { return finished_.load(); }
-  std::string error() const override { return ""; }
-  std::string description() const override {
-    return "file: " + name_ + (realtime_ ? " (paced in real time)" : " (as fast as possible)");
-  }
-
- private:
-  void run() {
-    const auto t0 = std::chrono::steady_clock::now();
-    size_t pos = 0;
-    while (running_ && pos < samples_.size()) {
-      const uint32_t n = static_cast<uint32_t>(std::min<size_t>(block_, samples_.size() - pos));
-      if (realtime_) {
-        std::this_thread::sleep_until(t0 + std::chrono::duration<double>((pos + n) / rate_));
-      } else {
-        while (running_ && queue_.size_approx() + 2 >= queue_.capacity()) std::this_thread::sleep_for(std::chrono::microseconds(100));
-      }
-      queue_.push(samples_.data() + pos, n, 1, steady_now_s());
-      pos += n;
-    }
-    finished_ = true;
-  }
-  std::vector<float> samples_;
-  double rate_;
-  bool realtime_;
-  int block_;
-  BlockQueue& queue_;
-  std::string name_;
-  std::atomic<bool> running_{false}, finished_{false};
-  std::thread thread_;
-};
-
 }  // namespace
 
 Backend parse_backend(const std::string& name) {
@@ -337,19 +288,6 @@ std::unique_ptr<Source> open_capture(const CaptureConfig& config, BlockQueue& qu
     throw std::invalid_argument("--block must be in 16..8192 frames");
   if (config.backend == Backend::kPortAudio) return std::make_unique<PortAudioSource>(config, queue);
   return std::make_unique<RtAudioSource>(config, queue);
-}
-
-std::unique_ptr<Source> open_memory_source(std::vector<float> samples, double rate_hz, bool realtime, int block_frames,
-                                           BlockQueue& queue, std::string name) {
-  return std::make_unique<MemorySource>(std::move(samples), rate_hz, realtime, block_frames, queue, std::move(name));
-}
-
-std::unique_ptr<Source> open_file_source(const std::string& path, double rate_hz, bool realtime, int block_frames,
-                                         BlockQueue& queue, double max_s) {
-  AudioInfo info;
-  auto samples = read_audio(path, static_cast<int>(rate_hz), &info);
-  if (max_s > 0) samples.resize(std::min(samples.size(), static_cast<size_t>(std::llround(max_s * rate_hz))));
-  return open_memory_source(std::move(samples), rate_hz, realtime, block_frames, queue, path);
 }
 
 }  // namespace speechface::io

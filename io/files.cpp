@@ -1,5 +1,5 @@
 #include "files.h"
-#include "models/temp_file.h"
+#include "temp_file.h"
 
 #include <sndfile.h>
 #include <soxr.h>
@@ -129,7 +129,7 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
     }
     mono[i] = static_cast<float>(acc / sfi.channels);
   }
-  auto out = resample(mono, sfi.samplerate, out_rate_hz);
+  auto out = resample(mono, sfi.samplerate, out_rate_hz > 0 ? out_rate_hz : sfi.samplerate);
   for (float& v : out)  // belt and braces: the resampler of clamped input stays finite
     if (!std::isfinite(v)) {
       ++info.n_nonfinite;
@@ -140,25 +140,25 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
 }
 
 void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32) {
-  const std::string tmp = models::temp_path_for(path);
-  models::register_temp_file(tmp);
-  struct Unregister {
-    const std::string& t;
-    ~Unregister() { models::unregister_temp_file(t); }
-  } unregister{tmp};
+  AtomicFile file(path, AtomicFile::Mode::kPathOnly);
   SF_INFO sfi;
   std::memset(&sfi, 0, sizeof sfi);
   sfi.samplerate = rate_hz;
   sfi.channels = 1;
   sfi.format = SF_FORMAT_WAV | (float32 ? SF_FORMAT_FLOAT : SF_FORMAT_PCM_16);
-  SNDFILE* sf = sf_open(tmp.c_str(), SFM_WRITE, &sfi);
+  SNDFILE* sf = sf_open(file.temp_path().c_str(), SFM_WRITE, &sfi);
   if (!sf) fail(path, std::string("cannot write audio: ") + sf_strerror(nullptr));
   const sf_count_t n = sf_writef_float(sf, samples.data(), static_cast<sf_count_t>(samples.size()));
-  sf_close(sf);
-  if (n != static_cast<sf_count_t>(samples.size()) || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    fail(path, "write failed");
-  }
+  const int close_err = sf_close(sf);
+  if (n != static_cast<sf_count_t>(samples.size()) || close_err != 0) fail(path, "write failed (disk full or not writable)");
+  file.commit();
+}
+
+void save_model(const models::Model& model, const std::string& path) {
+  const std::string bytes = models::serialize_model(model);
+  AtomicFile file(path, AtomicFile::Mode::kBinary);
+  file.stream().write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  file.commit();
 }
 
 models::RawTrajectory read_trajectory_csv(const std::string& path) {
@@ -281,10 +281,14 @@ std::vector<ManifestRow> read_manifest(const std::string& path) {
   return rows;
 }
 
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), tmp_(models::temp_path_for(path_)) {
-  models::register_temp_file(tmp_);
-  out_.open(tmp_, std::ios::trunc);
-  if (!out_) fail(path_, "cannot open for writing");
+AtomicFile::AtomicFile(std::string path, Mode mode) : path_(std::move(path)), tmp_(temp_path_for(path_)), mode_(mode) {
+  register_temp_file(tmp_);
+  if (mode_ == Mode::kPathOnly) return;
+  out_.open(tmp_, mode_ == Mode::kBinary ? std::ios::binary | std::ios::trunc : std::ios::trunc);
+  if (!out_) {
+    unregister_temp_file(tmp_);  // the destructor does not run for a throwing constructor
+    fail(path_, "cannot open for writing");
+  }
 }
 
 AtomicFile::~AtomicFile() {
@@ -292,13 +296,16 @@ AtomicFile::~AtomicFile() {
     out_.close();
     std::remove(tmp_.c_str());
   }
-  models::unregister_temp_file(tmp_);
+  unregister_temp_file(tmp_);
 }
 
 void AtomicFile::commit() {
-  out_.flush();
-  const bool ok = static_cast<bool>(out_);
-  out_.close();
+  bool ok = true;
+  if (mode_ != Mode::kPathOnly) {
+    out_.flush();
+    ok = static_cast<bool>(out_);
+    out_.close();
+  }
   if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
     std::remove(tmp_.c_str());
     committed_ = true;

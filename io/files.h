@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "models/model.h"
 #include "models/trainer.h"
 #include "models/trajectory.h"
 
@@ -22,7 +23,8 @@ struct AudioInfo {
   int64_t n_clipped = 0;    // samples at or beyond full scale
 };
 
-// Reads any libsndfile format, mixes to mono, resamples to out_rate_hz (soxr, high quality).
+// Reads any libsndfile format, mixes to mono, resamples to out_rate_hz (soxr, high quality; 0 = keep
+// the file's rate, in info->source_rate_hz).
 std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info = nullptr);
 
 // Offline resampling of a mono float buffer (soxr HQ).
@@ -47,21 +49,29 @@ struct ManifestRow {
 // Tab-separated, header "utt audio trajectory labels" (labels column may be empty or absent).
 std::vector<ManifestRow> read_manifest(const std::string& path);
 
-// Output written to "<path>.tmp.<pid>" and renamed over path by commit(); removed if never committed.
+// The one atomic-write helper: output goes to "<path>.tmp.<pid>" (registered for removal if a signal
+// ends the process) and is renamed over path by commit(); removed if never committed. kPathOnly: no
+// stream is opened; another writer (libsndfile) writes temp_path() and closes it before commit().
 class AtomicFile {
  public:
-  explicit AtomicFile(std::string path);
+  enum class Mode { kText, kBinary, kPathOnly };
+  explicit AtomicFile(std::string path, Mode mode = Mode::kText);  // throws naming the path
   ~AtomicFile();
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
   std::ostream& stream() { return out_; }
+  const std::string& temp_path() const { return tmp_; }
   void commit();  // throws naming the path if the write or rename failed
 
  private:
   std::string path_, tmp_;
   std::ofstream out_;
+  Mode mode_;
   bool committed_ = false;
 };
+
+// Atomic, checksummed model file (models::serialize_model). Throws naming the path.
+void save_model(const models::Model& model, const std::string& path);
 
 bool file_exists(const std::string& path);
 // A small text file (config), at most max_bytes; throws naming the path.

@@ -59,6 +59,17 @@ std::string vertical_axis(const std::vector<std::string>& cols, const std::strin
   return point_column(cols, lower + "_z") >= 0 ? "z" : "y";
 }
 
+LipColumns lip_columns(const std::vector<std::string>& cols, const std::string& lower, const std::string& upper,
+                       const std::string& axis) {
+  LipColumns l;
+  const std::string a = axis.empty() ? vertical_axis(cols, lower) : axis;
+  l.lower_name = lower + "_" + a;
+  l.upper_name = upper + "_" + a;
+  l.lower = point_column(cols, l.lower_name);
+  l.upper = point_column(cols, l.upper_name);
+  return l;
+}
+
 bool MeasurePoints::has(int m) const {
   switch (m) {
     case kAperture: return ul_v >= 0 && ll_v >= 0;
@@ -74,10 +85,10 @@ bool MeasurePoints::has(int m) const {
 
 MeasurePoints resolve_measure_points(const std::vector<std::string>& cols, const std::string& lower, const std::string& upper) {
   MeasurePoints mp;
-  const std::string v = vertical_axis(cols, lower);
-  const bool three_d = v == "z";
-  mp.ul_v = point_column(cols, upper + "_" + v);
-  mp.ll_v = point_column(cols, lower + "_" + v);
+  const bool three_d = vertical_axis(cols, lower) == "z";
+  const LipColumns lips = lip_columns(cols, lower, upper);
+  mp.ul_v = lips.upper;
+  mp.ll_v = lips.lower;
   mp.ul_a = point_column(cols, upper + "_x");
   mp.ll_a = point_column(cols, lower + "_x");
   if (three_d) {

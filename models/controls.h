@@ -46,10 +46,17 @@ struct MeasurePoints {
   int corner_dims = 0;
   bool has(int measure) const;
 };
-// The single lip-column resolver: `lower`/`upper` are point names (default LL/UL), `axis` "" = z if
-// present else y. Returns -1 for a column the model lacks.
-int point_column(const std::vector<std::string>& columns, const std::string& name);
+int point_column(const std::vector<std::string>& columns, const std::string& name);  // -1 if absent
 std::string vertical_axis(const std::vector<std::string>& columns, const std::string& lower = "LL");
+// The single lip-column resolver (live, eval, demo, controls): `lower`/`upper` are point names
+// (default LL/UL), `axis` "" = z when the lower lip has one, else y. -1 for a column the model lacks.
+struct LipColumns {
+  int lower = -1, upper = -1;
+  std::string lower_name, upper_name;  // e.g. "LL_z"
+  bool found() const { return lower >= 0 && upper >= 0; }
+};
+LipColumns lip_columns(const std::vector<std::string>& columns, const std::string& lower = "LL",
+                       const std::string& upper = "UL", const std::string& axis = "");
 MeasurePoints resolve_measure_points(const std::vector<std::string>& columns, const std::string& lower = "LL",
                                      const std::string& upper = "UL");
 

@@ -7,6 +7,11 @@
 #include <string>
 #include <vector>
 
+#include "controls.h"
+#include "model.h"
+#include "synth.h"
+#include "trajectory.h"
+
 namespace speechface::models {
 
 struct SpeechMaskConfig {
@@ -28,5 +33,22 @@ struct UtteranceScore {
   double jaw_open = 0, viseme_aa = 0;  // r of the jawOpen / aa controls with the true aperture
   int64_t n_speech_frames = 0;
 };
+
+// The paper's Table 2 for one utterance: r of synthesized against true points on speech frames
+// (whole face = mean over coordinates; lower, upper lip; aperture upper - lower), plus the avatar
+// controls jawOpen and aa against the true aperture.
+struct Table2Config {
+  SpeechMaskConfig mask;
+  std::string lower_lip = "LL", upper_lip = "UL";
+  std::string vertical_axis;           // "" = z when present, else y
+  ControlsConfig controls;
+  double speech_threshold_db = -45.0;  // the controls' speech gate (as live)
+};
+// Throws std::runtime_error when the model lacks the lip columns (naming them).
+LipColumns table2_lips(const Model& model, const Table2Config& config);
+UtteranceScore score_utterance(const Model& model, const ControlCalibration& calibration, const SynthResult& synth,
+                               const FrameTrajectory& truth, const std::vector<double>& energy_db,
+                               const Table2Config& config, const std::string& name);
+UtteranceScore mean_score(const std::vector<UtteranceScore>& scores);  // NaNs skipped; frames summed
 
 }  // namespace speechface::models

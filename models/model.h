@@ -71,9 +71,13 @@ struct Model {
   bool has_labels() const { return !phones.empty(); }
 };
 
-// Atomic, checksummed write (temporary file + rename). Throws std::runtime_error naming the path.
-void save_model(const Model& model, const std::string& path);
-// Throws std::runtime_error naming the path and what is wrong (magic, version, truncation, checksum).
+// The model file's bytes (magic, version, payload, CRC-32); io::save_model writes them atomically.
+std::string serialize_model(const Model& model);
+// Throws std::runtime_error naming the path (or name) and what is wrong (magic, version, truncation,
+// checksum).
 Model load_model(const std::string& path);
+Model parse_model(const char* bytes, size_t n_bytes, const std::string& name);
+// The built-in model (STEM-E2VA pooled, models/builtin/), embedded in the library: no file needed.
+const Model& builtin_model();
 
 }  // namespace speechface::models

@@ -1,5 +1,6 @@
 // Model file: "SPFACEMD" magic, u32 format version, u64 payload bytes, payload, u32 CRC-32 (zlib)
-// of the payload. Little-endian, fixed-width fields. Written to a temporary file and renamed.
+// of the payload. Little-endian, fixed-width fields. Bytes only here: io::save_model writes them
+// atomically; load_model reads a file (plain iostream) or memory (the embedded built-in model).
 #include <zlib.h>
 
 #include <cstdio>
@@ -7,10 +8,10 @@
 #include <fstream>
 #include <iterator>
 #include <stdexcept>
+#include <string_view>
 #include <unistd.h>
 
 #include "model.h"
-#include "temp_file.h"
 
 namespace speechface::models {
 namespace {
@@ -80,7 +81,7 @@ class Reader {
 
 }  // namespace
 
-void save_model(const Model& m, const std::string& path) {
+std::string serialize_model(const Model& m) {
   Writer w;
   const auto& a = m.analysis;
   w.pod<int32_t>(a.sample_rate_hz);
@@ -118,39 +119,26 @@ void save_model(const Model& m, const std::string& path) {
 
   const uint32_t crc = static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
-  const std::string tmp = temp_path_for(path);
-  register_temp_file(tmp);
-  struct Unregister {
-    const std::string& t;
-    ~Unregister() { unregister_temp_file(t); }
-  } unregister{tmp};
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot open for writing");
-    const uint32_t version = Model::kVersion;
-    const uint64_t size = w.buf.size();
-    out.write(kMagic, sizeof kMagic);
-    out.write(reinterpret_cast<const char*>(&version), sizeof version);
-    out.write(reinterpret_cast<const char*>(&size), sizeof size);
-    out.write(w.buf.data(), static_cast<std::streamsize>(w.buf.size()));
-    out.write(reinterpret_cast<const char*>(&crc), sizeof crc);
-    out.flush();
-    if (!out) {
-      out.close();
-      std::remove(tmp.c_str());
-      throw std::runtime_error(path + ": write failed (disk full?)");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error(path + ": cannot rename temporary file into place");
-  }
+  const uint32_t version = Model::kVersion;
+  const uint64_t size = w.buf.size();
+  std::string out(kMagic, sizeof kMagic);
+  out.append(reinterpret_cast<const char*>(&version), sizeof version);
+  out.append(reinterpret_cast<const char*>(&size), sizeof size);
+  out.append(w.buf.data(), w.buf.size());
+  out.append(reinterpret_cast<const char*>(&crc), sizeof crc);
+  return out;
 }
 
 Model load_model(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open model file");
-  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw std::runtime_error(path + ": read failed");
+  return parse_model(bytes.data(), bytes.size(), path);
+}
+
+Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
+  const std::string_view bytes(data, n_bytes);
   Reader header(bytes.data(), bytes.size(), path);
   if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
     header.fail("has no speechface magic number (not a model file)");

@@ -9,36 +9,6 @@
 
 namespace speechface::models {
 
-std::string canonical_phone(const std::string& label) {
-  std::string s = label;
-  static const char* kSilence[] = {"sil", "SIL", "sp", "SP", "pau", "PAU", "h#", "#", "<p:>", "&p:", "<p>", ""};
-  for (const char* q : kSilence)
-    if (s == q) return "sil";
-  // ARPAbet: all upper-case letters followed by one stress digit.
-  if (s.size() >= 2 && (s.back() == '0' || s.back() == '1' || s.back() == '2') &&
-      std::all_of(s.begin(), s.end() - 1, [](char c) { return c >= 'A' && c <= 'Z'; }))
-    s.pop_back();
-  return s;
-}
-
-void Pca::reconstruct(const double* pc, double* points) const noexcept {
-  for (int d = 0; d < n_dims; ++d) {
-    double v = mean[d];
-    const double* row = &basis[static_cast<size_t>(d) * n_components];
-    for (int k = 0; k < n_components; ++k) v += row[k] * pc[k];
-    points[d] = v;
-  }
-}
-
-void Pca::project(const double* points, double* pc) const noexcept {
-  for (int k = 0; k < n_components; ++k) pc[k] = 0.0;
-  for (int d = 0; d < n_dims; ++d) {
-    const double x = points[d] - mean[d];
-    const double* row = &basis[static_cast<size_t>(d) * n_components];
-    for (int k = 0; k < n_components; ++k) pc[k] += row[k] * x;
-  }
-}
-
 namespace {
 
 // Per-utterance normalised poses of the valid frames (n_valid x dim), pooled mean added back.

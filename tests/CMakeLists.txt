@@ -10,23 +10,23 @@ add_executable(unit_tests
   unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
   unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
-target_link_libraries(unit_tests PRIVATE sf_engine ${SPTK_LIBRARY} GTest::gtest_main m)
+target_link_libraries(unit_tests PRIVATE sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main m)
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
 pkg_check_modules(LIBLO_T REQUIRED IMPORTED_TARGET liblo)
 add_executable(live_tests unit/test_live.cpp)
-target_link_libraries(live_tests PRIVATE sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
+target_link_libraries(live_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
 target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 add_executable(queue_tests unit/test_queue.cpp)
-target_link_libraries(queue_tests PRIVATE sf_io GTest::gtest_main)
+target_link_libraries(queue_tests PRIVATE sf_engine GTest::gtest_main)
 gtest_discover_tests(queue_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp
   functional/test_vmc.cpp)
-target_link_libraries(functional_tests PRIVATE sf_engine GTest::gtest_main PkgConfig::LIBLO_T)
+target_link_libraries(functional_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(functional_tests speechface)
@@ -37,7 +37,7 @@ pkg_check_modules(JACK REQUIRED IMPORTED_TARGET jack)
 add_executable(jack_player device/jack_player.cpp)
 target_link_libraries(jack_player PRIVATE PkgConfig::JACK PkgConfig::SNDFILE)
 add_executable(device_tests device/test_jack.cpp)
-target_link_libraries(device_tests PRIVATE sf_engine GTest::gtest_main)
+target_link_libraries(device_tests PRIVATE sf_io sf_engine GTest::gtest_main)
 target_compile_definitions(device_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>" JACK_PLAYER="$<TARGET_FILE:jack_player>"
   SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

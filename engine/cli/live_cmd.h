@@ -22,8 +22,8 @@ struct LiveOptions {
 };
 
 int run_live(const LiveOptions& opt);
-// The built-in model: $SPEECHFACE_BUILTIN_MODEL, else the source tree's models/builtin/stem-pooled.sfm.
-std::string builtin_model_path();
+// The model file at path, or the built-in model (embedded in the library) when path is empty.
+const models::Model& load_model_or_builtin(const std::string& path);
 // --controls-config (may be empty) and --no-controls -> the controls settings.
 models::ControlsConfig controls_config(const std::string& path, bool disabled);
 

@@ -11,10 +11,10 @@
 #include <unistd.h>
 
 #include "engine/cli/live_cmd.h"
-#include "engine/corpus.h"
-#include "models/temp_file.h"
-#include "io/sinks.h"
+#include "io/corpus.h"
 #include "io/files.h"
+#include "io/sinks.h"
+#include "io/temp_file.h"
 #include "models/model.h"
 #include "models/synth.h"
 #include "models/trainer.h"
@@ -59,20 +59,20 @@ struct SynthFlags {
 int cmd_train(const std::vector<std::string>& manifests, const std::string& out, AnalysisFlags& af,
               sf::models::TrainConfig& tc) {
   const auto t0 = std::chrono::steady_clock::now();
-  const auto rows = sf::engine::read_manifests(manifests);
-  const auto columns = sf::engine::common_columns(rows, note);
-  sf::engine::CorpusConfig cc;
+  const auto rows = sf::io::read_manifests(manifests);
+  const auto columns = sf::io::common_columns(rows, note);
+  sf::io::CorpusConfig cc;
   cc.analysis = af.cfg;
   sf::dsp::LsfAnalyzer check;
   check.prepare(cc.analysis);  // validates the analysis settings before any work
   std::vector<sf::models::TrainUtterance> corpus;
   for (size_t i = 0; i < rows.size(); ++i) {
-    corpus.push_back(sf::engine::load_utterance(rows[i], columns, cc, note));
+    corpus.push_back(sf::io::load_utterance(rows[i], columns, cc, note));
     if (isatty(2) || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
   }
   std::cerr << "\n";
   const auto model = sf::models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
-  sf::models::save_model(model, out);
+  sf::io::save_model(model, out);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   note("train: wrote " + out + " (" + std::to_string(model.codebook.n_codewords()) + " codewords, " +
        std::to_string(model.pca.n_components) + " PCs) in " + fmt(secs, "%.2f") + " s");
@@ -83,12 +83,12 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
               SynthFlags& sfl, const std::string& out, const std::string& controls_out, const std::string& controls_cfg) {
   auto cfg = sfl.resolve();
   const auto model = sf::models::load_model(model_path);
-  const auto features = sf::engine::analyze_audio_file(audio, model.analysis, note);
+  const auto features = sf::io::analyze_audio_file(audio, model.analysis, note);
   sf::models::Labels labels;
   if (!labels_path.empty()) {
     if (!model.has_labels())
       throw std::runtime_error("--labels: model " + model_path + " was trained without labels (text-free only)");
-    labels = sf::engine::load_labels_checked(labels_path, features.n_frames / model.analysis.frame_rate_hz);
+    labels = sf::io::load_labels_checked(labels_path, features.n_frames / model.analysis.frame_rate_hz);
   }
   const auto r = sf::models::synthesize(model, features, labels_path.empty() ? nullptr : &labels, cfg);
   if (cfg.smoother == sf::dsp::SmootherKind::kCausalTriangular)
@@ -96,25 +96,21 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
          fmt(1000.0 * r.delay_frames / model.analysis.frame_rate_hz, "%.1f") + " ms), compensated in time_s");
   sf::io::AtomicFile file(out);
   auto& os = file.stream();
-  os << sf::io::csv_header(model.point_columns, r.n_pcs);
+  os << sf::engine::csv_header(model.point_columns, r.n_pcs);
   for (int64_t t = 0; t < r.n_frames; ++t)
-    os << sf::io::csv_row(t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
+    os << sf::engine::csv_row(t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
   if (!controls_out.empty()) {  // offline controls, one row per 60 Hz frame (the live frames' bs_/vis_ columns)
     const auto cc = sf::cli::controls_config(controls_cfg, false);
     const auto cal = sf::models::calibrate_controls(model);
     note("synth: controls: " + sf::models::describe_support(cal));
-    sf::io::FrameLayout layout;
-    layout.controls = true;
-    layout.rename = cc.rename;
-    for (int c = 0; c < sf::models::kNumControls; ++c)
-      if (cal.control_supported[c]) (sf::models::is_viseme(c) ? layout.visemes : layout.blendshapes).push_back(c);
+    const auto layout = sf::engine::make_frame_layout(model.point_columns, r.n_pcs, cal, cc);
     const auto ctl = sf::models::compute_controls(cal, cc, model.analysis.frame_rate_hz, -45.0, r.points.data(), r.n_dims,
                                                   features.energy_db.data(), r.n_frames);
     sf::io::AtomicFile cf(controls_out);
-    cf.stream() << "time_s" << sf::io::csv_controls_header(layout) << "\n";
+    cf.stream() << "time_s" << sf::engine::csv_controls_header(layout) << "\n";
     for (int64_t t = 0; t < r.n_frames; ++t)
-      cf.stream() << sf::io::format_number(t / model.analysis.frame_rate_hz, "%.6f")
-                  << sf::io::csv_controls(layout, &ctl[static_cast<size_t>(t) * sf::models::kNumControls]) << "\n";
+      cf.stream() << sf::engine::format_number(t / model.analysis.frame_rate_hz, "%.6f")
+                  << sf::engine::csv_controls(layout, &ctl[static_cast<size_t>(t) * sf::models::kNumControls]) << "\n";
     cf.commit();
     note("synth: wrote " + std::to_string(r.n_frames) + " control rows to " + controls_out);
   }
@@ -124,13 +120,13 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
 }
 
 int cmd_eval(const std::string& model_path, const std::vector<std::string>& manifests, SynthFlags& sfl, bool text,
-             bool json, sf::engine::EvalConfig ec) {
+             bool json, sf::io::EvalConfig ec) {
   ec.synth = sfl.resolve();
   const auto model = sf::models::load_model(model_path);
   ec.text = text;
   if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");
-  const auto rows = sf::engine::read_manifests(manifests);
-  const auto rep = sf::engine::evaluate(model, rows, ec, note);
+  const auto rows = sf::io::read_manifests(manifests);
+  const auto rep = sf::io::evaluate(model, rows, ec, note);
   if (json) {
     nlohmann::json j;
     auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
@@ -166,7 +162,7 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
 int cmd_analyze(const std::string& audio, const std::string& out, AnalysisFlags& af) {
   sf::dsp::LsfAnalyzer check;
   check.prepare(af.cfg);
-  const auto f = sf::engine::analyze_audio_file(audio, af.cfg, note);
+  const auto f = sf::io::analyze_audio_file(audio, af.cfg, note);
   sf::io::AtomicFile file(out);
   auto& os = file.stream();
   os << "time_s,energy_db";
@@ -230,15 +226,15 @@ int main(int argc, char** argv) {
 
   auto* eval = app.add_subcommand("eval", "the paper's Table 2 on a manifest");
   bool text = false, json = false;
-  sf::engine::EvalConfig ec;
+  sf::io::EvalConfig ec;
   eval->add_option("--model", model, "model file")->required();
   eval->add_option("--manifest", manifests, "manifest TSV (repeatable)")->required();
   eval->add_flag("--text,!--no-text", text, "use the labels (text-assisted); default --no-text");
   eval->add_flag("--json", json, "print JSON");
-  eval->add_option("--lower-lip", ec.lower_lip, "lower lip point name")->capture_default_str();
-  eval->add_option("--upper-lip", ec.upper_lip, "upper lip point name")->capture_default_str();
-  eval->add_option("--axis", ec.vertical_axis, "vertical axis (default: z if present, else y)");
-  eval->add_option("--speech-below-peak-db", ec.mask.below_peak_db, "speech = median-filtered energy above peak - this")->capture_default_str();
+  eval->add_option("--lower-lip", ec.table2.lower_lip, "lower lip point name")->capture_default_str();
+  eval->add_option("--upper-lip", ec.table2.upper_lip, "upper lip point name")->capture_default_str();
+  eval->add_option("--axis", ec.table2.vertical_axis, "vertical axis (default: z if present, else y)");
+  eval->add_option("--speech-below-peak-db", ec.table2.mask.below_peak_db, "speech = median-filtered energy above peak - this")->capture_default_str();
   SynthFlags efl;
   efl.add(eval);
 
@@ -307,7 +303,7 @@ int main(int argc, char** argv) {
   // replaces this with its own graceful stop).
   signal(SIGPIPE, SIG_IGN);
   signal(SIGXFSZ, SIG_IGN);
-  sf::models::install_temp_file_cleanup();
+  sf::io::install_temp_file_cleanup();
   if (low_latency) {  // explicit --block / --smoother-ms win
     if (!live->count("--block")) lo.block_frames = 64;
     if (!live->count("--smoother-ms")) lo.live.triangle_ms = 66.6;

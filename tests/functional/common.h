@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/corpus.h"
+#include "io/corpus.h"
 #include "io/files.h"
 
 inline std::string data_dir() {
@@ -49,10 +49,10 @@ inline speechface::models::Model train_on(const std::vector<std::string>& manife
   using namespace speechface;
   std::vector<std::string> paths;
   for (const auto& m : manifests) paths.push_back(data_dir() + "/" + m);
-  const auto rows = engine::read_manifests(paths);
-  const auto cols = engine::common_columns(rows);
-  engine::CorpusConfig cc;
+  const auto rows = io::read_manifests(paths);
+  const auto cols = io::common_columns(rows);
+  io::CorpusConfig cc;
   std::vector<models::TrainUtterance> corpus;
-  for (const auto& r : rows) corpus.push_back(engine::load_utterance(r, cols, cc));
+  for (const auto& r : rows) corpus.push_back(io::load_utterance(r, cols, cc));
   return models::train(corpus, cols, cc.analysis, tc);
 }

@@ -16,9 +16,9 @@ TEST_P(Fixture, TrainsAndSynthesizesWithAndWithoutLabels) {
   const auto m = train_on({manifest});
   ASSERT_TRUE(m.has_labels()) << set;
   EXPECT_GE(m.phones.size(), 3u);  // xrmb's sentence has only sil, s, a
-  const auto rows = engine::read_manifests({data_dir() + "/" + manifest});
-  engine::CorpusConfig cc;
-  const auto u = engine::load_utterance(rows[0], m.point_columns, cc);
+  const auto rows = io::read_manifests({data_dir() + "/" + manifest});
+  io::CorpusConfig cc;
+  const auto u = io::load_utterance(rows[0], m.point_columns, cc);
   models::SynthConfig sc;
   const auto free = models::synthesize(m, u.features, nullptr, sc);
   const auto text = models::synthesize(m, u.features, &u.labels, sc);
@@ -27,9 +27,9 @@ TEST_P(Fixture, TrainsAndSynthesizesWithAndWithoutLabels) {
   for (double v : text.points) ASSERT_TRUE(std::isfinite(v));
   for (double v : free.points) ASSERT_TRUE(std::isfinite(v));
   // Resynthesising a training utterance with its own labels follows the true lips closely.
-  engine::EvalConfig ec;
+  io::EvalConfig ec;
   ec.text = true;
-  const auto rep = engine::evaluate(m, {rows[0]}, ec);
+  const auto rep = io::evaluate(m, {rows[0]}, ec);
   EXPECT_GT(rep.mean.whole, 0.5) << set;
 }
 
@@ -37,8 +37,8 @@ INSTANTIATE_TEST_SUITE_P(Labelled, Fixture, ::testing::Values("hprc", "emu", "mo
 
 TEST(Fixtures, MixedSensorSetsKeepCommonColumns) {
   REQUIRE_DATA("fixtures/hprc/manifest.tsv");
-  const auto rows = engine::read_manifests({data_dir() + "/fixtures/hprc/manifest.tsv"});
-  const auto cols = engine::common_columns(rows);
+  const auto rows = io::read_manifests({data_dir() + "/fixtures/hprc/manifest.tsv"});
+  const auto cols = io::common_columns(rows);
   EXPECT_EQ(std::find(cols.begin(), cols.end(), "ML_x"), cols.end());
   EXPECT_NE(std::find(cols.begin(), cols.end(), "UL_z"), cols.end());
   // One unlabelled utterance: the model is text-free (automatic segments).
@@ -48,10 +48,10 @@ TEST(Fixtures, MixedSensorSetsKeepCommonColumns) {
 
 TEST(Fixtures, XrmbMissingFramesAreMaskedNotInvented) {
   REQUIRE_DATA("fixtures/xrmb/manifest.tsv");
-  const auto rows = engine::read_manifests({data_dir() + "/fixtures/xrmb/manifest.tsv"});
-  const auto cols = engine::common_columns(rows);
-  engine::CorpusConfig cc;
-  const auto u = engine::load_utterance(rows[0], cols, cc);
+  const auto rows = io::read_manifests({data_dir() + "/fixtures/xrmb/manifest.tsv"});
+  const auto cols = io::common_columns(rows);
+  io::CorpusConfig cc;
+  const auto u = io::load_utterance(rows[0], cols, cc);
   EXPECT_FALSE(u.trajectory.valid[0]);  // the first 41 ms are untracked
   EXPECT_GT(u.trajectory.n_valid(), u.trajectory.n_frames / 2);
 }

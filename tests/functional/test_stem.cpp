@@ -6,10 +6,10 @@
 using namespace speechface;
 
 namespace {
-engine::EvalReport eval_on(const models::Model& m, const std::string& manifest, dsp::SmootherKind s) {
-  engine::EvalConfig ec;
+io::EvalReport eval_on(const models::Model& m, const std::string& manifest, dsp::SmootherKind s) {
+  io::EvalConfig ec;
   ec.synth.smoother = s;
-  return engine::evaluate(m, engine::read_manifests({data_dir() + "/" + manifest}), ec);
+  return io::evaluate(m, io::read_manifests({data_dir() + "/" + manifest}), ec);
 }
 }  // namespace
 
@@ -51,8 +51,8 @@ TEST(Shuffled, MismatchedTrajectoriesScoreNearZero) {
   // A test that can fail: pair each dev utterance's audio with another utterance's trajectory.
   REQUIRE_DATA("stem-e2va/CXY-train.tsv");
   const auto m = train_on({"stem-e2va/CXY-train.tsv"});
-  auto rows = engine::read_manifests({data_dir() + "/stem-e2va/CXY-dev.tsv"});
-  engine::EvalConfig ec;
+  auto rows = io::read_manifests({data_dir() + "/stem-e2va/CXY-dev.tsv"});
+  io::EvalConfig ec;
   double acc = 0;
   int n = 0;
   for (size_t i = 0; i < rows.size(); ++i)
@@ -61,7 +61,7 @@ TEST(Shuffled, MismatchedTrajectoriesScoreNearZero) {
       auto row = rows[i];
       row.trajectory = rows[j].trajectory;
       try {
-        const auto rep = engine::evaluate(m, {row}, ec);  // lengths must be close enough to pair
+        const auto rep = io::evaluate(m, {row}, ec);  // lengths must be close enough to pair
         if (std::isfinite(rep.mean.aperture)) { acc += rep.mean.aperture; ++n; }
       } catch (const std::runtime_error&) {
       }

@@ -18,6 +18,8 @@
 
 #include "engine/live.h"
 #include "io/capture.h"
+#include "io/playback.h"
+#include "io/sinks.h"
 #include "models/model.h"
 
 using namespace speechface;
@@ -95,11 +97,11 @@ std::vector<float> test_speech(double seconds) {
   return x;
 }
 
-class CountingSink final : public io::FrameSink {
+class CountingSink final : public engine::FrameSink {
  public:
   explicit CountingSink(double stall_s = 0) : stall_s_(stall_s) {}
-  void begin(const io::FrameLayout&) override {}
-  bool write(const io::FaceFrame& f) override {
+  void begin(const engine::FrameLayout&) override {}
+  bool write(const engine::FaceFrame& f) override {
     if (stall_s_ > 0) std::this_thread::sleep_for(std::chrono::duration<double>(stall_s_));
     if (f.index != last_ + 1) ++gaps;
     last_ = f.index;
@@ -126,13 +128,13 @@ TEST(Live, RealTimeSectionsAllocateNothing) {
   auto source = io::open_memory_source(test_speech(3.0), 16000, false, 256, pipe.input(), "test");
   g_rt_allocs = 0;
   g_rt_sections = 0;
-  io::g_rt_probe = &probe;
+  engine::g_rt_probe = &probe;
   pipe.start(16000, &sink);
   source->start();
   while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   source->stop();
   pipe.finish();
-  io::g_rt_probe = nullptr;
+  engine::g_rt_probe = nullptr;
   EXPECT_GT(g_rt_sections.load(), 180u + 180u);  // ~188 blocks pushed + 180 frames analysed
   EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations inside the audio callback / per-frame analysis";
   EXPECT_EQ(sink.n, 180u);
@@ -271,11 +273,11 @@ TEST(Live, BadSinkSpecsAreClearErrors) {
 }
 
 namespace {
-class RecordingSink final : public io::FrameSink {
+class RecordingSink final : public engine::FrameSink {
  public:
-  void begin(const io::FrameLayout&) override {}
-  bool write(const io::FaceFrame& f) override {
-    rows.push_back(io::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
+  void begin(const engine::FrameLayout&) override {}
+  bool write(const engine::FaceFrame& f) override {
+    rows.push_back(engine::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
     return true;
   }
   bool finish() override { return true; }
@@ -356,7 +358,7 @@ TEST(Live, SoakOneHourFlatMemoryExactCount) {
   while (pos < total) {
     const uint32_t n = static_cast<uint32_t>(std::min<int64_t>(256, total - pos));
     while (pipe.input().size_approx() + 2 >= pipe.input().capacity()) std::this_thread::sleep_for(std::chrono::microseconds(200));
-    pipe.input().push(speech.data() + (pos % static_cast<int64_t>(speech.size() - 256)), n, 1, io::steady_now_s());
+    pipe.input().push(speech.data() + (pos % static_cast<int64_t>(speech.size() - 256)), n, 1, engine::steady_now_s());
     pos += n;
     if (pos % (total / 20 / 256 * 256 + 256) < 256) rss.push_back(rss_mb());
   }

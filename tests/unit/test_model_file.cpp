@@ -4,6 +4,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "io/files.h"
 #include "models/model.h"
 
 using namespace speechface::models;
@@ -54,7 +55,7 @@ std::string error_of(const std::string& p) {
 TEST(ModelFile, RoundTrips) {
   const std::string p = ::testing::TempDir() + "/rt.sfm";
   const Model m = small_model();
-  save_model(m, p);
+  speechface::io::save_model(m, p);
   const Model r = load_model(p);
   EXPECT_EQ(r.point_columns, m.point_columns);
   EXPECT_EQ(r.pca.basis, m.pca.basis);
@@ -69,7 +70,7 @@ TEST(ModelFile, RoundTrips) {
 
 TEST(ModelFile, EveryTruncationIsAClearError) {
   const std::string p = ::testing::TempDir() + "/trunc.sfm";
-  save_model(small_model(), p);
+  speechface::io::save_model(small_model(), p);
   const auto bytes = slurp(p);
   for (size_t n = 0; n < bytes.size(); n += 7) {
     spit(p, std::vector<char>(bytes.begin(), bytes.begin() + static_cast<long>(n)));
@@ -81,7 +82,7 @@ TEST(ModelFile, EveryTruncationIsAClearError) {
 
 TEST(ModelFile, EveryFlippedByteIsDetected) {
   const std::string p = ::testing::TempDir() + "/flip.sfm";
-  save_model(small_model(), p);
+  speechface::io::save_model(small_model(), p);
   const auto bytes = slurp(p);
   for (size_t i = 0; i < bytes.size(); ++i) {
     auto b = bytes;
@@ -93,7 +94,7 @@ TEST(ModelFile, EveryFlippedByteIsDetected) {
 
 TEST(ModelFile, WrongVersionAndWrongFileAreNamed) {
   const std::string p = ::testing::TempDir() + "/ver.sfm";
-  save_model(small_model(), p);
+  speechface::io::save_model(small_model(), p);
   auto b = slurp(p);
   b[8] = 99;  // version field follows the 8-byte magic
   spit(p, b);
@@ -104,5 +105,5 @@ TEST(ModelFile, WrongVersionAndWrongFileAreNamed) {
 }
 
 TEST(ModelFile, FailedWriteLeavesNoFile) {
-  EXPECT_THROW(save_model(small_model(), "/nonexistent-dir/m.sfm"), std::runtime_error);
+  EXPECT_THROW(speechface::io::save_model(small_model(), "/nonexistent-dir/m.sfm"), std::runtime_error);
 }

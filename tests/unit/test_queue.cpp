@@ -8,7 +8,7 @@
 #include <thread>
 #include <vector>
 
-#include "io/audio_block.h"
+#include "engine/queue.h"
 
 using namespace speechface;
 
@@ -30,12 +30,12 @@ struct Outcome {
 // stall_every > 0: every stall_every blocks the consumer stops reading until the writer overflows (a reader that falls
 // behind in bursts, so that the small queue certainly overflows whatever the machine's speed).
 Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_every = 0) {
-  io::BlockQueue q(capacity);
+  engine::BlockQueue q(capacity);
   Outcome o;
   std::atomic<bool> done{false};
   std::thread producer([&] {
     std::mt19937 rng(seed);
-    std::vector<float> buf(3 * io::kMaxBlockFrames);
+    std::vector<float> buf(3 * engine::kMaxBlockFrames);
     int64_t next = 0;
     while (next < total_frames) {
       const uint32_t n = std::min<int64_t>(1 + rng() % buf.size(), total_frames - next);
@@ -48,7 +48,7 @@ Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_e
   });
   std::thread consumer([&] {
     std::mt19937 rng(seed + 1);
-    io::AudioBlock b;
+    engine::AudioBlock b;
     int64_t expect = 0;
     for (;;) {
       if (q.pop(b)) {
@@ -109,5 +109,5 @@ TEST(QueueStress, OverflowDropsAreCountedNeverSilent) {
   EXPECT_GE(o.dropped_blocks, static_cast<uint64_t>(o.gap_blocks)) << "a gap without a counted drop";
   const int64_t lost = o.frames_pushed - o.frames_received;
   EXPECT_GE(lost, static_cast<int64_t>(o.dropped_blocks)) << "more drops counted than frames lost";
-  EXPECT_LE(lost, static_cast<int64_t>(o.dropped_blocks) * io::kMaxBlockFrames) << "frames lost beyond the counted drops";
+  EXPECT_LE(lost, static_cast<int64_t>(o.dropped_blocks) * engine::kMaxBlockFrames) << "frames lost beyond the counted drops";
 }

@@ -1,4 +1,4 @@
-// speechface io: the lock-free hand-off from an audio callback to the analysis thread.
+// speechface engine: the lock-free hand-off from an audio callback to the analysis thread, and the clock.
 //
 // Contract: BlockQueue::push() is called from exactly one producer (the audio callback or a file
 // source thread), pop() from exactly one consumer (the analysis thread). push() is real-time safe:
@@ -11,7 +11,7 @@
 #include <concurrentqueue/concurrentqueue.h>
 #include <cstdint>
 
-namespace speechface::io {
+namespace speechface::engine {
 
 inline constexpr int kMaxBlockFrames = 512;
 
@@ -61,4 +61,4 @@ class BlockQueue {
   AudioBlock scratch_;  // producer-only scratch (sized here, reused)
 };
 
-}  // namespace speechface::io
+}  // namespace speechface::engine

@@ -1,4 +1,4 @@
-// speechface models: temporary files of atomic writes, removed if a signal ends the process.
+// speechface io: temporary files of atomic writes, removed if a signal ends the process.
 //
 // Every output is written to "<path>.tmp.<pid>" and renamed into place when complete. While such a
 // file exists it is registered here; install_temp_file_cleanup() makes SIGINT, SIGTERM and SIGHUP
@@ -8,7 +8,7 @@
 
 #include <string>
 
-namespace speechface::models {
+namespace speechface::io {
 
 std::string temp_path_for(const std::string& path);  // "<path>.tmp.<pid>"
 void register_temp_file(const std::string& tmp);     // at most kMaxTempFiles at once (extra ones: not guarded)
@@ -16,4 +16,4 @@ void unregister_temp_file(const std::string& tmp);
 void install_temp_file_cleanup();
 inline constexpr int kMaxTempFiles = 16;
 
-}  // namespace speechface::models
+}  // namespace speechface::io

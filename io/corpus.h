@@ -1,4 +1,4 @@
-// speechface engine: corpora on disk -> training/evaluation utterances (io + dsp + models glue).
+// speechface io: corpora on disk -> training/evaluation utterances (files + dsp + models glue).
 #pragma once
 
 #include <functional>
@@ -6,13 +6,13 @@
 #include <vector>
 
 #include "dsp/analysis.h"
-#include "io/files.h"
+#include "files.h"
 #include "models/controls.h"
 #include "models/eval.h"
 #include "models/synth.h"
 #include "models/trainer.h"
 
-namespace speechface::engine {
+namespace speechface::io {
 
 struct CorpusConfig {
   dsp::AnalysisConfig analysis;
@@ -26,14 +26,14 @@ using Note = std::function<void(const std::string&)>;
 
 // One utterance: audio -> features, trajectory -> 60 Hz frames with `columns` (names; missing one is
 // an error naming the file), labels (checked against the audio's duration).
-models::TrainUtterance load_utterance(const io::ManifestRow& row, const std::vector<std::string>& columns,
+models::TrainUtterance load_utterance(const ManifestRow& row, const std::vector<std::string>& columns,
                                       const CorpusConfig& config, const Note& note = {});
 
 // Point columns common to every trajectory of the manifests, in the first one's order; columns not
 // in all of them are dropped with a note naming them.
-std::vector<std::string> common_columns(const std::vector<io::ManifestRow>& rows, const Note& note = {});
+std::vector<std::string> common_columns(const std::vector<ManifestRow>& rows, const Note& note = {});
 
-std::vector<io::ManifestRow> read_manifests(const std::vector<std::string>& paths);
+std::vector<ManifestRow> read_manifests(const std::vector<std::string>& paths);
 
 // Audio file -> 16 kHz features with the model's analysis (warnings through note).
 dsp::Features analyze_audio_file(const std::string& path, const dsp::AnalysisConfig& analysis, const Note& note = {});
@@ -43,12 +43,8 @@ models::Labels load_labels_checked(const std::string& path, double audio_duratio
 
 struct EvalConfig {
   models::SynthConfig synth;
-  models::SpeechMaskConfig mask;
+  models::Table2Config table2;
   bool text = false;                 // use labels (text-assisted)
-  std::string lower_lip = "LL", upper_lip = "UL";
-  std::string vertical_axis;         // "" = z when present, else y
-  models::ControlsConfig controls;   // for the jawOpen / aa correlations
-  double speech_threshold_db = -45.0;  // the controls' speech gate (as live)
 };
 
 struct EvalReport {
@@ -57,7 +53,7 @@ struct EvalReport {
   std::string lower_column, upper_column;
 };
 
-EvalReport evaluate(const models::Model& model, const std::vector<io::ManifestRow>& rows, const EvalConfig& config,
+EvalReport evaluate(const models::Model& model, const std::vector<ManifestRow>& rows, const EvalConfig& config,
                     const Note& note = {});
 
-}  // namespace speechface::engine
+}  // namespace speechface::io

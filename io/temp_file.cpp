@@ -6,7 +6,7 @@
 #include <atomic>
 #include <cstring>
 
-namespace speechface::models {
+namespace speechface::io {
 namespace {
 constexpr size_t kMaxPath = 4096;
 char g_paths[kMaxTempFiles][kMaxPath];
@@ -44,4 +44,4 @@ void install_temp_file_cleanup() {
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
 }
 
-}  // namespace speechface::models
+}  // namespace speechface::io

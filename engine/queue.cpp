@@ -1,9 +1,9 @@
-#include "audio_block.h"
+#include "queue.h"
 
 #include <algorithm>
 #include <ctime>
 
-namespace speechface::io {
+namespace speechface::engine {
 
 std::atomic<RtProbe> g_rt_probe{nullptr};
 
@@ -50,4 +50,4 @@ bool BlockQueue::push(const float* in, uint32_t n_frames, int n_channels, double
   return ok;
 }
 
-}  // namespace speechface::io
+}  // namespace speechface::engine

@@ -1,0 +1,76 @@
+// speechface engine: the 60 Hz face frame, what a stream's frames hold (FrameLayout), the sink
+// interface the edge implements, and the frame's text forms (CSV row, JSON object) shared by every
+// sink, `synth` and the server so that all of them write the same bytes.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "models/controls.h"
+
+namespace speechface::engine {
+
+inline constexpr int kMaxFramePcs = 64;
+inline constexpr int kMaxFrameDims = 192;
+
+// One 60 Hz pose. Fixed size: lives in a lock-free queue without allocation.
+struct FaceFrame {
+  int64_t index = 0;            // pose index n
+  double pose_time_s = 0;       // n / 60: the time of the pose this frame describes
+  double capture_time_s = 0;    // steady clock when the newest audio sample it used was captured
+  double pose_capture_time_s = 0;  // steady clock when the audio at the pose's own time was captured
+  double emit_time_s = 0;       // steady clock when the sink took it
+  double ready_time_s = 0;      // steady clock when the audio block that completed the frame arrived
+  bool speech = false;          // frame energy above the speech threshold
+  double energy_db = 0;
+  double aperture_mm = 0;       // UL - LL on the vertical axis (NaN if the model lacks them)
+  int n_pcs = 0, n_dims = 0;
+  double pcs[kMaxFramePcs];
+  double points[kMaxFrameDims];
+  bool has_controls = false;
+  float controls[models::kNumControls];  // in [0, 1], indexed by models::Control
+};
+
+// What the frames of a stream hold, given to the sink before the first frame.
+struct FrameLayout {
+  std::vector<std::string> point_columns;
+  int n_pcs = 0;
+  bool controls = false;           // frames carry controls
+  std::vector<int> blendshapes;    // supported ARKit controls (models::Control), in order
+  std::vector<int> visemes;        // supported visemes
+  std::array<std::string, models::kNumControls> rename;  // a rig's own names ("" = standard)
+  // Output name of control c: the rename, else its ARKit / VRM1 name (set "vrm0": VRM0 names).
+  std::string name(int c, const std::string& set = "") const;
+};
+
+// Implemented at the edge (io: CSV, JSONL, UDP, OSC, VMC; the server). Called from one thread: the
+// pipeline's sink thread, or the pool worker servicing the stream (then write() must not block).
+class FrameSink {
+ public:
+  virtual ~FrameSink() = default;
+  virtual void begin(const FrameLayout& layout) = 0;
+  // Returns false when the sink can no longer take frames (closed pipe, ...); error() says why.
+  virtual bool write(const FaceFrame& frame) = 0;
+  virtual bool finish() = 0;  // flush / commit; false on failure
+  virtual std::string error() const = 0;
+  virtual std::string description() const = 0;
+};
+
+// Formatting shared with `synth` so that live and offline CSVs are byte-identical.
+std::string format_number(double v, const char* fmt = "%.6g");
+std::string csv_header(const std::vector<std::string>& point_columns, int n_pcs);
+std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* points, int n_dims);
+// Control columns: ",bs_<name>" per blendshape then ",vis_<name>" per viseme (names as the layout's).
+std::string csv_controls_header(const FrameLayout& layout);
+std::string csv_controls(const FrameLayout& layout, const float* controls);
+// The JSON object of one frame (the JSONL line without its newline; the WebSocket message).
+std::string json_frame(const FaceFrame& frame, const FrameLayout& layout);
+
+
+// The layout of a stream's frames: the model's points and PCs, and the supported controls.
+FrameLayout make_frame_layout(const std::vector<std::string>& point_columns, int n_pcs,
+                              const models::ControlCalibration& calibration, const models::ControlsConfig& controls);
+
+}  // namespace speechface::engine
