@@ -3,6 +3,7 @@
 // atomically; load_model reads a file (plain iostream) or memory (the embedded built-in model).
 #include <zlib.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -203,6 +204,13 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
   m.info.n_utterances = r.pod<int64_t>("train info");
   m.info.n_frames = r.pod<int64_t>("train info");
   if (!r.at_end()) r.fail("has trailing bytes after the payload");
+  for (float v : m.codebook.lsf_rad)
+    if (!(v > 0.0f && v < 3.1416f)) r.fail("has a codeword LSF outside (0, pi)");
+  for (float v : m.codebook.pcs)
+    if (!std::isfinite(v)) r.fail("has a non-finite codeword PC");
+  for (const auto* vec : {&m.pca.mean, &m.pca.basis, &m.pca.eigenvalues})
+    for (double v : *vec)
+      if (!std::isfinite(v)) r.fail("has a non-finite PCA value");
   for (int32_t s : m.codebook.segment_of)
     if (s < 0 || (!m.contexts.empty() && s >= static_cast<int32_t>(m.contexts.size()))) r.fail("has a bad segment index");
   for (const auto& c : m.contexts)

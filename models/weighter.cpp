@@ -171,7 +171,7 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
 // The k nearest of the searched codewords by (distance, index): one pass keeping a max-heap of the
 // best k; a codeword enters only if it beats the worst kept one, so after the first k the pass is a
 // compare per codeword. Writes cand_ / cand_d_ (unordered); returns through res.n_candidates.
-void Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept {
+int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept {
   heap_.clear();
   for (int64_t s = 0; s < n_search; ++s) {
     const std::pair<float, int32_t> e{distance_[s], subset ? subset[s] : static_cast<int32_t>(s)};
@@ -188,6 +188,7 @@ void Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_m
     cand_[c] = heap_[c].second;
     cand_d_[c] = static_cast<double>(heap_[c].first) - d_min;
   }
+  return static_cast<int64_t>(heap_.size());
 }
 
 // The k nearest of all codewords by (distance, index), from the blocked pass. T = the k-th smallest
@@ -196,7 +197,7 @@ void Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_m
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-void Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept {
+int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept {
   const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
@@ -284,6 +285,7 @@ void Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcep
     cand_[c] = static_cast<int32_t>(keys_[c] & 0xffffffffu);
     cand_d_[c] = static_cast<double>(dist) - d_min;
   }
+  return k;  // fewer than asked when distances were not finite
 }
 
 WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64_t n_subset, double* pcs) noexcept {
@@ -322,9 +324,11 @@ WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64
   const double cutoff = prune / gammas_.front();
   int64_t n_cand = 0;
   if (config_.max_candidates > 0 && n_search > config_.max_candidates) {
-    if (subset) select_nearest(subset, n_search, d_min, config_.max_candidates);
-    else select_nearest_blocked(n_search, d_min, config_.max_candidates);
-    for (int64_t c = 0; c < config_.max_candidates; ++c) {
+    // Only the candidates selected for this frame (fewer than max_candidates when distances were
+    // not finite): the rest of cand_ still holds the previous frame's.
+    const int64_t n_sel = subset ? select_nearest(subset, n_search, d_min, config_.max_candidates)
+                                 : select_nearest_blocked(n_search, d_min, config_.max_candidates);
+    for (int64_t c = 0; c < n_sel; ++c) {
       if (cand_d_[c] > cutoff) continue;
       cand_[n_cand] = cand_[c];
       cand_d_[n_cand] = cand_d_[c];

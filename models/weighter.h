@@ -51,8 +51,9 @@ class Weighter {
   const float* distances() const { return distance_.data(); }
 
  private:
-  void select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
-  void select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept;
+  // Return how many were selected (k, or fewer when distances were not finite).
+  int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
+  int64_t select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept;
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;

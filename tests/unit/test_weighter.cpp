@@ -235,3 +235,36 @@ TEST(Weighter, WholeCodebookModeEqualsReference) {
   }
   EXPECT_GE(compared, 8);
 }
+
+// Review finding: after the selection kept fewer than max_candidates (non-finite distances, as a
+// corrupt codebook gives), the softmax loop ran to max_candidates and read stale candidates (the
+// previous frame's, or codeword 0). Now only this frame's selection counts: the result equals a
+// weighter over the finite codewords alone, and stays finite.
+TEST(Weighter, FewerFiniteCodewordsThanCandidatesUsesOnlyThisFramesSelection) {
+  std::mt19937 rng(11);
+  const int order = 20, n_pcs = 4;
+  auto good = random_codebook(200, order, n_pcs, rng);
+  models::Codebook mixed = good;
+  for (int i = 0; i < 104; ++i) {  // codewords 200..303 (whole blocks): NaN LSFs
+    for (int k = 0; k < order; ++k) mixed.lsf_rad.push_back(NAN);
+    for (int k = 0; k < n_pcs; ++k) mixed.pcs.push_back(1e6f);
+    mixed.segment_of.push_back(0);
+  }
+  good.build_search_layout();
+  mixed.build_search_layout();
+  models::WeighterConfig cfg;
+  cfg.max_candidates = 256;  // more than the 200 finite codewords
+  models::Weighter a, b;
+  a.prepare(good, cfg);
+  b.prepare(mixed, cfg);
+  for (int f = 0; f < 5; ++f) {
+    const auto w = query_near(good, 17 * f + 3, 0.02, rng);
+    std::vector<double> pa(n_pcs), pb(n_pcs);
+    a.process(w.data(), nullptr, 0, pa.data());
+    b.process(w.data(), nullptr, 0, pb.data());
+    for (int k = 0; k < n_pcs; ++k) {
+      ASSERT_TRUE(std::isfinite(pb[k])) << "frame " << f;
+      EXPECT_NEAR(pb[k], pa[k], 1e-9) << "frame " << f << " pc " << k;
+    }
+  }
+}
