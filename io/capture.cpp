@@ -1,5 +1,6 @@
 #include "capture.h"
 
+#include <alsa/asoundlib.h>
 #include <fcntl.h>
 #include <portaudio.h>
 #include <rtaudio/RtAudio.h>
@@ -7,6 +8,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 #include <mutex>
 #include <stdexcept>
@@ -41,9 +43,25 @@ class QuietStderr {
   int saved_ = -1;
 };
 
+// ALSA's library messages (pages of "ALSA lib confmisc.c..." on a machine without a sound card) are
+// routed here instead of stderr; the last one is kept to explain a "no device" error in one line.
+char g_alsa_last[256] = "";
+void alsa_message(const char*, int, const char*, int, const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  std::vsnprintf(g_alsa_last, sizeof g_alsa_last, fmt, ap);
+  va_end(ap);
+}
+void route_audio_library_messages() {
+  static std::once_flag once;
+  std::call_once(once, [] { snd_lib_error_set_handler(&alsa_message); });
+}
+std::string alsa_hint() { return g_alsa_last[0] ? std::string("; ALSA: ") + g_alsa_last : std::string(); }
+
 struct PaSession {
   PaSession() {
-    QuietStderr q;
+    route_audio_library_messages();
+    QuietStderr q;  // libjack's probing prints to stderr directly
     err = Pa_Initialize();
   }
   ~PaSession() {
@@ -62,7 +80,7 @@ int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want,
     if (default_index >= 0) return default_index;
     for (const auto& d : devices)
       if (d.max_input_channels > 0) return d.index;
-    throw std::runtime_error(backend + ": no input device (use --list-devices)");
+    throw std::runtime_error(backend + ": no input device (use --list-devices" + alsa_hint() + ")");
   }
   if (is_number(want)) {
     const int idx = std::stoi(want);
@@ -160,8 +178,34 @@ class PortAudioSource final : public Source {
 };
 
 // ---------------------------------------------------------------- RtAudio
+// An RtAudio on the first compiled API that has devices, made API by API with warnings off: the
+// default constructor probes every API and prints its failures (e.g. PulseAudio not running)
+// before showWarnings(false) can be called.
+std::unique_ptr<RtAudio> open_rtaudio() {
+  route_audio_library_messages();
+  std::vector<RtAudio::Api> apis;
+  RtAudio::getCompiledApi(apis);
+  std::unique_ptr<RtAudio> first;
+  for (RtAudio::Api api : apis) {
+    if (api == RtAudio::RTAUDIO_DUMMY) continue;
+    QuietStderr q;  // libjack / libpulse print connection failures themselves
+    auto rt = std::make_unique<RtAudio>(api);
+    rt->showWarnings(false);
+    if (rt->getDeviceCount() > 0) return rt;
+    if (!first) first = std::move(rt);
+  }
+  if (!first) first = std::make_unique<RtAudio>(RtAudio::RTAUDIO_DUMMY);
+  first->showWarnings(false);
+  return first;
+}
+
 std::atomic<int> g_rtaudio_errors{0};
-RtAudio* volatile g_abandoned_rtaudio = nullptr;  // see ~RtAudioSource (volatile: the store is kept)
+// RtAudio objects abandoned on dead devices (see ~RtAudioSource): all kept reachable, and bounded:
+// past kMaxAbandoned a new RtAudio capture is refused rather than leaking without limit.
+constexpr size_t kMaxAbandoned = 8;
+std::mutex g_abandoned_mu;
+// Never destroyed (their destructors would hang at exit too); reachable through this pointer.
+std::vector<RtAudio*>* const g_abandoned_rtaudio = new std::vector<RtAudio*>();
 void rtaudio_error_callback(RtAudioError::Type type, const std::string&) {
   if (type != RtAudioError::WARNING && type != RtAudioError::DEBUG_WARNING) g_rtaudio_errors.fetch_add(1);
 }
@@ -169,9 +213,14 @@ void rtaudio_error_callback(RtAudioError::Type type, const std::string&) {
 class RtAudioSource final : public Source {
  public:
   RtAudioSource(const CaptureConfig& cfg, BlockQueue& queue) : queue_(queue) {
+    {
+      std::lock_guard<std::mutex> l(g_abandoned_mu);
+      if (g_abandoned_rtaudio->size() >= kMaxAbandoned)
+        throw std::runtime_error("rtaudio: " + std::to_string(kMaxAbandoned) +
+                                 " streams were abandoned on dead devices in this process; restart it to capture again");
+    }
     try {
-      rt_ = std::make_unique<RtAudio>();
-      rt_->showWarnings(false);
+      rt_ = open_rtaudio();
       std::vector<DeviceInfo> devices;
       const unsigned n = rt_->getDeviceCount();
       for (unsigned i = 0; i < n; ++i) {
@@ -203,8 +252,11 @@ class RtAudioSource final : public Source {
   ~RtAudioSource() override {
     stop();
     // RtAudio's destructor closes the stream, which hangs on a dead server: skip it, and keep the
-    // object reachable (an intended, bounded leak of one object per dead device, not a lost one).
-    if (abandoned_) g_abandoned_rtaudio = rt_.release();
+    // object reachable (an intended leak of one object per dead device, bounded by kMaxAbandoned).
+    if (abandoned_) {
+      std::lock_guard<std::mutex> l(g_abandoned_mu);
+      g_abandoned_rtaudio->push_back(rt_.release());
+    }
   }
   void abandon() noexcept override { abandoned_ = true; }
   void start() override {
@@ -268,12 +320,12 @@ std::vector<DeviceInfo> list_devices(Backend backend) {
     }
   } else {
     try {
-      RtAudio rt;
-      rt.showWarnings(false);
-      for (unsigned i = 0; i < rt.getDeviceCount(); ++i) {
-        const auto di = rt.getDeviceInfo(i);
+      auto rt = open_rtaudio();
+      QuietStderr q;
+      for (unsigned i = 0; i < rt->getDeviceCount(); ++i) {
+        const auto di = rt->getDeviceInfo(i);
         if (di.probed)
-          out.push_back({static_cast<int>(i), di.name, RtAudio::getApiName(rt.getCurrentApi()), static_cast<int>(di.inputChannels),
+          out.push_back({static_cast<int>(i), di.name, RtAudio::getApiName(rt->getCurrentApi()), static_cast<int>(di.inputChannels),
                          static_cast<double>(di.preferredSampleRate)});
       }
     } catch (const RtAudioError& e) {

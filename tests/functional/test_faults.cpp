@@ -119,3 +119,26 @@ TEST(Faults, SigintDuringTrainingLeavesNothingBehind) {
     EXPECT_FALSE(any_temp_left(out)) << "delay " << delay_ms;
   }
 }
+
+// On a machine with no sound card and no audio server, the audio libraries' own messages (pages of
+// "ALSA lib ...", RtAudio's PulseAudio warnings, libjack's connection failures) are routed away:
+// --list-devices prints our lines only, and a missing device is one error line.
+TEST(Faults, AudioLibraryNoiseBecomesOneLine) {
+  const std::string env = "JACK_DEFAULT_SERVER=sf-none-$$ PULSE_SERVER=unix:/nonexistent ";
+  const std::string out = tmp("devices.txt");
+  auto r = shell(env + cli() + " live --list-devices >" + out);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "") << "library noise on stderr";
+  std::ifstream in(out);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_NE(ss.str().find("portaudio:"), std::string::npos) << ss.str();
+  EXPECT_NE(ss.str().find("rtaudio:"), std::string::npos) << ss.str();
+  for (const char* backend : {"portaudio", "rtaudio"}) {
+    r = shell(env + cli() + " live --quiet --backend " + backend + " --duration 1 --out " + tmp("none.csv"));
+    EXPECT_EQ(r.code, 1) << backend << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << backend << ": one line expected, got\n" << r.err;
+    EXPECT_EQ(r.err.rfind(std::string("speechface: error: ") + backend + ": ", 0), 0u) << r.err;
+    EXPECT_EQ(r.err.find("ALSA lib"), std::string::npos) << r.err;
+  }
+}
