@@ -224,7 +224,9 @@ void LivePipeline::analyse_ready_frames(bool final) {
   }
 }
 
+// Real-time: resampling, re-blocking and the frames it completes use fixed buffers only.
 void LivePipeline::handle_block(const AudioBlock& b) {
+  const RtSection rt;
   if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
     if (last_clock_frame_ >= 0) {
       callback_frames_ = b.clock_frame - last_clock_frame_;

@@ -8,7 +8,7 @@ set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the s
 
 add_executable(unit_tests
   unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
-  unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp)
+  unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp unit/test_capi.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
 target_link_libraries(unit_tests PRIVATE sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main m)
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -43,3 +43,11 @@ target_compile_definitions(device_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFAC
   SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(device_tests speechface jack_player)
 gtest_discover_tests(device_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
+# tests/install: the installed package from outside the source tree (relocated prefix, examples/c
+# built with CMake and pkg-config, ldd, frames equal to `live --input`).
+if(NOT SPEECHFACE_ASAN AND NOT SPEECHFACE_TSAN)  # an instrumented library cannot load into the plain example
+add_test(NAME Install.RelocatedPrefixExamplesAndFrames
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
+set_tests_properties(Install.RelocatedPrefixExamplesAndFrames PROPERTIES TIMEOUT 300)
+endif()

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "engine/live.h"
+#include "speechface/speechface.h"
 #include "io/capture.h"
 #include "io/playback.h"
 #include "io/sinks.h"
@@ -82,14 +83,14 @@ void operator delete[](void* p, size_t) noexcept { free(p); }
 namespace {
 const std::string kModel = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm";
 
-std::vector<float> test_speech(double seconds) {
+std::vector<float> test_speech(double seconds, double rate = 16000) {
   // A vowel-like buzz with a moving formant and pauses: exercises speech and silence frames.
-  std::vector<float> x(static_cast<size_t>(seconds * 16000));
+  std::vector<float> x(static_cast<size_t>(seconds * rate));
   double phase = 0;
   for (size_t i = 0; i < x.size(); ++i) {
-    const double t = i / 16000.0;
+    const double t = i / rate;
     const bool on = std::fmod(t, 1.0) < 0.7;
-    phase += 2 * M_PI * (120 + 20 * std::sin(2 * M_PI * 0.5 * t)) / 16000.0;
+    phase += 2 * M_PI * (120 + 20 * std::sin(2 * M_PI * 0.5 * t)) / rate;
     double v = 0;
     for (int h = 1; h < 30; ++h) v += std::sin(h * phase) / h * std::exp(-std::pow((h * 120 - 700 - 300 * std::sin(t)) / 400.0, 2));
     x[i] = on ? static_cast<float>(0.3 * v) : 0.0f;
@@ -139,6 +140,53 @@ TEST(Live, RealTimeSectionsAllocateNothing) {
   EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations inside the audio callback / per-frame analysis";
   EXPECT_EQ(sink.n, 180u);
   EXPECT_EQ(sink.gaps, 0u);
+}
+
+// The path every real microphone takes (44.1 / 48 kHz through the stream resampler), and the C API
+// (push on the "audio thread", pop running the analysis): no allocation in either.
+TEST(Live, ResamplingPathAndCApiAllocateNothing) {
+  if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
+  const auto model = models::load_model(kModel);
+  for (double rate : {44100.0, 48000.0}) {
+    engine::LiveConfig cfg;
+    engine::LivePipeline pipe(model, cfg);
+    CountingSink sink;
+    auto source = io::open_memory_source(test_speech(3.0, rate), rate, false, 256, pipe.input(), "test");
+    g_rt_allocs = 0;
+    g_rt_sections = 0;
+    engine::g_rt_probe = &probe;
+    pipe.start(rate, &sink);
+    source->start();
+    while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    source->stop();
+    pipe.finish();
+    engine::g_rt_probe = nullptr;
+    EXPECT_GT(g_rt_sections.load(), 500u) << rate;
+    EXPECT_EQ(g_rt_allocs.load(), 0u) << rate << " Hz: allocations in the callback / analysis (resampler path)";
+    EXPECT_NEAR(static_cast<double>(sink.n), 180.0, 1.0) << rate;
+  }
+  sf_model* m = sf_model_builtin();
+  ASSERT_NE(m, nullptr) << sf_last_error();
+  sf_stream* s = sf_stream_create(m, 48000, nullptr);
+  ASSERT_NE(s, nullptr) << sf_last_error();
+  const auto x = test_speech(2.0, 48000);
+  sf_frame f;
+  f.struct_size = sizeof f;
+  uint64_t n_frames = 0;
+  g_rt_allocs = 0;
+  g_rt_sections = 0;
+  engine::g_rt_probe = &probe;
+  for (size_t i = 0; i < x.size(); i += 480) {
+    probe(true);  // the whole push call, as an audio callback would make it
+    sf_stream_push(s, x.data() + i, std::min<size_t>(480, x.size() - i));
+    probe(false);
+    while (sf_stream_pop(s, &f) == 1) ++n_frames;
+  }
+  engine::g_rt_probe = nullptr;
+  EXPECT_EQ(g_rt_allocs.load(), 0u) << "sf_stream_push or the analysis inside sf_stream_pop allocated";
+  EXPECT_GT(n_frames, 110u);
+  sf_stream_destroy(s);
+  sf_model_free(m);
 }
 
 TEST(Live, SelfCheckTheAllocationCounterCanFail) {
