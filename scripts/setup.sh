@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libsndfile1-dev libsoxr-dev libcli11-dev nlohmann-json3-dev zlib1g-dev
-  portaudio19-dev librtaudio-dev libconcurrentqueue-dev liblo-dev libjack-jackd2-dev
+  portaudio19-dev librtaudio-dev libasound2-dev libspeexdsp-dev libconcurrentqueue-dev liblo-dev libjack-jackd2-dev
   libgtest-dev libgmock-dev libbenchmark-dev libsptk-dev
   jackd2 espeak-ng python3
   clang-14 libclang-rt-14-dev
