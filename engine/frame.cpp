@@ -83,7 +83,7 @@ std::string json_frame(const FaceFrame& f, const FrameLayout& layout) {
     auto group = [&](const char* key, const std::vector<int>& ids) {
       s += std::string(",\"") + key + "\":{";
       for (size_t i = 0; i < ids.size(); ++i)
-        s += (i ? ",\"" : "\"") + json_escape(layout.name(ids[i])) + "\":" + format_number(f.controls[ids[i]], "%.4f");
+        s += (i ? ",\"" : "\"") + json_escape(layout.name(ids[i], layout.name_set)) + "\":" + format_number(f.controls[ids[i]], "%.4f");
       s += "}";
     };
     group("blendshapes", layout.blendshapes);

@@ -41,6 +41,7 @@ struct FrameLayout {
   std::vector<int> blendshapes;    // supported ARKit controls (models::Control), in order
   std::vector<int> visemes;        // supported visemes
   std::array<std::string, models::kNumControls> rename;  // a rig's own names ("" = standard)
+  std::string name_set;            // the visemes' names in JSON: "" (VRM1) | "vrm0"
   // Output name of control c: the rename, else its ARKit / VRM1 name (set "vrm0": VRM0 names).
   std::string name(int c, const std::string& set = "") const;
 };

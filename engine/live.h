@@ -117,6 +117,7 @@ class LivePipeline {
 
  private:
   friend class LivePool;
+  friend class StreamPool;
   void analysis_loop();
   void sink_loop();
   bool analysis_step();

@@ -236,4 +236,30 @@ int run_demo(const DemoOptions& d) {
   return rc;
 }
 
+int run_serve(ServeOptions opt) {
+  const auto colon = opt.listen.rfind(':');
+  if (colon == std::string::npos || colon == 0) throw std::invalid_argument("--listen must be host:port, got '" + opt.listen + "'");
+  opt.server.host = opt.listen.substr(0, colon);
+  if (opt.server.host.size() > 2 && opt.server.host.front() == '[' && opt.server.host.back() == ']')
+    opt.server.host = opt.server.host.substr(1, opt.server.host.size() - 2);
+  try {
+    opt.server.port = std::stoi(opt.listen.substr(colon + 1));
+  } catch (const std::exception&) {
+    throw std::invalid_argument("--listen " + opt.listen + ": port must be a number");
+  }
+  if (opt.server.port < 0 || opt.server.port > 65535) throw std::invalid_argument("--listen " + opt.listen + ": port must be 0-65535");
+  opt.server.live.controls = controls_config(opt.controls_config, false);
+  opt.server.model_name = opt.model.empty() ? "built-in (stem-pooled)" : opt.model;
+  const auto& model = load_model_or_builtin(opt.model);
+  install_signals();
+  io::Server server(model, opt.server);
+  std::cerr << "serve: listening on http://" << opt.listen.substr(0, colon) << ":" << server.port() << "/ (model "
+            << opt.server.model_name << ", " << opt.server.threads << " analysis threads, up to " << opt.server.max_streams
+            << " streams" << (opt.server.token.empty() ? "" : ", token required") << ")" << std::endl;
+  std::cerr << "serve: viewer files from " << server.web_dir() << std::endl;
+  server.run(&g_signal);
+  std::cerr << "serve: stopped (signal " << g_signal.load() << "), streams drained" << std::endl;
+  return 0;
+}
+
 }  // namespace speechface::cli

@@ -3,6 +3,7 @@
 
 #include "engine/live.h"
 #include "io/capture.h"
+#include "io/server.h"
 #include "io/sinks.h"
 
 namespace speechface::cli {
@@ -36,5 +37,12 @@ struct DemoOptions {
 };
 
 int run_demo(const DemoOptions& opt);
+
+struct ServeOptions {
+  std::string listen = "127.0.0.1:8080", model;
+  io::ServeConfig server;
+  std::string controls_config;
+};
+int run_serve(ServeOptions opt);
 
 }  // namespace speechface::cli

@@ -293,6 +293,25 @@ int main(int argc, char** argv) {
   demo->add_option("--text", dopt.text, "what the built-in voice says");
   demo->add_option("--duration", dopt.duration_s, "with --mic: seconds to listen")->capture_default_str();
 
+  auto* serve = app.add_subcommand("serve", "HTTP + WebSocket avatar-feed server and browser viewer (docs/PROTOCOL.md)");
+  sf::cli::ServeOptions so;
+  serve->add_option("--listen", so.listen, "host:port to listen on (loopback by default; port 0 = any free)")->capture_default_str();
+  serve->add_option("--model", so.model, "model file (default: the built-in model)");
+  serve->add_option("--threads", so.server.threads, "analysis threads")->capture_default_str()->check(CLI::Range(1, 256));
+  serve->add_option("--max-streams", so.server.max_streams, "streams at once (more: HTTP 503 / close 1013)")->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  serve->add_option("--allow-origin", so.server.allow_origin, "only browsers from this Origin (e.g. https://app.example)");
+  serve->add_option("--token", so.server.token, "require 'Authorization: Bearer TOKEN' or ?token=TOKEN (not for /healthz)");
+  serve->add_option("--web-dir", so.server.web_dir, "viewer files (default: installed share/speechface/web, else web/)");
+  serve->add_option("--max-message-bytes", so.server.max_message_bytes, "largest WebSocket message (close 1009 above)")
+      ->capture_default_str()->check(CLI::Range(1024, 64 << 20));
+  serve->add_option("--max-candidates", so.server.live.weighter.max_candidates, "softmax over the K nearest codewords")
+      ->capture_default_str()->check(CLI::Range(0, 1 << 30));
+  serve->add_option("--controls-config", so.controls_config, "JSON: per-control gain, smoothing_ms, rename");
+  serve->add_flag("--mic", so.server.mic, "also serve the server's microphone at WS /frames?source=mic");
+  serve->add_option("--backend", so.server.mic_backend, "--mic: portaudio | rtaudio")->capture_default_str();
+  serve->add_option("--device", so.server.mic_device, "--mic: input device name or index");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -316,6 +335,7 @@ int main(int argc, char** argv) {
     if (*sim) return cmd_similarity(model);
     if (*live) return sf::cli::run_live(lo);
     if (*demo) return sf::cli::run_demo(dopt);
+    if (*serve) return sf::cli::run_serve(so);
   } catch (const std::exception& e) {
     std::cerr << "speechface: error: " << e.what() << "\n";
     return 1;

@@ -1,0 +1,47 @@
+// speechface engine: a FrameSink that hands frames to another thread (a server's network thread)
+// through a bounded lock-free queue. write() runs on the pool worker: it copies the frame, never
+// blocks, never allocates, and counts what it drops when the consumer (a slow client) falls behind.
+#pragma once
+
+#include <atomic>
+#include <concurrentqueue/concurrentqueue.h>
+#include <memory>
+#include <string>
+
+#include "frame.h"
+
+namespace speechface::engine {
+
+// Prometheus-style cumulative histogram of capture-to-emit latency, shared by many sinks.
+struct LatencyHistogram {
+  static constexpr int kBuckets = 12;
+  static constexpr double kUpperS[kBuckets] = {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.075, 0.1, 0.15, 0.2, 0.5, 1.0};
+  std::atomic<uint64_t> count[kBuckets + 1]{};  // the last: above every bound (+Inf only)
+  std::atomic<uint64_t> n{0};
+  std::atomic<double> sum_s{0.0};
+  void record(double s) noexcept;
+};
+
+class FrameQueueSink final : public FrameSink {
+ public:
+  FrameQueueSink(size_t capacity_frames, LatencyHistogram* histogram = nullptr);
+  void begin(const FrameLayout& layout) override { layout_ = layout; }
+  bool write(const FaceFrame& frame) override;  // worker thread
+  bool finish() override { return true; }
+  std::string error() const override { return ""; }
+  std::string description() const override { return "frame queue"; }
+  // Consumer thread.
+  bool pop(FaceFrame& out) { return queue_.try_dequeue(out); }
+  const FrameLayout& layout() const { return layout_; }
+  uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
+  uint64_t delivered() const { return delivered_.load(std::memory_order_relaxed); }
+
+ private:
+  moodycamel::ConcurrentQueue<FaceFrame> queue_;
+  std::unique_ptr<moodycamel::ProducerToken> token_;
+  FrameLayout layout_;
+  LatencyHistogram* hist_;
+  std::atomic<uint64_t> dropped_{0}, delivered_{0};
+};
+
+}  // namespace speechface::engine

@@ -1,0 +1,49 @@
+// speechface engine: many live streams that come and go (a server's connections) on a few worker
+// threads. Unlike LivePool (a fixed set added before start), streams are added and removed while
+// it runs, without locks: a fixed table of slots, each owned by one worker (slot i by worker
+// i mod n). The owner adds a started pipeline (external_threads), later asks to close it (its
+// input ends; the worker services it until its sink has drained) and frees it once closed().
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "live.h"
+
+namespace speechface::engine {
+
+class StreamPool {
+ public:
+  StreamPool(int n_threads, size_t max_streams);
+  ~StreamPool();  // stops the workers; every pipeline must have been taken out (release())
+  StreamPool(const StreamPool&) = delete;
+  StreamPool& operator=(const StreamPool&) = delete;
+
+  // A pipeline made with external_threads and started. Returns its slot, or -1 when all are taken.
+  int add(LivePipeline* pipe);
+  // End of the stream's input (a disconnect, or the end of audio): it finishes, drains, then closed().
+  void close(int slot);
+  bool closed(int slot) const;
+  // After closed(): the slot is free again; the caller may delete the pipeline.
+  void release(int slot);
+  size_t open_streams() const { return n_open_.load(std::memory_order_relaxed); }
+  size_t capacity() const { return slots_.size(); }
+  void stop();  // joins the workers (after every stream is released)
+
+ private:
+  enum State : int { kFree, kAdding, kActive, kClosing, kClosed };
+  struct Slot {
+    std::atomic<int> state{kFree};
+    LivePipeline* pipe = nullptr;  // written before state becomes kActive (release), read after (acquire)
+  };
+  void work(int worker);
+  int n_threads_;
+  std::vector<Slot> slots_;
+  std::vector<std::thread> workers_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<size_t> n_open_{0};
+};
+
+}  // namespace speechface::engine

@@ -1,0 +1,59 @@
+// speechface io: `speechface serve`, the avatar-feed server (HTTP + WebSocket, Boost.Beast on one
+// network thread; the analysis of every stream on an engine::StreamPool).
+//
+//   GET /            the browser viewer (web/, installed in share/speechface/web)
+//   GET /healthz     "ok" (never needs the token)
+//   GET /metrics     Prometheus text
+//   WS  /stream      hello (JSON) -> binary audio ... -> {"end": true}; back: {"hello": {...}}, one JSON
+//                    frame per 60 Hz pose (the `live --sink jsonl` object), {"end": {...}}; errors as
+//                    {"error": "..."} then a close code (docs/PROTOCOL.md)
+//   WS  /frames?source=mic   (serve --mic) the server's own microphone pipeline, to any number of viewers
+//
+// Bad input never disturbs other streams: each connection has its own pipeline and queues; a slow
+// client loses frames (counted), never blocks the pool or the network thread.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+
+#include "engine/live.h"
+#include "models/model.h"
+
+namespace speechface::io {
+
+struct ServeConfig {
+  std::string host = "127.0.0.1";  // loopback unless told otherwise
+  int port = 8080;                 // 0: any free port (see Server::port())
+  int threads = 2;                 // analysis workers
+  size_t max_streams = 256;
+  std::string web_dir;             // "" = the installed share/speechface/web, else the source tree's web/
+  std::string allow_origin;        // "" = any; else browsers' Origin must equal it
+  std::string token;               // "" = none; else "Authorization: Bearer T" or ?token=T (not /healthz)
+  size_t max_message_bytes = 1 << 20;
+  double max_speed = 4.0;          // audio faster than this x real time (after a 1 s burst) is dropped, counted
+  size_t send_queue_frames = 120;  // frames waiting for a slow client; beyond: dropped, counted
+  engine::LiveConfig live;         // analysis settings for every stream
+  std::string model_name = "built-in";
+  bool mic = false;                // also run the server's microphone pipeline for /frames?source=mic
+  std::string mic_backend = "portaudio", mic_device;
+  double drain_s = 2.0;            // SIGTERM: how long streams get to finish and close
+};
+
+class Server {
+ public:
+  Server(const models::Model& model, const ServeConfig& config);  // binds; throws naming host:port
+  ~Server();
+  int port() const;
+  // Serves until *stop_flag is non-zero, then drains: streams' input ends, their last frames are
+  // sent, each closes with 1001, within drain_s.
+  void run(const std::atomic<int>* stop_flag);
+  std::string web_dir() const;
+
+  struct Impl;  // (public name, private definition: server.cpp's sessions use it)
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace speechface::io
