@@ -25,7 +25,7 @@ class StreamResampler {
   size_t drain() noexcept;  // end of input: the filter's tail
   const float* out() const { return out_.data(); }
   double delay_s() const { return delay_s_; }  // the filter's group delay at the input side
-  static constexpr int kQuality = 5;  // speexdsp 0-10 (5 = "desktop": 0.94 of the band, 80-tap base filter)
+  static constexpr int kQuality = 8;  // speexdsp 0-10: 8 keeps dev aperture r 0.995 against the 16 kHz original at 48 kHz (5: 0.92, 10: 0.997)
 
  private:
   SpeexResamplerState_* st_ = nullptr;

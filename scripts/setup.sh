@@ -9,7 +9,9 @@ PACKAGES=(
   libeigen3-dev libsndfile1-dev libsoxr-dev libcli11-dev nlohmann-json3-dev zlib1g-dev
   portaudio19-dev librtaudio-dev libasound2-dev libspeexdsp-dev libconcurrentqueue-dev liblo-dev libjack-jackd2-dev
   libgtest-dev libgmock-dev libbenchmark-dev libsptk-dev
-  jackd2 espeak-ng python3
+  libboost-dev
+  jackd2 espeak-ng python3 sox liblo-tools
+  chromium chromium-driver python3-selenium python3-pil python3-websockets python3-jsonschema
   clang-14 libclang-rt-14-dev
 )
 

@@ -51,3 +51,15 @@ add_test(NAME Install.RelocatedPrefixExamplesAndFrames
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
 set_tests_properties(Install.RelocatedPrefixExamplesAndFrames PROPERTIES TIMEOUT 300)
 endif()
+
+# tests/serve: `speechface serve` from outside, as its users reach it: a real Chromium (the viewer,
+# its fake microphone playing a real utterance) and a Python WebSocket client (protocol, frames equal
+# to `live --input`, every bad input, load cycles, SIGTERM). Debian's python3 (selenium, websockets,
+# jsonschema live there).
+add_test(NAME Serve.ViewerInRealChromium
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/serve/test_viewer.py $<TARGET_FILE:speechface>
+          ${SPEECHFACE_DATA_DIR}/stem-e2va/audio/CXYFNE11.wav)
+set_tests_properties(Serve.ViewerInRealChromium PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77)
+add_test(NAME Serve.ProtocolFramesAndFaults
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/serve/test_serve.py $<TARGET_FILE:speechface> ${SPEECHFACE_DATA_DIR})
+set_tests_properties(Serve.ProtocolFramesAndFaults PROPERTIES TIMEOUT 600)

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <thread>
 #include <fstream>
 #include <mutex>
@@ -78,8 +79,9 @@ struct Receiver {
           std::lock_guard<std::mutex> l(r->mu);
           Message m{path, types, "", NAN};
           if (argc == 2 && types[0] == 's' && types[1] == 'f') {
-            m.name = &argv[0]->s;
-            m.value = argv[1]->f;
+            // OSC arguments are 4-byte aligned: read them as bytes, not through the (8-byte) lo_arg union
+            m.name = reinterpret_cast<const char*>(argv[0]);
+            std::memcpy(&m.value, reinterpret_cast<const char*>(argv[1]), sizeof m.value);
           }
           if (r->in_bundle > 0) r->bundles.back().push_back(m);
           else ++r->loose;

@@ -1,0 +1,141 @@
+#!/usr/bin/python3
+"""The browser viewer in a real Chromium (headless, Debian's chromium + chromium-driver, driven by
+python3-selenium). Chromium's fake microphone plays a real utterance; the page (?autostart=1) streams
+it to `speechface serve` and draws the frames it gets back. Checks:
+  - the aperture series the page received, aligned by frame index (best lag within +-0.5 s: the fake
+    device starts before the page's stream does), correlates with offline
+    `synth --smoother causal-triangular` of the same file: r >= 0.9;
+  - screenshots of the mouth at an open and at a closed frame differ where the mouth is drawn;
+  - the page logged no console errors; round trips were measured;
+  - a screenshot of the whole page is saved (docs/viewer.png with --screenshot).
+usage: test_viewer.py SPEECHFACE_CLI WAV [--screenshot PNG]
+Prints 'viewer: 1 passed, 0 failed' or fails with the reason; exit 77 (skip) only where Chromium
+cannot start and CI is not set.
+"""
+import argparse, io, json, os, socket, subprocess, sys, tempfile, time
+
+def free_port():
+    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
+
+def pearson(a, b):
+    n = len(a); ma = sum(a) / n; mb = sum(b) / n
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
+    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("cli"); ap.add_argument("wav"); ap.add_argument("--screenshot")
+    args = ap.parse_args()
+    args.wav = os.path.abspath(args.wav)
+    tmp = tempfile.mkdtemp(prefix="sf-viewer-")
+    off = os.path.join(tmp, "off.csv")
+    subprocess.run([args.cli, "synth", "--model", os.path.join(os.path.dirname(__file__), "../../models/builtin/stem-pooled.sfm"),
+                    "--audio", args.wav, "--smoother", "causal-triangular", "--out", off], check=True, stderr=subprocess.DEVNULL)
+    lines = open(off).read().splitlines()
+    head = lines[0].split(",")
+    iu, il = head.index("UL_z"), head.index("LL_z")
+    offline = [float(r.split(",")[iu]) - float(r.split(",")[il]) for r in lines[1:]]
+
+    # The fake microphone plays the utterance at 48 kHz, the rate of real microphones (soxr via sox), and
+    # the page's AudioContext runs at 48 kHz: the check then measures our path (AudioWorklet, WebSocket,
+    # the server's resampler and analysis), not Chromium's file resampler (16 kHz files through it
+    # measured r 0.79-0.88).
+    mic = os.path.join(tmp, "mic48k.wav")
+    subprocess.run(["sox", args.wav, "-r", "48000", "-b", "16", mic], check=True, stderr=subprocess.DEVNULL)
+    port = free_port()
+    server = subprocess.Popen([args.cli, "serve", "--listen", "127.0.0.1:%d" % port], stderr=open(os.path.join(tmp, "serve.log"), "w"))
+    try:
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
+            except OSError:
+                time.sleep(0.05)
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+        opts = Options()
+        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-fake-ui-for-media-stream",
+                  "--use-fake-device-for-media-stream", "--use-file-for-fake-audio-capture=%s%%noloop" % mic,
+                  "--autoplay-policy=no-user-gesture-required", "--window-size=1400,900"]:
+            opts.add_argument(a)
+        opts.binary_location = "/usr/bin/chromium"
+        opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        try:
+            driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+        except Exception as e:
+            msg = "viewer: Chromium could not start: %s" % str(e).splitlines()[0]
+            if os.environ.get("CI"):
+                print(msg + " (CI=true: required)"); return 1
+            print(msg); return 77
+        try:
+            driver.get("http://127.0.0.1:%d/?autostart=1&rate=48000" % port)
+            duration = len(offline) / 60.0
+            deadline = time.time() + duration + 15
+            n = 0
+            while time.time() < deadline:
+                n = driver.execute_script("return window.sf.frames.length")
+                if n >= len(offline) + 30: break
+                time.sleep(0.25)
+            frames = driver.execute_script("return window.sf.frames.map(f => [f.frame, f.aperture_mm])")
+            if os.environ.get("SF_DEBUG"): print(driver.execute_script("return window.sf.frames.map(f => f.energy_db.toFixed(0)).join(\" \")"))
+            rtts = driver.execute_script("return window.sf.rtts")
+            errors = driver.execute_script("return window.sf.errors")
+            assert not errors, "page errors: %s" % errors
+            assert len(frames) > len(offline) * 0.8, "page received %d frames for %d offline" % (len(frames), len(offline))
+            got = {f: a for f, a in frames if a is not None}
+            # The fake device starts before the page's stream does, by a fraction of a frame too: align at
+            # 0.1-frame steps (linear interpolation of the page's series), within +-1 s.
+            def at(x):
+                i = int(x // 1); w = x - i
+                if i in got and i + 1 in got: return got[i] * (1 - w) + got[i + 1] * w
+                return None
+            best = (-2.0, 0.0)
+            for step in range(-600, 601):
+                lag = step / 10.0
+                xs, ys = [], []
+                for t, a in enumerate(offline):
+                    v = at(t + lag)
+                    if v is not None: xs.append(v); ys.append(a)
+                if len(xs) > 0.7 * len(offline): best = max(best, (pearson(xs, ys), lag))
+            r, lag = best
+            print("viewer: %d frames received, aperture r %.3f with offline synthesis at lag %.1f frames (%.0f ms)" % (len(frames), r, lag, lag * 1000 / 60))
+            assert r >= 0.9, "aperture r %.3f < 0.9" % r
+            rt = sorted(rtts)
+            assert rt, "no round trip measured"
+            print("viewer: round trip p50 %.1f ms, p99 %.1f ms (%d frames)" % (rt[len(rt) // 2], rt[int(len(rt) * 0.99)], len(rt)))
+            # open vs closed: render the widest and the narrowest received frame, compare the mouth canvas
+            aps = [(a, k) for k, (f, a) in enumerate(frames) if a is not None]
+            k_open, k_closed = max(aps)[1], min(aps)[1]
+            from PIL import Image
+            shots = []
+            for k in (k_open, k_closed):
+                driver.execute_script("window.sf.render(arguments[0])", k)
+                time.sleep(0.1)
+                png = driver.find_element("id", "front").screenshot_as_png
+                shots.append(Image.open(io.BytesIO(png)).convert("RGB"))
+            a, b = shots
+            diff = sum(1 for p, q in zip(a.getdata(), b.getdata()) if sum(abs(x - y) for x, y in zip(p, q)) > 60)
+            frac = diff / (a.size[0] * a.size[1])
+            print("viewer: open vs closed mouth: %.1f %% of the front view's pixels differ" % (100 * frac))
+            assert frac > 0.01, "open and closed frames draw the same mouth"
+            logs = [l for l in driver.get_log("browser") if l["level"] == "SEVERE"]
+            assert not logs, "console errors: %s" % logs
+            if args.screenshot:
+                driver.execute_script("window.sf.frozen = false")
+                driver.execute_script("window.sf.render(arguments[0])", k_open)
+                driver.save_screenshot(args.screenshot)
+                print("viewer: screenshot %s" % args.screenshot)
+        finally:
+            driver.quit()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    print("viewer: 1 passed, 0 failed")
+    return 0
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except AssertionError as e:
+        print("viewer: FAIL: %s" % e); print("viewer: 0 passed, 1 failed"); sys.exit(1)

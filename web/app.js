@@ -1,0 +1,281 @@
+// speechface viewer: microphone (or a WAV) -> AudioWorklet -> WS /stream -> 60 Hz frames -> drawing.
+// Plain JS, no build step, nothing fetched from elsewhere. Test hooks live on window.sf.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const params = new URLSearchParams(location.search);
+const sf = (window.sf = { frames: [], hello: null, rtts: [], errors: [], closes: [], frozen: false, render: null });
+const MAX_FRAMES = 36000; // 10 minutes kept for the trace and the tests
+
+let ctx = null, node = null, micStream = null, fileSource = null, ws = null;
+let pending = [], pendingN = 0, sentSamples = 0;
+const sendLog = []; // [sample index at the end of a message, performance.now() when sent]
+let idx = null; // column indices of the points
+
+function status(s) { $("status").textContent = s; }
+
+function columnIndices(points) {
+  const at = (n) => points.indexOf(n);
+  const vert = at("LL_z") >= 0 ? "z" : "y";
+  return {
+    threeD: vert === "z",
+    ul: [at("UL_x"), at("UL_y"), at("UL_z")], ll: [at("LL_x"), at("LL_y"), at("LL_z")],
+    lc: [at("LC_x"), at("LC_y"), at("LC_z")], rc: [at("RC_x"), at("RC_y"), at("RC_z")],
+    tongue: ["TT", "TM", "TR", "TB", "TD", "T1", "T2", "T3", "T4"].filter((p) => at(p + "_x") >= 0)
+      .map((p) => [at(p + "_x"), at(p + "_" + vert)]),
+    vert: vert === "z" ? 2 : 1,
+  };
+}
+
+function buildBars(hello) {
+  const bars = $("bars");
+  bars.innerHTML = "";
+  const add = (name) => {
+    const row = document.createElement("div");
+    row.className = "row";
+    row.innerHTML = `<span>${name}</span><div class="track"><div class="fill"></div></div><span class="val">0.00</span>`;
+    row.dataset.name = name;
+    bars.appendChild(row);
+  };
+  hello.blendshapes.forEach(add);
+  if (hello.visemes.length) {
+    const sep = document.createElement("div");
+    sep.className = "sep";
+    sep.textContent = "visemes";
+    bars.appendChild(sep);
+    hello.visemes.forEach(add);
+  }
+}
+
+function connect(rate) {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  const token = params.get("token");
+  ws = new WebSocket(`${proto}://${location.host}/stream${token ? "?token=" + encodeURIComponent(token) : ""}`);
+  ws.binaryType = "arraybuffer";
+  ws.onopen = () => {
+    ws.send(JSON.stringify({ sample_rate: rate, format: "f32le", channels: 1, controls: "arkit" }));
+    status("streaming");
+  };
+  ws.onmessage = (ev) => {
+    const m = JSON.parse(ev.data);
+    if (m.hello) {
+      sf.hello = m.hello;
+      idx = columnIndices(m.hello.points);
+      buildBars(m.hello);
+      $("budget").textContent = m.hello.latency_budget_ms.toFixed(1) + " ms";
+      $("model").textContent = m.hello.model;
+      $("rate").textContent = rate + " Hz";
+    } else if (m.frame !== undefined) {
+      onFrame(m);
+    } else if (m.error) {
+      sf.errors.push(m.error);
+      status("error: " + m.error);
+    } else if (m.end) {
+      status(`done: ${m.end.frames} frames`);
+    }
+  };
+  ws.onclose = (ev) => {
+    sf.closes.push(ev.code);
+    if (!String($("status").textContent).startsWith("error") && !String($("status").textContent).startsWith("done"))
+      status(`closed (${ev.code}${ev.reason ? ": " + ev.reason : ""})`);
+  };
+}
+
+function onFrame(f) {
+  const now = performance.now();
+  // Round trip: when the audio at this pose's time was sent, to now.
+  const sample = f.pose_time_s * ctx.sampleRate;
+  while (sendLog.length > 1 && sendLog[1][0] < sample) sendLog.shift();
+  if (sendLog.length && sendLog[0][0] >= sample) sf.rtts.push(now - sendLog[0][1]);
+  else if (sendLog.length > 1) sf.rtts.push(now - sendLog[1][1]);
+  if (sf.rtts.length > 600) sf.rtts.shift();
+  sf.frames.push(f);
+  if (sf.frames.length > MAX_FRAMES) sf.frames.shift();
+}
+
+function flushAudio(force) {
+  if (!ws || ws.readyState !== WebSocket.OPEN || !sf.hello) return;
+  if (pendingN < 960 && !force) return; // ~20 ms at 48 kHz per message
+  const buf = new Float32Array(pendingN);
+  let o = 0;
+  for (const p of pending) { buf.set(p, o); o += p.length; }
+  pending = []; pendingN = 0;
+  if (params.get("keepaudio") === "1") (sf.sent = sf.sent || []).push(Array.from(buf));
+  ws.send(buf.buffer);
+  sentSamples += buf.length;
+  sendLog.push([sentSamples, performance.now()]);
+  if (sendLog.length > 2000) sendLog.shift();
+}
+
+async function setupAudio() {
+  if (!ctx) {
+    // The device's own rate (the server resamples, as for any microphone); ?rate=R asks the browser
+    // to resample to R first (Chromium's chain to 16 kHz measured r 0.79 against 0.9+ at 48 kHz).
+    const want = Number(params.get("rate") || 0);
+    try { ctx = want ? new AudioContext({ sampleRate: want }) : new AudioContext(); } catch (e) { ctx = new AudioContext(); }
+    await ctx.audioWorklet.addModule("worklet.js");
+  }
+  if (ctx.state === "suspended") await ctx.resume();
+  node = new AudioWorkletNode(ctx, "speechface-capture");
+  node.port.onmessage = (ev) => { pending.push(ev.data); pendingN += ev.data.length; flushAudio(false); };
+  sentSamples = 0; sendLog.length = 0; sf.frames.length = 0;
+  connect(ctx.sampleRate);
+}
+
+async function startMic() {
+  try {
+    micStream = await navigator.mediaDevices.getUserMedia({
+      audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false, channelCount: 1 },
+    });
+    await setupAudio();
+    ctx.createMediaStreamSource(micStream).connect(node);
+    $("start").disabled = true; $("stop").disabled = false;
+  } catch (e) {
+    sf.errors.push(String(e));
+    status("microphone: " + e.message);
+  }
+}
+
+async function playFile(file) {
+  stop();
+  await setupAudio();
+  const audio = await ctx.decodeAudioData(await file.arrayBuffer());
+  fileSource = ctx.createBufferSource();
+  fileSource.buffer = audio;
+  fileSource.connect(node);
+  fileSource.connect(ctx.destination);
+  fileSource.onended = () => { flushAudio(true); if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ end: true })); };
+  fileSource.start();
+  $("stop").disabled = false;
+}
+
+function stop() {
+  if (micStream) { micStream.getTracks().forEach((t) => t.stop()); micStream = null; }
+  if (fileSource) { try { fileSource.stop(); } catch (e) {} fileSource = null; }
+  if (node) { node.disconnect(); node = null; }
+  if (ws && ws.readyState === WebSocket.OPEN) { flushAudio(true); ws.send(JSON.stringify({ end: true })); }
+  $("start").disabled = false; $("stop").disabled = true;
+}
+
+// ---------------------------------------------------------------- drawing
+let anchor = null; // the first frame's lip centre: the drawing's origin, so motion shows
+
+function drawFront(f, c) {
+  const g = c.getContext("2d"), W = c.width, H = c.height;
+  g.fillStyle = "#1d2027"; g.fillRect(0, 0, W, H);
+  if (!idx || !idx.threeD || idx.lc[1] < 0) {
+    g.fillStyle = "#8b9099"; g.font = "14px system-ui"; g.fillText("no lip corners in this model: see the side view", 20, H / 2);
+    return;
+  }
+  const p = f.points_arr;
+  const lat = (i) => p[i[1]], ver = (i) => p[i[2]];
+  if (!anchor) anchor = { y: (lat(idx.lc) + lat(idx.rc)) / 2, z: (ver(idx.ul) + ver(idx.ll)) / 2 };
+  const s = 4.2; // px per mm
+  const X = (y) => W / 2 - (y - anchor.y) * s, Y = (z) => H / 2 - (z - anchor.z) * s;
+  const L = [X(lat(idx.lc)), Y(ver(idx.lc))], R = [X(lat(idx.rc)), Y(ver(idx.rc))];
+  const U = [X(lat(idx.ul)), Y(ver(idx.ul))], D = [X(lat(idx.ll)), Y(ver(idx.ll))];
+  // outer lip contour through LC, UL, RC, LL (quadratic curves bowed outward)
+  const bow = 0.55;
+  const ctrl = (a, b, m) => [m[0] + (m[0] - (a[0] + b[0]) / 2) * bow, m[1] + (m[1] - (a[1] + b[1]) / 2) * bow];
+  const cu = ctrl(L, R, U), cd = ctrl(L, R, D);
+  g.beginPath(); g.moveTo(L[0], L[1]);
+  g.quadraticCurveTo(cu[0], cu[1] - 10, R[0], R[1]);
+  g.quadraticCurveTo(cd[0], cd[1] + 10, L[0], L[1]);
+  g.closePath();
+  const grad = g.createLinearGradient(0, U[1], 0, D[1]);
+  grad.addColorStop(0, "#c2566c"); grad.addColorStop(0.5, "#a8445a"); grad.addColorStop(1, "#cf6479");
+  g.fillStyle = grad; g.fill();
+  g.lineWidth = 2; g.strokeStyle = "#e58a9b"; g.stroke();
+  // inner opening: height from jawOpen, width from the corners narrowed by rounding
+  const bs = f.blendshapes || {};
+  const open = bs.jawOpen || 0, round = Math.max(bs.mouthPucker || 0, bs.mouthFunnel || 0);
+  const cx = (L[0] + R[0]) / 2, cy = (U[1] + D[1]) / 2;
+  const hw = Math.abs(R[0] - L[0]) * 0.42 * (1 - 0.45 * round), hh = Math.max(1.5, (D[1] - U[1]) * 0.42 * open);
+  g.beginPath(); g.ellipse(cx, cy, hw, hh, 0, 0, 2 * Math.PI);
+  g.fillStyle = "#2a0f16"; g.fill();
+  if (open > 0.25) { // teeth
+    g.save(); g.clip();
+    g.fillStyle = "#ece7df"; g.fillRect(cx - hw, cy - hh, 2 * hw, Math.min(hh * 0.45, 9));
+    g.restore();
+  }
+  for (const q of [L, R, U, D]) { g.beginPath(); g.arc(q[0], q[1], 3.5, 0, 2 * Math.PI); g.fillStyle = "#ffd9a8"; g.fill(); }
+  g.fillStyle = "#8b9099"; g.font = "12px system-ui";
+  g.fillText(`aperture ${f.aperture_mm != null ? f.aperture_mm.toFixed(1) : "-"} mm   jawOpen ${open.toFixed(2)}`, 12, H - 12);
+}
+
+function drawSide(f, c) {
+  const g = c.getContext("2d"), W = c.width, H = c.height;
+  g.fillStyle = "#1d2027"; g.fillRect(0, 0, W, H);
+  if (!idx || idx.ul[0] < 0) return;
+  const p = f.points_arr, v = idx.vert;
+  const pts = [idx.ul, idx.ll].map((i) => [p[i[0]], p[i[v]]]);
+  const tongue = idx.tongue.map((i) => [p[i[0]], p[i[1]]]);
+  const all = pts.concat(tongue);
+  if (!sf.sideAnchor) sf.sideAnchor = [all.reduce((a, q) => a + q[0], 0) / all.length, all.reduce((a, q) => a + q[1], 0) / all.length];
+  const s = 2.6, A = sf.sideAnchor;
+  const X = (x) => W / 2 + (x - A[0]) * s, Y = (z) => H / 2 - (z - A[1]) * s;
+  if (tongue.length > 1) {
+    g.beginPath(); tongue.forEach((q, k) => (k ? g.lineTo(X(q[0]), Y(q[1])) : g.moveTo(X(q[0]), Y(q[1]))));
+    g.lineWidth = 7; g.lineCap = "round"; g.strokeStyle = "#d2738a"; g.stroke();
+  }
+  const [u, d] = pts;
+  for (const [q, name] of [[u, "UL"], [d, "LL"]]) {
+    g.beginPath(); g.ellipse(X(q[0]), Y(q[1]), 9, 6, 0, 0, 2 * Math.PI); g.fillStyle = "#c2566c"; g.fill();
+    g.fillStyle = "#8b9099"; g.font = "11px system-ui"; g.fillText(name, X(q[0]) + 12, Y(q[1]) + 4);
+  }
+  g.fillStyle = "#8b9099"; g.font = "12px system-ui"; g.fillText("anterior \u2192", W - 80, H - 12);
+  if (tongue.length) g.fillText("tongue", 12, H - 12);
+}
+
+function drawTrace(c) {
+  const g = c.getContext("2d"), W = c.width, H = c.height;
+  g.fillStyle = "#1d2027"; g.fillRect(0, 0, W, H);
+  const fr = sf.frames.slice(-300);
+  if (fr.length < 2) return;
+  const ap = fr.map((f) => f.aperture_mm).filter((a) => a != null);
+  let lo = Math.min(...ap), hi = Math.max(...ap);
+  if (hi - lo < 4) { const m = (hi + lo) / 2; lo = m - 2; hi = m + 2; }
+  const X = (k) => (k / 299) * (W - 10) + 5, Y = (a) => H - 10 - ((a - lo) / (hi - lo)) * (H - 20);
+  g.fillStyle = "rgba(224,84,106,0.10)";
+  fr.forEach((f, k) => { if (f.speech) g.fillRect(X(k), 0, (W - 10) / 299 + 1, H); });
+  g.beginPath(); fr.forEach((f, k) => (k ? g.lineTo(X(k), Y(f.aperture_mm)) : g.moveTo(X(k), Y(f.aperture_mm))));
+  g.lineWidth = 2; g.strokeStyle = "#e0546a"; g.stroke();
+  g.fillStyle = "#8b9099"; g.font = "11px system-ui";
+  g.fillText(hi.toFixed(1), 6, 12); g.fillText(lo.toFixed(1), 6, H - 2);
+}
+
+function updateBars(f) {
+  for (const row of $("bars").querySelectorAll(".row")) {
+    const n = row.dataset.name;
+    const v = (f.blendshapes && f.blendshapes[n]) ?? (f.visemes && f.visemes[n]) ?? 0;
+    row.querySelector(".fill").style.width = (100 * v).toFixed(1) + "%";
+    row.querySelector(".val").textContent = v.toFixed(2);
+  }
+}
+
+function render(f) {
+  if (!f || !sf.hello) return;
+  f.points_arr = f.points_arr || sf.hello.points.map((n) => f.points[n]);
+  drawFront(f, $("front"));
+  drawSide(f, $("side"));
+  drawTrace($("trace"));
+  updateBars(f);
+  $("nframes").textContent = sf.frames.length;
+  if (sf.rtts.length) {
+    const r = sf.rtts.slice(-120).sort((a, b) => a - b);
+    $("rtt").textContent = `${r[Math.floor(r.length / 2)].toFixed(0)} ms median, ${r[Math.floor(r.length * 0.99)].toFixed(0)} ms p99`;
+  }
+}
+
+sf.render = (i) => { sf.frozen = true; render(sf.frames[i]); return sf.frames[i].frame; };
+
+function loop() {
+  if (!sf.frozen && sf.frames.length) render(sf.frames[sf.frames.length - 1]);
+  requestAnimationFrame(loop);
+}
+
+$("start").onclick = startMic;
+$("stop").onclick = stop;
+$("file").onchange = (e) => { if (e.target.files[0]) playFile(e.target.files[0]); };
+requestAnimationFrame(loop);
+if (params.get("autostart") === "1") startMic();
