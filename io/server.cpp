@@ -39,6 +39,7 @@ constexpr auto kPumpPeriod = std::chrono::milliseconds(2);
 constexpr size_t kStreamQueueBlocks = 128;   // per stream: ~2-4 s of audio blocks
 constexpr size_t kStreamFrameQueue = 128;    // per stream: ~2 s of frames, pool -> network thread
 constexpr double kBurstS = 1.0;              // audio allowed ahead of real time before throttling
+constexpr int kSendBufferBytes = 64 * 1024;  // per WebSocket: about 1 s of frames in the kernel
 
 std::string mime_of(const std::string& name) {
   const auto dot = name.rfind('.');
@@ -123,7 +124,12 @@ struct Server::Impl {
 // One WebSocket: a client's /stream (its own pipeline on the pool) or a /frames viewer of the mic.
 class WsSession : public std::enable_shared_from_this<WsSession> {
  public:
-  WsSession(tcp::socket socket, Server::Impl& srv, bool viewer) : ws_(std::move(socket)), srv_(srv), viewer_(viewer) {}
+  WsSession(tcp::socket socket, Server::Impl& srv, bool viewer) : ws_(std::move(socket)), srv_(srv), viewer_(viewer) {
+    // A real-time feed: stale frames are useless, so the kernel holds at most ~1 s of them (no send
+    // buffer autotuning to megabytes); past that the send queue drops and counts.
+    beast::error_code ignored;
+    beast::get_lowest_layer(ws_).socket().set_option(net::socket_base::send_buffer_size(kSendBufferBytes), ignored);
+  }
 
   void start(http::request<http::string_body> req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
@@ -208,6 +214,9 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
     const auto data = buf_.cdata();
     const auto* bytes = static_cast<const uint8_t*>(data.data());
     const size_t n = data.size();
+    // Close codes: 1008 a bad hello, 1003 text where audio was expected, 1007 audio that is not
+    // whole frames, 1011 an internal failure.
+    auto code = websocket::close_code::policy_error;
     try {
       if (viewer_) {
         // viewers only listen; anything they send is ignored
@@ -215,18 +224,20 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
         if (!text) throw std::invalid_argument("hello: the first message must be a JSON text message");
         on_hello(std::string(reinterpret_cast<const char*>(bytes), n));
       } else if (text) {
+        code = websocket::close_code::unknown_data;
         parse_end(std::string(reinterpret_cast<const char*>(bytes), n));
         if (slot_ >= 0) srv_.pool->close(slot_);  // end of audio: the last frames, then {"end"} and close 1000
         ended_ = true;
       } else if (ended_) {
+        code = websocket::close_code::unknown_data;
         throw std::invalid_argument("audio after {\"end\": true}");
       } else {
+        code = websocket::close_code::bad_payload;
         on_audio(bytes, n);
       }
     } catch (const std::invalid_argument& e) {
       buf_.consume(buf_.size());
-      const bool bad_hello = !hello_done_;
-      return fail(bad_hello ? websocket::close_code::policy_error : websocket::close_code::bad_payload, e.what());
+      return fail(code, e.what());
     } catch (const std::exception& e) {
       buf_.consume(buf_.size());
       return fail(websocket::close_code::internal_error, e.what());

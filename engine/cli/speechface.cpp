@@ -308,6 +308,8 @@ int main(int argc, char** argv) {
   serve->add_option("--max-candidates", so.server.live.weighter.max_candidates, "softmax over the K nearest codewords")
       ->capture_default_str()->check(CLI::Range(0, 1 << 30));
   serve->add_option("--controls-config", so.controls_config, "JSON: per-control gain, smoothing_ms, rename");
+  serve->add_option("--send-queue-frames", so.server.send_queue_frames, "frames waiting for a slow client; beyond: dropped, counted")
+      ->capture_default_str()->check(CLI::Range(1, 100000));
   serve->add_flag("--mic", so.server.mic, "also serve the server's microphone at WS /frames?source=mic");
   serve->add_option("--backend", so.server.mic_backend, "--mic: portaudio | rtaudio")->capture_default_str();
   serve->add_option("--device", so.server.mic_device, "--mic: input device name or index");

@@ -1,0 +1,388 @@
+#!/usr/bin/python3
+"""`speechface serve` from outside, through a real WebSocket client (python3-websockets):
+
+  frames     a real utterance streamed over /stream at 16, 44.1 and 48 kHz (f32le and s16le) gives
+             frames equal to `speechface live --input` of that file, byte for byte in points, PCs and
+             controls; every message validates against docs/protocol.schema.json
+  http       /healthz, /metrics (the names other tools depend on), / (the viewer), 404
+  token      --token: 401 without it (HTTP and WebSocket), accepted as ?token= and as a bearer header;
+             /healthz never needs it
+  origin     --allow-origin: another browser origin gets 403
+  bad input  malformed hello, binary before hello, a rate outside 8-192 kHz, an unknown field, text
+             where audio was expected, an odd s16le byte count, audio after the end, an oversize message:
+             each an {"error"} message and its close code, and the server keeps serving others
+  flood      audio at 20x real time: dropped and counted, the stream completes
+  slow       a client that stops reading loses frames (counted) while another stream is exact
+  disconnect mid-stream: the stream is closed, streams_open returns to 0
+  capacity   --max-streams 2: the third upgrade gets 503
+  cycles     1000 connect/hello/audio/disconnect cycles: RSS flat afterwards
+  sigterm    SIGTERM mid-stream: the client gets its last frames, an end message and close 1001
+
+usage: test_serve.py SPEECHFACE_CLI DATA_DIR       prints 'serve: N passed, M failed'
+"""
+import asyncio, json, os, signal, socket, struct, subprocess, sys, tempfile, time, traceback, urllib.request, urllib.error, wave
+
+import jsonschema
+import websockets
+
+CLI, DATA = sys.argv[1], sys.argv[2]
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
+SCHEMA = json.load(open(os.path.join(ROOT, "docs", "protocol.schema.json")))
+TMP = tempfile.mkdtemp(prefix="sf-serve-")
+WAV16 = os.path.join(DATA, "stem-e2va", "audio", "CXYFNE11.wav")
+
+
+def free_port():
+    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
+
+
+class Server:
+    def __init__(self, *extra):
+        self.port = free_port()
+        self.log = os.path.join(TMP, "serve-%d.log" % self.port)
+        self.p = subprocess.Popen([CLI, "serve", "--listen", "127.0.0.1:%d" % self.port] + list(extra), stderr=open(self.log, "w"))
+        for _ in range(200):
+            try:
+                socket.create_connection(("127.0.0.1", self.port), timeout=0.2).close(); return
+            except OSError:
+                time.sleep(0.05)
+        raise AssertionError("server did not start: " + open(self.log).read())
+
+    def url(self, path="/stream"): return "ws://127.0.0.1:%d%s" % (self.port, path)
+
+    def http(self, path, headers=None):
+        req = urllib.request.Request("http://127.0.0.1:%d%s" % (self.port, path), headers=headers or {})
+        try:
+            with urllib.request.urlopen(req, timeout=5) as r: return r.status, r.read().decode()
+        except urllib.error.HTTPError as e:
+            return e.code, e.read().decode()
+
+    def metric(self, name):
+        for line in self.http("/metrics")[1].splitlines():
+            if line.startswith(name + " "): return float(line.split()[1])
+        raise AssertionError("metric %s missing" % name)
+
+    def rss_kb(self):
+        for line in open("/proc/%d/status" % self.p.pid):
+            if line.startswith("VmRSS:"): return int(line.split()[1])
+
+    def stop(self, sig=signal.SIGTERM):
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+            try: self.p.wait(timeout=15)
+            except subprocess.TimeoutExpired: self.p.kill(); raise AssertionError("server did not stop on SIGTERM")
+        return self.p.returncode
+
+    def __enter__(self): return self
+    def __exit__(self, *a):
+        if self.p.poll() is None: self.p.kill(); self.p.wait()
+
+
+def wav_payload(path, fmt):
+    w = wave.open(path); n, ch, rate = w.getnframes(), w.getnchannels(), w.getframerate()
+    pcm = w.readframes(n)
+    if fmt == "s16le": return pcm, rate, ch, 2
+    ints = struct.unpack("<%dh" % (n * ch), pcm)
+    return struct.pack("<%df" % (n * ch), *[v / 32768.0 for v in ints]), rate, ch, 4
+
+
+def validate(msg):
+    jsonschema.validate(msg, SCHEMA)
+
+
+async def stream(url, payload, rate, ch, width, fmt="f32le", speed=3.0, block=4800, controls="arkit", read=True, **kw):
+    """Hello, audio paced at speed x real time, end; returns (messages, close code, close reason)."""
+    msgs = []
+    async with websockets.connect(url, max_size=None, **kw) as ws:
+        await ws.send(json.dumps({"sample_rate": rate, "format": fmt, "channels": ch, "controls": controls}))
+
+        async def sender():
+            t0 = time.monotonic(); step = block * ch * width
+            for i in range(0, len(payload), step):
+                await ws.send(payload[i:i + step])
+                if speed > 0: await asyncio.sleep(max(0.0, t0 + (i + step) / (ch * width) / rate / speed - time.monotonic()))
+            await ws.send(json.dumps({"end": True}))
+
+        task = asyncio.create_task(sender())
+        try:
+            async for m in ws: msgs.append(json.loads(m))
+        except websockets.ConnectionClosed:
+            pass
+        try: await task
+        except websockets.ConnectionClosed: pass
+        return msgs, ws.close_code, ws.close_reason
+
+
+async def bad(url, first, then=None, **kw):
+    """Sends `first` (and then `then`), returns (messages, close code, reason) as the server closes."""
+    msgs = []
+    async with websockets.connect(url, max_size=None, **kw) as ws:
+        await ws.send(first)
+        if then is not None:
+            msgs.append(json.loads(await ws.recv()))  # the hello
+            for t in (then if isinstance(then, list) else [then]): await ws.send(t)
+        try:
+            async for m in ws: msgs.append(json.loads(m))
+        except websockets.ConnectionClosed:
+            pass
+        return msgs, ws.close_code, ws.close_reason
+
+
+def live_frames(path):
+    out = os.path.join(TMP, "live-%s.jsonl" % os.path.basename(path))
+    subprocess.run([CLI, "live", "--quiet", "--input", path, "--sink", "jsonl", "--out", out], check=True)
+    return [json.loads(l) for l in open(out)]
+
+
+def same_frames(a, b, what):
+    assert len(a) == len(b), "%s: %d frames over WebSocket, %d from live --input" % (what, len(a), len(b))
+    for x, y in zip(a, b):
+        for k in ("frame", "pose_time_s", "points", "pcs", "aperture_mm", "blendshapes", "visemes", "speech", "energy_db"):
+            assert x.get(k) == y.get(k), "%s: frame %d differs in %s" % (what, x["frame"], k)
+
+
+# ------------------------------------------------------------------ tests
+def test_frames():
+    wavs = {16000: WAV16}
+    for r in (44100, 48000):
+        wavs[r] = os.path.join(TMP, "in%d.wav" % r)
+        subprocess.run(["sox", WAV16, "-r", str(r), "-b", "16", wavs[r]], check=True, stderr=subprocess.DEVNULL)
+    with Server() as s:
+        for rate, path in sorted(wavs.items()):
+            ref = live_frames(path)
+            for fmt in ("f32le", "s16le"):
+                payload, r, ch, width = wav_payload(path, fmt)
+                msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, fmt))
+                assert code == 1000, "close code %s" % code
+                for m in msgs: validate(m)
+                assert "hello" in msgs[0] and "end" in msgs[-1], (msgs[0].keys(), msgs[-1].keys())
+                h = msgs[0]["hello"]
+                assert h["sample_rate"] == rate and h["points"][0] == "UL_x" and "jawOpen" in h["blendshapes"], h
+                frames = [m for m in msgs if "frame" in m]
+                same_frames(frames, ref, "%d Hz %s" % (rate, fmt))
+                assert msgs[-1]["end"]["frames"] == len(frames) and msgs[-1]["end"]["audio_blocks_dropped"] == 0, msgs[-1]
+            print("  frames: %d Hz f32le and s16le == live --input (%d frames)" % (rate, len(ref)))
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        for controls, key, names in (("vrm0", "visemes", ["A", "I", "U", "E", "O"]), ("vrm1", "visemes", ["aa", "ih", "ou", "ee", "oh"])):
+            msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, controls=controls, speed=4))
+            f = [m for m in msgs if "frame" in m][50]
+            validate(f)
+            assert sorted(f[key]) == sorted(names) and not f["blendshapes"], f
+        msgs, _, _ = asyncio.run(stream(s.url(), payload, r, ch, width, controls="none", speed=4))
+        f = [m for m in msgs if "frame" in m][50]
+        assert "blendshapes" not in f and "visemes" not in f, f
+        assert s.stop() == 0
+
+
+def test_http():
+    with Server() as s:
+        assert s.http("/healthz") == (200, "ok\n")
+        code, body = s.http("/")
+        assert code == 200 and "<canvas" in body, code
+        assert s.http("/app.js")[0] == 200 and s.http("/worklet.js")[0] == 200
+        assert s.http("/nope")[0] == 404 and s.http("/../../etc/passwd")[0] == 404
+        code, m = s.http("/metrics")
+        assert code == 200
+        for name in ("speechface_streams_open", "speechface_streams_total", "speechface_frames_total", "speechface_frames_dropped_total",
+                     "speechface_audio_blocks_dropped_total", "speechface_capture_to_emit_seconds_bucket{le=\"+Inf\"}",
+                     "speechface_capture_to_emit_seconds_count", "# TYPE speechface_capture_to_emit_seconds histogram",
+                     "# TYPE speechface_streams_open gauge", "# TYPE speechface_frames_total counter"):
+            assert name in m, name
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        asyncio.run(stream(s.url(), payload, r, ch, width, speed=4))
+        time.sleep(0.2)
+        assert s.metric("speechface_streams_total") == 1 and s.metric("speechface_frames_total") >= 170
+        assert s.metric("speechface_capture_to_emit_seconds_count") >= 170
+        assert s.metric("speechface_streams_open") == 0
+
+
+def test_token_and_origin():
+    with Server("--token", "s3cret", "--allow-origin", "http://good.example") as s:
+        assert s.http("/healthz")[0] == 200
+        assert s.http("/")[0] == 401 and s.http("/metrics")[0] == 401
+        assert s.http("/metrics?token=s3cret")[0] == 200
+        assert s.http("/metrics", {"Authorization": "Bearer s3cret"})[0] == 200
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        for url, kw, want in ((s.url(), {}, 401), (s.url("/stream?token=wrong"), {}, 401),
+                              (s.url("/stream?token=s3cret"), {"origin": "http://evil.example"}, 403)):
+            try:
+                asyncio.run(stream(url, payload[:4000], r, ch, width, **kw)); raise AssertionError("accepted %s" % url)
+            except websockets.InvalidStatusCode as e:
+                assert e.status_code == want, (url, e.status_code)
+        msgs, code, _ = asyncio.run(stream(s.url("/stream?token=s3cret"), payload, r, ch, width, speed=4, origin="http://good.example"))
+        assert code == 1000 and len(msgs) > 170
+        msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, speed=4, extra_headers={"Authorization": "Bearer s3cret"}))
+        assert code == 1000
+
+
+def test_bad_input():
+    with Server("--max-message-bytes", "65536") as s:
+        hello = json.dumps({"sample_rate": 16000, "format": "s16le"})
+        cases = [
+            ("malformed hello", b"{not json".decode(), None, 1008, "not valid JSON"),
+            ("binary before hello", b"\x00\x01\x02\x03", None, 1008, "first message must be a JSON text"),
+            ("rate too low", json.dumps({"sample_rate": 4000}), None, 1008, "outside 8000..192000"),
+            ("rate too high", json.dumps({"sample_rate": 384000}), None, 1008, "outside 8000..192000"),
+            ("unknown field", json.dumps({"sample_rate": 16000, "colour": 1}), None, 1008, "unknown field"),
+            ("bad format", json.dumps({"sample_rate": 16000, "format": "mp3"}), None, 1008, "format must be"),
+            ("text for audio", hello, "hello again", 1003, "expected binary audio"),
+            ("odd s16le bytes", hello, b"\x00\x01\x02", 1007, "not a whole number of 2-byte frames"),
+            ("audio after end", hello, [json.dumps({"end": True}), b"\x00\x00"], 1003, "after"),
+            ("oversize message", hello, b"\x00" * 100000, 1009, "over 65536 bytes"),
+        ]
+        for name, first, then, want_code, want_text in cases:
+            msgs, code, reason = asyncio.run(bad(s.url(), first, then))
+            errs = [m["error"] for m in msgs if "error" in m]
+            for m in msgs: validate(m)
+            if name == "audio after end":  # the end may already have closed the stream: either is clean
+                assert code in (1000, 1003), (name, code, msgs)
+                continue
+            assert code == want_code, "%s: close %s (%s), want %d" % (name, code, reason, want_code)
+            assert errs and want_text in errs[0], "%s: error %s" % (name, errs)
+            print("  bad input: %-20s -> close %d, %s" % (name, code, errs[0][:70]))
+        assert s.http("/healthz")[0] == 200  # still serving
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, speed=4, block=1600))
+        assert code == 1000 and len([m for m in msgs if "frame" in m]) == 179
+
+
+def test_flood():
+    with Server() as s:
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        big = payload * 8  # 24 s of audio sent as fast as the socket takes it
+        msgs, code, _ = asyncio.run(stream(s.url(), big, r, ch, width, speed=0, block=8000))
+        end = msgs[-1]["end"]
+        assert code == 1000 and end["audio_blocks_dropped"] > 0, end
+        assert s.metric("speechface_audio_blocks_dropped_total") >= end["audio_blocks_dropped"]
+        print("  flood: 24 s of audio at once: %d frames, %d audio blocks dropped and counted" % (end["frames"], end["audio_blocks_dropped"]))
+
+
+async def slow_and_fast(s, payload, r, ch, width):
+    # A: a tiny receive buffer and no reading for 8 s; B: a normal client at the same time.
+    sock = socket.socket(); sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096); sock.connect(("127.0.0.1", s.port))
+    slow = await websockets.connect(s.url(), sock=sock, max_size=None, max_queue=1, read_limit=4096)
+    await slow.send(json.dumps({"sample_rate": r, "format": "f32le", "channels": ch}))
+    big = payload * 4
+
+    async def feed_slow():
+        t0 = time.monotonic(); step = 4800 * width
+        for i in range(0, len(big), step):
+            await slow.send(big[i:i + step])
+            await asyncio.sleep(max(0.0, t0 + (i + step) / width / r / 2.0 - time.monotonic()))
+        await slow.send(json.dumps({"end": True}))
+
+    feeder = asyncio.create_task(feed_slow())
+    fast = asyncio.create_task(stream(s.url(), payload, r, ch, width, speed=1.0))
+    fast_msgs, fast_code, _ = await fast
+    await asyncio.sleep(2.5)
+    got = []
+    try:
+        async for m in slow: got.append(json.loads(m))
+    except websockets.ConnectionClosed:
+        pass
+    await feeder
+    return fast_msgs, fast_code, got
+
+
+def test_slow_client():
+    with Server("--send-queue-frames", "30") as s:
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        ref = live_frames(WAV16)
+        fast_msgs, fast_code, got = asyncio.run(slow_and_fast(s, payload, r, ch, width))
+        assert fast_code == 1000, fast_code
+        same_frames([m for m in fast_msgs if "frame" in m], ref, "the other stream during a slow client")
+        end = [m for m in got if "end" in m]
+        assert end and end[0]["end"]["frames_dropped"] > 0, got[-1:]
+        print("  slow client: %d frames dropped and counted; the other stream exact" % end[0]["end"]["frames_dropped"])
+        assert s.metric("speechface_frames_dropped_total") >= end[0]["end"]["frames_dropped"]
+
+
+async def disconnect(url, payload, r, ch, width):
+    ws = await websockets.connect(url)
+    await ws.send(json.dumps({"sample_rate": r, "format": "f32le", "channels": ch}))
+    await ws.recv()
+    await ws.send(payload[: len(payload) // 3])
+    await asyncio.sleep(0.3)
+    ws.transport.abort()  # no close handshake: the connection just goes
+
+
+def test_disconnect_and_capacity():
+    with Server("--max-streams", "2") as s:
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        asyncio.run(disconnect(s.url(), payload, r, ch, width))
+        for _ in range(40):
+            if s.metric("speechface_streams_open") == 0: break
+            time.sleep(0.05)
+        assert s.metric("speechface_streams_open") == 0, "the dropped stream is still open"
+
+        async def capacity():
+            a = await websockets.connect(s.url()); b = await websockets.connect(s.url())
+            for w in (a, b):
+                await w.send(json.dumps({"sample_rate": r})); await w.recv()
+            try:
+                await websockets.connect(s.url()); raise AssertionError("a third stream was accepted")
+            except websockets.InvalidStatusCode as e:
+                assert e.status_code == 503, e.status_code
+            await a.close(); await b.close()
+        asyncio.run(capacity())
+        time.sleep(0.3)
+        msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, speed=4))
+        assert code == 1000, "after the full server emptied, a stream is accepted again"
+        print("  disconnect mid-stream: closed; --max-streams 2: third upgrade 503")
+
+
+def test_cycles():
+    with Server() as s:
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        chunk = payload[: int(0.1 * r) * width]
+
+        async def cycles(n):
+            for _ in range(n):
+                async with websockets.connect(s.url()) as ws:
+                    await ws.send(json.dumps({"sample_rate": r}))
+                    await ws.recv()
+                    await ws.send(chunk)
+        asyncio.run(cycles(100))
+        time.sleep(0.5)
+        before = s.rss_kb()
+        t0 = time.time()
+        asyncio.run(cycles(1000))
+        time.sleep(1.0)
+        after = s.rss_kb()
+        assert s.metric("speechface_streams_open") == 0
+        assert after - before < 8000, "RSS grew %d kB over 1000 cycles" % (after - before)
+        print("  cycles: 1000 connect/disconnect in %.1f s, RSS %d -> %d kB" % (time.time() - t0, before, after))
+
+
+def test_sigterm():
+    with Server() as s:
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+
+        async def run():
+            task = asyncio.create_task(stream(s.url(), payload * 3, r, ch, width, speed=1.0))
+            await asyncio.sleep(2.0)
+            s.p.send_signal(signal.SIGTERM)
+            return await task
+        msgs, code, reason = asyncio.run(run())
+        assert code == 1001, (code, reason)
+        assert "end" in msgs[-1] and msgs[-1]["end"]["frames"] > 100, msgs[-1]
+        assert s.p.wait(timeout=10) == 0
+        print("  sigterm: %d frames then end and close 1001 (%s); exit 0" % (msgs[-1]["end"]["frames"], reason))
+
+
+TESTS = [test_frames, test_http, test_token_and_origin, test_bad_input, test_flood, test_slow_client, test_disconnect_and_capacity,
+         test_cycles, test_sigterm]
+
+if __name__ == "__main__":
+    only = os.environ.get("SF_ONLY")
+    passed = failed = 0
+    for t in TESTS:
+        if only and only not in t.__name__: continue
+        t0 = time.time()
+        try:
+            t(); passed += 1; print("PASS %s (%.1f s)" % (t.__name__, time.time() - t0))
+        except Exception:
+            failed += 1; print("FAIL %s" % t.__name__); traceback.print_exc()
+        sys.stdout.flush()
+    print("serve: %d passed, %d failed" % (passed, failed))
+    sys.exit(1 if failed else 0)
