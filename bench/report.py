@@ -229,5 +229,13 @@ for l in jack:
 tr = [float(r["total_wall_s"]) for r in off if r.get("mode") == "train"]
 if tr:
     tgt.append(f"| training the 14-minute corpus <= 5 s | {min(tr):.2f}-{max(tr):.2f} s (load {min(float(r['load_wall_s']) for r in off if r.get('mode') == 'train'):.2f} s of it) | {'yes' if max(tr) <= 5 else 'no'} |")
+serve_md = os.path.join(out, "serve.md")
+if os.path.exists(serve_md):
+    md += ["", "## 9. serve: N WebSocket clients streaming real speech in real time (48 kHz s16le, loopback)", "",
+           "`bench_serve` (bench/run.sh): each client sends 20 ms messages of CXYFNE10 looped for 60 s, then "
+           "`{\"end\": true}`; the server is `speechface serve --threads 2` in its own process. Server p50/p99: "
+           "the frames' own emit - pose capture times; round trip: the client's send time of a pose's audio "
+           "sample to the frame's arrival (includes the 20 ms message batching). The client (one thread) shares "
+           "the 2 cores.", ""] + open(serve_md).read().strip().splitlines()
 md[4:4] = tgt + [""]
 open(os.path.join(dest, "RESULTS.md"), "w").write("\n".join(md) + "\n")

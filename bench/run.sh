@@ -67,6 +67,10 @@ PY
   done
 fi
 
+echo "bench: serve (N WebSocket clients in real time)" >&2
+if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null
+else $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,50,100,200,400 --seconds 60 > "$OUT/serve.md" 2>/dev/null; fi
+
 echo "bench: report" >&2
 DEST=bench; [ "$SMOKE" = 1 ] && DEST="$OUT"  # a smoke never overwrites the committed figures
 python3 bench/report.py "$OUT" "$DEST"

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The installed package, from outside the source tree (ctest: Install.*):
-#   1. cmake --install to a temporary prefix, then MOVE the prefix: `speechface demo` runs from there;
+#   1. cmake --install to a temporary prefix, then MOVE the prefix: `speechface demo` runs from there,
+#      and `speechface serve` serves the installed viewer;
 #   2. examples/c built against the moved prefix twice: CMake (find_package) and pkg-config;
 #   3. ldd of the example links no PortAudio, RtAudio, liblo, libsndfile or soxr;
 #   4. its frames equal `speechface live --input` of the same file (16 kHz, and 24 kHz through the
@@ -28,6 +29,20 @@ if command -v espeak-ng >/dev/null; then
     || { cat "$T/demo.log" >&2; fail "demo from the moved prefix"; }
   [ "$(wc -l <"$T/demo.csv")" -gt 30 ] || fail "demo wrote too few frames"
 elif [ -n "${CI:-}" ]; then fail "espeak-ng missing (CI=true)"; fi
+
+# 1b. the moved binary serves the installed viewer (share/speechface/web), not the source tree's
+"$P/bin/speechface" serve --listen 127.0.0.1:0 2>"$T/serve.log" &
+SERVE=$!
+for _ in $(seq 50); do grep -q "listening on" "$T/serve.log" && break; sleep 0.1; done
+port="$(sed -n 's|.*listening on http://127.0.0.1:\([0-9]*\)/.*|\1|p' "$T/serve.log")"
+grep -q "viewer files from $P/share/speechface/web" "$T/serve.log" || { kill $SERVE; cat "$T/serve.log" >&2; fail "serve does not use the installed viewer"; }
+python3 - "$port" <<'PY' || { kill $SERVE; fail "the installed viewer is not served"; }
+import sys, urllib.request
+body = urllib.request.urlopen("http://127.0.0.1:%s/" % sys.argv[1], timeout=5).read().decode()
+assert "<canvas" in body and "app.js" in body
+assert urllib.request.urlopen("http://127.0.0.1:%s/healthz" % sys.argv[1], timeout=5).read() == b"ok\n"
+PY
+kill -TERM $SERVE; wait $SERVE || fail "serve did not exit 0 on SIGTERM"
 
 # 2. the example, twice
 cmake -S "$SRC/examples/c" -B "$T/ex-cmake" -DCMAKE_PREFIX_PATH="$P" >/dev/null || fail "cmake configure of examples/c"

@@ -1,0 +1,227 @@
+// Load on `speechface serve` from outside: N WebSocket clients on loopback (Boost.Beast, one thread),
+// each streaming real speech in real time (20 ms messages, s16le at the file's rate, looped) for D
+// seconds, then {"end": true}. Reports per N: frames received and dropped (the server's end messages),
+// audio blocks dropped, server-side capture-to-emit p50/p99 (from the frames' own timestamps),
+// round trip p50/p99 (the send time of the pose's audio sample to the frame's arrival), the server's
+// CPU (cores, from /proc) and RSS. The client shares the 2 cores with the server: its own CPU is
+// reported too.
+//   bench_serve --cli build/engine/cli/speechface --wav F.wav --streams 1,50,100 --seconds 60
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <utility>
+#include <boost/asio.hpp>
+#include <boost/beast.hpp>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "io/files.h"
+
+namespace beast = boost::beast;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+
+namespace {
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+double field(const std::string& s, const char* key) {
+  const auto p = s.find(key);
+  return p == std::string::npos ? -1.0 : std::atof(s.c_str() + p + std::strlen(key));
+}
+
+struct Totals {
+  uint64_t frames = 0, dropped = 0, blocks_dropped = 0, ended = 0, failed = 0;
+  std::vector<float> server_ms, rtt_ms;
+};
+
+class Client : public std::enable_shared_from_this<Client> {
+ public:
+  Client(net::io_context& ioc, const std::vector<int16_t>& pcm, int rate, double seconds, Totals& t, int port)
+      : ws_(net::make_strand(ioc)), timer_(ioc), pcm_(pcm), rate_(rate), seconds_(seconds), t_(t), port_(port) {}
+  void start() {
+    beast::get_lowest_layer(ws_).async_connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port_)),
+                                               [self = shared_from_this()](beast::error_code ec) { self->on_connect(ec); });
+  }
+
+ private:
+  void on_connect(beast::error_code ec) {
+    if (ec) return fail();
+    ws_.async_handshake("127.0.0.1", "/stream", [self = shared_from_this()](beast::error_code ec) {
+      if (ec) return self->fail();
+      self->ws_.text(true);
+      self->out_ = "{\"sample_rate\": " + std::to_string(self->rate_) + ", \"format\": \"s16le\"}";
+      self->ws_.async_write(net::buffer(self->out_), [self](beast::error_code ec, size_t) {
+        if (ec) return self->fail();
+        self->t0_ = now_s();
+        self->read();
+        self->tick();
+      });
+    });
+  }
+  void tick() {  // every 20 ms: the audio due by now
+    if (ending_) return;
+    const double t = now_s() - t0_;
+    if (t >= seconds_) {
+      ending_ = true;
+      out_ = "{\"end\": true}";
+      ws_.text(true);
+      ws_.async_write(net::buffer(out_), [self = shared_from_this()](beast::error_code, size_t) {});
+      return;
+    }
+    const int64_t due = static_cast<int64_t>(t * rate_) + rate_ / 50;
+    if (due > sent_) {
+      chunk_.resize(static_cast<size_t>(due - sent_));
+      for (size_t i = 0; i < chunk_.size(); ++i) chunk_[i] = pcm_[static_cast<size_t>(sent_ + static_cast<int64_t>(i)) % pcm_.size()];
+      sent_ = due;
+      send_log_.push_back({sent_, now_s()});
+      ws_.binary(true);
+      ws_.async_write(net::buffer(chunk_.data(), chunk_.size() * 2), [self = shared_from_this()](beast::error_code ec, size_t) {
+        if (ec) return self->fail();
+        self->timer_.expires_after(std::chrono::milliseconds(20));
+        self->timer_.async_wait([self](beast::error_code) { self->tick(); });
+      });
+    } else {
+      timer_.expires_after(std::chrono::milliseconds(5));
+      timer_.async_wait([self = shared_from_this()](beast::error_code) { self->tick(); });
+    }
+  }
+  void read() {
+    ws_.async_read(buf_, [self = shared_from_this()](beast::error_code ec, size_t) {
+      if (ec) return self->done();
+      const std::string m = beast::buffers_to_string(self->buf_.data());
+      self->buf_.consume(self->buf_.size());
+      self->on_message(m);
+      self->read();
+    });
+  }
+  void on_message(const std::string& m) {
+    const double arrival = now_s();
+    if (m.rfind("{\"frame\":", 0) == 0) {
+      ++t_.frames;
+      const double pose = field(m, "\"pose_time_s\":"), cap = field(m, "\"pose_capture_time_s\":"), emit = field(m, "\"emit_time_s\":");
+      if (cap > 0 && emit > 0) t_.server_ms.push_back(static_cast<float>(1000.0 * (emit - cap)));
+      const int64_t sample = static_cast<int64_t>(pose * rate_);
+      while (log_pos_ + 1 < send_log_.size() && send_log_[log_pos_].first < sample) ++log_pos_;
+      if (log_pos_ < send_log_.size() && send_log_[log_pos_].first >= sample)
+        t_.rtt_ms.push_back(static_cast<float>(1000.0 * (arrival - send_log_[log_pos_].second)));
+    } else if (m.rfind("{\"end\":", 0) == 0) {
+      ++t_.ended;
+      t_.dropped += static_cast<uint64_t>(field(m, "\"frames_dropped\":"));
+      t_.blocks_dropped += static_cast<uint64_t>(field(m, "\"audio_blocks_dropped\":"));
+    }
+  }
+  void fail() { ++t_.failed; }
+  void done() {}
+
+  websocket::stream<beast::tcp_stream> ws_;
+  net::steady_timer timer_;
+  const std::vector<int16_t>& pcm_;
+  int rate_;
+  double seconds_;
+  Totals& t_;
+  int port_;
+  beast::flat_buffer buf_;
+  std::string out_;
+  std::vector<int16_t> chunk_;
+  std::vector<std::pair<int64_t, double>> send_log_;
+  size_t log_pos_ = 0;
+  int64_t sent_ = 0;
+  double t0_ = 0;
+  bool ending_ = false;
+};
+
+double cpu_s(pid_t pid) {  // utime + stime of a process
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::istringstream f(s.substr(s.rfind(')') + 2));
+  std::string x;
+  double ut = 0, st = 0;
+  for (int i = 3; i <= 15; ++i) {
+    f >> x;
+    if (i == 14) ut = std::stod(x);
+    if (i == 15) st = std::stod(x);
+  }
+  return (ut + st) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+double rss_mb(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+float pct(std::vector<float>& v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))];
+}
+std::string arg(int argc, char** argv, const std::string& key, const std::string& def) {
+  for (int i = 1; i + 1 < argc; ++i)
+    if (argv[i] == key) return argv[i + 1];
+  return def;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string cli = arg(argc, argv, "--cli", "build/engine/cli/speechface");
+  const std::string wav = arg(argc, argv, "--wav", std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE10.wav");
+  const double seconds = std::stod(arg(argc, argv, "--seconds", "60"));
+  std::vector<int> counts;
+  std::stringstream ss(arg(argc, argv, "--streams", "1,50,100,200,400"));
+  for (std::string c; std::getline(ss, c, ',');) counts.push_back(std::stoi(c));
+  const int rate = 48000;  // the rate of real microphones: every stream takes the resampler path
+  const auto f = speechface::io::read_audio(wav, rate);
+  std::vector<int16_t> pcm(f.size());
+  for (size_t i = 0; i < f.size(); ++i) pcm[i] = static_cast<int16_t>(std::clamp(f[i], -1.0f, 0.99997f) * 32768.0f);
+  std::printf("| streams | frames | frames dropped | audio blocks dropped | server p50 / p99 (ms) | round trip p50 / p99 (ms) | server CPU (cores) | client CPU (cores) | server RSS (MB) |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|\n");
+  for (int n : counts) {
+    const int port = 20000 + (getpid() + n) % 20000;
+    const pid_t pid = fork();
+    if (pid == 0) {
+      const std::string max = std::to_string(std::max(n + 8, 16)), p = "127.0.0.1:" + std::to_string(port);
+      execl(cli.c_str(), cli.c_str(), "serve", "--listen", p.c_str(), "--threads", "2", "--max-streams", max.c_str(), (char*)nullptr);
+      _exit(127);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    Totals t;
+    net::io_context ioc;
+    std::vector<std::shared_ptr<Client>> clients;
+    for (int i = 0; i < n; ++i) {
+      clients.push_back(std::make_shared<Client>(ioc, pcm, rate, seconds, t, port));
+      clients.back()->start();
+    }
+    const double c0 = cpu_s(pid), me0 = static_cast<double>(clock()) / CLOCKS_PER_SEC, w0 = now_s();
+    double rss = 0;
+    std::thread sampler([&] {
+      while (now_s() - w0 < seconds + 2) {
+        rss = std::max(rss, rss_mb(pid));
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      }
+    });
+    ioc.run_for(std::chrono::milliseconds(static_cast<int64_t>(1000 * (seconds + 8))));
+    const double wall = now_s() - w0;
+    const double server_cores = (cpu_s(pid) - c0) / wall, client_cores = (static_cast<double>(clock()) / CLOCKS_PER_SEC - me0) / wall;
+    sampler.join();
+    kill(pid, SIGTERM);
+    waitpid(pid, nullptr, 0);
+    std::printf("| %d | %llu | %llu | %llu | %.1f / %.1f | %.1f / %.1f | %.2f | %.2f | %.0f |%s\n", n,
+                static_cast<unsigned long long>(t.frames), static_cast<unsigned long long>(t.dropped),
+                static_cast<unsigned long long>(t.blocks_dropped), pct(t.server_ms, 0.5), pct(t.server_ms, 0.99), pct(t.rtt_ms, 0.5),
+                pct(t.rtt_ms, 0.99), server_cores, client_cores, rss,
+                t.ended == static_cast<uint64_t>(n) && !t.failed ? "" : (" (" + std::to_string(t.ended) + " ended, " + std::to_string(t.failed) + " failed)").c_str());
+    std::fflush(stdout);
+  }
+  return 0;
+}
