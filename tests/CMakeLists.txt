@@ -63,3 +63,6 @@ set_tests_properties(Serve.ViewerInRealChromium PROPERTIES TIMEOUT 180 SKIP_RETU
 add_test(NAME Serve.ProtocolFramesAndFaults
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/serve/test_serve.py $<TARGET_FILE:speechface> ${SPEECHFACE_DATA_DIR})
 set_tests_properties(Serve.ProtocolFramesAndFaults PROPERTIES TIMEOUT 600)
+if(SPEECHFACE_ASAN OR SPEECHFACE_TSAN)  # sanitizer allocators grow their own memory: RSS flatness in the plain build only
+  set_tests_properties(Serve.ProtocolFramesAndFaults PROPERTIES ENVIRONMENT SPEECHFACE_SANITIZED=1)
+endif()

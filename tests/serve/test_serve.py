@@ -350,7 +350,8 @@ def test_cycles():
         time.sleep(1.0)
         after = s.rss_kb()
         assert s.metric("speechface_streams_open") == 0
-        assert after - before < 8000, "RSS grew %d kB over 1000 cycles" % (after - before)
+        if not os.environ.get("SPEECHFACE_SANITIZED"):  # ASan's quarantine holds freed memory by design
+            assert after - before < 8000, "RSS grew %d kB over 1000 cycles" % (after - before)
         print("  cycles: 1000 connect/disconnect in %.1f s, RSS %d -> %d kB" % (time.time() - t0, before, after))
 
 
