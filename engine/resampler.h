@@ -24,8 +24,10 @@ class StreamResampler {
   size_t process(const float* in, size_t n_in) noexcept;
   size_t drain() noexcept;  // end of input: the filter's tail
   const float* out() const { return out_.data(); }
-  double delay_s() const { return delay_s_; }  // the filter's group delay at the input side
-  static constexpr int kQuality = 8;  // speexdsp 0-10: 8 keeps dev aperture r 0.995 against the 16 kHz original at 48 kHz (5: 0.92, 10: 0.997)
+  double delay_s() const { return delay_s_; }  // the filter's group delay at the input side (5 ms at 48 kHz)
+  // speexdsp 0-10; 8: a 48 kHz utterance's aperture follows its 16 kHz synthesis at r >= 0.99
+  // (Cli.LiveAt48kHzFollowsOffline16kHz); lower qualities lose accuracy at the band edge.
+  static constexpr int kQuality = 8;
 
  private:
   SpeexResamplerState_* st_ = nullptr;

@@ -19,7 +19,7 @@
  * Real time: sf_stream_push never allocates, locks, blocks or logs; when the stream's queue is full
  *   the block is dropped and counted (sf_stats.audio_blocks_dropped). The analysis (resampling to
  *   16 kHz, LPC/LSF, the codebook weighting of Eq. 5-8, the causal smoother) runs inside
- *   sf_stream_pop, on the popper's thread, about 0.05 ms per 60 Hz frame.
+ *   sf_stream_pop, on the popper's thread (sf_stats.compute_mean_ms: its cost per 60 Hz frame).
  * Errors: functions returning a pointer return NULL, those returning int return -1; then
  *   sf_last_error() says what and where. Nothing aborts or throws across this interface.
  */

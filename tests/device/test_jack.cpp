@@ -150,6 +150,50 @@ TEST_F(Jack, PortAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("port
 
 TEST_F(Jack, RtAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("rtaudio"); }
 
+// serve --mic: the server's own microphone (a JACK client playing a real utterance) reaches two
+// browser-style viewers at WS /frames?source=mic (a Python websockets client each), both getting the
+// same speech frames.
+TEST_F(Jack, ServeMicFeedsFrameViewers) {
+  const std::string dir = ::testing::TempDir() + "/servemic";
+  std::system(("mkdir -p " + dir).c_str());
+  const pid_t player = spawn({JACK_PLAYER, data_dir() + "/stem-e2va/audio/CXYFNE10.wav", "sfmic", "1.0"}, dir + "/player.log");
+  bool registered = false;
+  for (int i = 0; i < 100 && !registered; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    registered = std::system(("jack_lsp -s " + server_ + " | grep -q sfmic:out").c_str()) == 0;
+  }
+  ASSERT_TRUE(registered) << slurp(dir + "/player.log");
+  const int port = 30000 + getpid() % 20000;
+  const pid_t serve = spawn({SPEECHFACE_CLI, "serve", "--listen", "127.0.0.1:" + std::to_string(port), "--mic", "--backend", "portaudio",
+                             "--device", "sfmic"},
+                            dir + "/serve.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  const std::string client = std::string(SPEECHFACE_SOURCE_DIR) + "/tests/serve/frames_viewer.py";
+  const pid_t v1 = spawn({"/usr/bin/python3", client, "ws://127.0.0.1:" + std::to_string(port) + "/frames?source=mic", "3", dir + "/v1.jsonl"},
+                         dir + "/v1.log");
+  const pid_t v2 = spawn({"/usr/bin/python3", client, "ws://127.0.0.1:" + std::to_string(port) + "/frames?source=mic", "3", dir + "/v2.jsonl"},
+                         dir + "/v2.log");
+  EXPECT_EQ(wait_exit(v1, 20), 0) << slurp(dir + "/v1.log") << slurp(dir + "/serve.log");
+  EXPECT_EQ(wait_exit(v2, 20), 0) << slurp(dir + "/v2.log");
+  kill(serve, SIGTERM);
+  EXPECT_EQ(wait_exit(serve, 15), 0) << slurp(dir + "/serve.log");
+  wait_exit(player, 10);
+  const std::string a = slurp(dir + "/v1.jsonl"), b = slurp(dir + "/v2.jsonl");
+  EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 120) << "3 s of 60 Hz frames from the server's microphone";
+  EXPECT_NE(a.find("\"speech\":true"), std::string::npos) << "the viewers heard the utterance";
+  EXPECT_NE(a.find("\"blendshapes\":{\"jawOpen\""), std::string::npos);
+  // Both viewers receive the same frames (each from its own join time on): a frame index both saw
+  // carries the same points.
+  const auto line_of = [](const std::string& s, const std::string& key) {
+    const auto p = s.find(key);
+    return p == std::string::npos ? std::string() : s.substr(p, s.find('\n', p) - p);
+  };
+  const std::string key = "{\"frame\":150,";
+  const std::string la = line_of(a, key), lb = line_of(b, key);
+  ASSERT_FALSE(la.empty()) << a.substr(0, 300);
+  EXPECT_EQ(la.substr(la.find("\"points\"")), lb.substr(lb.find("\"points\"")));
+}
+
 TEST_F(Jack, ListDevicesShowsJackClients) {
   const std::string out = ::testing::TempDir() + "/devices.txt";
   const pid_t p = spawn({SPEECHFACE_CLI, "live", "--list-devices"}, out);

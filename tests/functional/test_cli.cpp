@@ -3,12 +3,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
 #include "common.h"
+#include "models/eval.h"
 
 using namespace speechface;
 
@@ -240,6 +242,39 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   EXPECT_NE(with.substr(0, with.find('\n')).find(",bs_jawOpen,"), std::string::npos) << with.substr(0, 400);
   EXPECT_NE(with.substr(0, with.find('\n')).find(",vis_aa,"), std::string::npos) << with.substr(0, 400);
   EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
+}
+
+// The path every real microphone takes: a dev utterance at 48 kHz through the live stream resampler
+// follows the offline synthesis of its 16 kHz original (the resampler's quality decides this).
+TEST(Cli, LiveAt48kHzFollowsOffline16kHz) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), w48 = tmp("in48.wav"), off = tmp("off16.csv"), live = tmp("live48.csv");
+  io::write_wav(w48, io::resample(io::read_audio(wav, 16000), 16000, 48000), 48000, /*float32=*/true);
+  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off).code, 0);
+  const auto r = run("live --model " + small_model() + " --input " + w48 + " --out " + live + " --no-controls");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("+ resampler 5.0 ms"), std::string::npos) << "the budget counts the resampler: " << r.err;
+  auto aperture = [](const std::string& csv) {
+    std::istringstream in(csv);
+    std::string line, cell;
+    std::getline(in, line);
+    std::vector<std::string> head;
+    for (std::istringstream h(line); std::getline(h, cell, ',');) head.push_back(cell);
+    const auto ul = std::find(head.begin(), head.end(), "UL_z") - head.begin(), ll = std::find(head.begin(), head.end(), "LL_z") - head.begin();
+    std::vector<double> a;
+    while (std::getline(in, line)) {
+      std::vector<double> row;
+      for (std::istringstream rr(line); std::getline(rr, cell, ',');) row.push_back(std::stod(cell));
+      a.push_back(row[ul] - row[ll]);
+    }
+    return a;
+  };
+  const auto a = aperture(slurp(off)), b = aperture(slurp(live));
+  ASSERT_EQ(a.size(), b.size());
+  const std::vector<uint8_t> mask(a.size(), 1);
+  const double rr = models::pearson(a.data(), b.data(), static_cast<int64_t>(a.size()), 1, 1, mask);
+  std::cerr << "48 kHz live vs 16 kHz offline: aperture r " << rr << "\n";
+  EXPECT_GT(rr, 0.99);
 }
 
 TEST(Cli, LiveJsonLinesCarryEveryField) {

@@ -171,7 +171,8 @@ TEST(CApi, BadArgumentsAreNamedNeverFatal) {
 }
 
 // The stream resampler (speexdsp) against soxr's offline high-quality conversion of the same real
-// speech: after the reported delay, the two agree to within -35 dB of the signal over the band the
+// speech: after the reported delay, the two agree to within -70 dB of the signal (quality 5 gave -48 dB
+// and cost 0.08 aperture r at 48 kHz; quality 8 gives -77 dB) over the band the
 // analysis uses; the stream's output does not depend on how its input is chunked.
 TEST(StreamResampler, AgreesWithSoxrAndIgnoresChunking) {
   for (double rate : {44100.0, 48000.0, 22050.0}) {
@@ -205,6 +206,6 @@ TEST(StreamResampler, AgreesWithSoxrAndIgnoresChunking) {
     }
     const double db = 10 * std::log10(err / sig);
     std::cerr << rate << " Hz: stream resampler vs soxr " << db << " dB, delay " << 1000 * a.delay_s() << " ms\n";
-    EXPECT_LT(db, -42.0) << rate << " Hz: stream and soxr resamplers disagree";
+    EXPECT_LT(db, -70.0) << rate << " Hz: stream and soxr resamplers disagree";
   }
 }
