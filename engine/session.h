@@ -55,6 +55,7 @@ class LiveSession {
   ~LiveSession();
   const LatencyBudget& budget() const { return budget_; }
   std::string describe() const;  // "<source> at <rate> Hz -> <sink>"
+  std::string capture_stamps() const { return source_->capture_stamps(); }  // "adc" | "callback" (Source)
   const models::ControlCalibration& calibration() const { return pipe_->calibration(); }
   // Runs until end of input, --duration, *stop_flag != 0, a sink failure or a device error.
   SessionOutcome run(const std::atomic<int>* stop_flag);

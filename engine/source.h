@@ -18,6 +18,10 @@ class Source {
   // Non-empty when the device failed (vanished, stopped delivering); safe to poll.
   virtual std::string error() const = 0;
   virtual std::string description() const = 0;
+  // What the blocks' capture times are: "adc" (the backend's ADC time of each buffer, mapped to the
+  // steady clock) or "callback" (when the callback arrived; the device buffer is then only in the
+  // latency budget, not in the measured latency).
+  virtual std::string capture_stamps() const { return "callback"; }
   // After a device failure: stop() must not call into the backend (PortAudio and RtAudio can block
   // forever closing a stream whose JACK server died). The process is expected to exit soon after.
   virtual void abandon() noexcept {}

@@ -1,15 +1,16 @@
 # io: the edge. Devices (PortAudio, RtAudio; ALSA's messages routed), file playback, files
-# (libsndfile, soxr), corpora, sinks (CSV, JSONL, UDP, OSC, VMC via liblo), SVG, the serve command's
+# (libsndfile, soxr), corpora, sinks (CSV, JSONL, UDP, OSC, VMC via liblo), SVG, the latency loopback (JACK), the serve command's
 # HTTP + WebSocket server (Boost.Beast). Implements the
 # engine's Source and FrameSink interfaces.
 pkg_check_modules(PORTAUDIO REQUIRED IMPORTED_TARGET portaudio-2.0)
 pkg_check_modules(RTAUDIO REQUIRED IMPORTED_TARGET rtaudio)
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
 pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
+pkg_check_modules(JACK REQUIRED IMPORTED_TARGET jack)
 find_package(Boost 1.74 REQUIRED)  # Beast + Asio, header-only
-add_library(sf_io files.cpp temp_file.cpp corpus.cpp capture.cpp playback.cpp sinks.cpp plot.cpp stream_protocol.cpp server.cpp)
+add_library(sf_io files.cpp temp_file.cpp corpus.cpp capture.cpp playback.cpp sinks.cpp plot.cpp stream_protocol.cpp server.cpp loopback.cpp)
 target_link_libraries(sf_io PUBLIC sf_engine
-  PRIVATE PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::PORTAUDIO PkgConfig::RTAUDIO PkgConfig::LIBLO PkgConfig::ALSA
+  PRIVATE PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::PORTAUDIO PkgConfig::RTAUDIO PkgConfig::LIBLO PkgConfig::ALSA PkgConfig::JACK
   Boost::headers nlohmann_json::nlohmann_json)
 set_source_files_properties(server.cpp PROPERTIES COMPILE_DEFINITIONS "SPEECHFACE_WEB_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}/web\"")
 speechface_warnings(sf_io)

@@ -161,13 +161,38 @@ class PortAudioSource final : public Source {
 
  private:
   // Real-time: copy and return.
-  static int callback(const void* input, void*, unsigned long frames, const PaStreamCallbackTimeInfo*,
+  // The capture stamp is the ADC time of the buffer's newest sample: PortAudio's inputBufferAdcTime
+  // (the first sample's, in the stream's own time base) taken relative to its currentTime and so
+  // mapped onto the steady clock. A backend that gives none (zeros, or an age over a second) falls
+  // back to the callback's arrival time, counted.
+  static int callback(const void* input, void*, unsigned long frames, const PaStreamCallbackTimeInfo* time,
                       PaStreamCallbackFlags flags, void* user) noexcept {
     auto* self = static_cast<PortAudioSource*>(user);
     if (flags & paInputOverflow) self->queue_.n_xruns.fetch_add(1, std::memory_order_relaxed);
-    self->queue_.push(static_cast<const float*>(input), static_cast<uint32_t>(frames), self->channels_, steady_now_s());
+    const double now = steady_now_s();
+    double stamp = now;
+    if (time && (time->inputBufferAdcTime != 0 || time->currentTime != 0)) {
+      const double first_age_s = time->currentTime - time->inputBufferAdcTime;
+      if (std::isfinite(first_age_s) && first_age_s > -1.0 && first_age_s < 1.0) {
+        stamp = now - first_age_s + static_cast<double>(frames - 1) / self->rate_;
+        self->adc_blocks_.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        self->callback_blocks_.fetch_add(1, std::memory_order_relaxed);
+      }
+    } else {
+      self->callback_blocks_.fetch_add(1, std::memory_order_relaxed);
+    }
+    self->queue_.push(static_cast<const float*>(input), static_cast<uint32_t>(frames), self->channels_, stamp);
     return paContinue;
   }
+  std::atomic<uint64_t> adc_blocks_{0}, callback_blocks_{0};
+
+ public:
+  std::string capture_stamps() const override {
+    return adc_blocks_.load() > 0 && callback_blocks_.load() == 0 ? "adc" : "callback";
+  }
+
+ private:
   PaSession session_;
   BlockQueue& queue_;
   PaStream* stream_ = nullptr;

@@ -46,4 +46,41 @@ void write_svg_plot(const std::string& path, const std::string& title, const std
   f.commit();
 }
 
+void write_svg_histogram(const std::string& path, const std::string& title, const std::string& x_label,
+                         const std::vector<double>& values, double bin_width, const std::vector<Marker>& markers) {
+  const double W = 720, H = 320, left = 60, right = 20, top = 40, bottom = 50;
+  double lo = 0, hi = 1;
+  for (double v : values) hi = std::max(hi, v);
+  for (const auto& m : markers) hi = std::max(hi, m.x);
+  hi = std::ceil(hi / bin_width + 1) * bin_width;
+  const size_t n_bins = static_cast<size_t>(std::llround((hi - lo) / bin_width));
+  std::vector<int> count(n_bins, 0);
+  for (double v : values)
+    if (std::isfinite(v)) ++count[std::min(n_bins - 1, static_cast<size_t>(std::max(0.0, (v - lo) / bin_width)))];
+  const int max_count = std::max(1, *std::max_element(count.begin(), count.end()));
+  auto X = [&](double x) { return left + (x - lo) / (hi - lo) * (W - left - right); };
+  auto Y = [&](double c) { return H - bottom - c / max_count * (H - top - bottom); };
+  AtomicFile f(path);
+  auto& o = f.stream();
+  o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' font-family='sans-serif' font-size='12'>\n";
+  o << "<rect width='100%' height='100%' fill='white'/>\n<text x='" << left << "' y='24' font-size='15'>" << title << "</text>\n";
+  for (size_t b = 0; b < n_bins; ++b)
+    if (count[b])
+      o << "<rect x='" << X(lo + b * bin_width) << "' y='" << Y(count[b]) << "' width='" << X(bin_width) - X(0) - 1 << "' height='"
+        << Y(0) - Y(count[b]) << "' fill='#4a7fd4'/>\n";
+  o << "<line x1='" << left << "' y1='" << Y(0) << "' x2='" << W - right << "' y2='" << Y(0) << "' stroke='#888'/>\n";
+  for (double x = lo; x <= hi + 1e-9; x += bin_width * std::max(1.0, std::round(n_bins / 10.0)))
+    o << "<text x='" << X(x) - 8 << "' y='" << Y(0) + 16 << "'>" << short_num(x) << "</text>\n";
+  o << "<text x='4' y='" << Y(max_count) + 4 << "'>" << max_count << "</text><text x='4' y='" << Y(0) << "'>0</text>\n";
+  int row = 0;
+  for (const auto& m : markers) {
+    o << "<line x1='" << X(m.x) << "' y1='" << top << "' x2='" << X(m.x) << "' y2='" << Y(0) << "' stroke='" << m.colour
+      << "' stroke-dasharray='4 3' stroke-width='1.5'/>\n";
+    o << "<text x='" << X(m.x) + 4 << "' y='" << top + 14 + 14 * row++ << "' fill='" << m.colour << "'>" << m.name << "</text>\n";
+  }
+  o << "<text x='" << left << "' y='" << H - 12 << "'>" << x_label << " (" << values.size() << " values, bins of " << short_num(bin_width)
+    << ")</text>\n</svg>\n";
+  f.commit();
+}
+
 }  // namespace speechface::io

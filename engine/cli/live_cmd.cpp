@@ -94,7 +94,8 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
   const auto& st = out.stats;
   if (!opt.record.empty()) io::write_wav(opt.record, session.recorded(), static_cast<int>(session.analysis_rate_hz()), /*float32=*/true);
   if (!opt.quiet) {
-    std::cerr << "live: summary: " << engine::summary_text(st, session.analysis_rate_hz()) << "\n";
+    std::cerr << "live: summary: " << engine::summary_text(st, session.analysis_rate_hz()) << "; capture stamps "
+              << session.capture_stamps() << "\n";
     if (out.stopped) std::cerr << "live: stopped by signal " << g_signal.load() << "\n";
   }
   if (!st.sink_error.empty()) {

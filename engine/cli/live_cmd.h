@@ -23,6 +23,8 @@ struct LiveOptions {
 };
 
 int run_live(const LiveOptions& opt);
+// The device (or --input file) a LiveOptions names.
+std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::BlockQueue& q);
 // The model file at path, or the built-in model (embedded in the library) when path is empty.
 const models::Model& load_model_or_builtin(const std::string& path);
 // --controls-config (may be empty) and --no-controls -> the controls settings.
@@ -44,5 +46,18 @@ struct ServeOptions {
   std::string controls_config;
 };
 int run_serve(ServeOptions opt);
+
+// `speechface latency`: tone bursts through JACK into the live engine, measured from outside.
+struct LatencyOptions {
+  bool jack_dummy = false;   // start (and stop) a JACK dummy server of our own at rate / period
+  int rate_hz = 0;           // --jack-dummy: the server's rate (default 48000); else must match the server's
+  int period_frames = 256;
+  std::string backend = "portaudio", device, model, svg;
+  int bursts = 100;
+  int block_frames = 0;      // 0: live's default (256; 64 with --low-latency)
+  bool low_latency = false, json = false;
+  unsigned seed = 1;
+};
+int run_latency(const LatencyOptions& opt);
 
 }  // namespace speechface::cli

@@ -314,6 +314,22 @@ int main(int argc, char** argv) {
   serve->add_option("--backend", so.server.mic_backend, "--mic: portaudio | rtaudio")->capture_default_str();
   serve->add_option("--device", so.server.mic_device, "--mic: input device name or index");
 
+  auto* latency = app.add_subcommand("latency", "how late the mouth moves, measured from outside: tone bursts through JACK into the live engine");
+  sf::cli::LatencyOptions lat;
+  latency->add_flag("--jack-dummy", lat.jack_dummy, "start a JACK dummy server of our own at --rate / --period (and stop it after)");
+  latency->add_option("--rate", lat.rate_hz, "--jack-dummy: its rate (default 48000); else checked against the running server")
+      ->check(CLI::IsMember({16000, 22050, 32000, 44100, 48000, 96000}));
+  latency->add_option("--period", lat.period_frames, "--jack-dummy: JACK period in frames")->capture_default_str()->check(CLI::Range(16, 4096));
+  latency->add_option("--backend", lat.backend, "portaudio | rtaudio")->capture_default_str()->check(CLI::IsMember({"portaudio", "rtaudio"}));
+  latency->add_option("--device", lat.device, "capture this device and play the bursts out of the sound card (acoustic loopback)");
+  latency->add_option("--bursts", lat.bursts, "tone bursts, at random intervals of 0.4-0.8 s")->capture_default_str()->check(CLI::Range(1, 10000));
+  latency->add_option("--block", lat.block_frames, "device buffer in frames (default: live's, 256; 64 with --low-latency)")->check(CLI::Range(16, 8192));
+  latency->add_flag("--low-latency", lat.low_latency, "live's --low-latency setting");
+  latency->add_option("--model", lat.model, "model file (default: the built-in model)");
+  latency->add_option("--svg", lat.svg, "also write the latencies as an SVG histogram");
+  latency->add_option("--seed", lat.seed, "burst intervals' random seed")->capture_default_str();
+  latency->add_flag("--json", lat.json, "one JSON object: bursts, detected, p50_ms, p99_ms, max_ms, budget_ms, capture_stamps, ...");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -338,6 +354,7 @@ int main(int argc, char** argv) {
     if (*live) return sf::cli::run_live(lo);
     if (*demo) return sf::cli::run_demo(dopt);
     if (*serve) return sf::cli::run_serve(so);
+    if (*latency) return sf::cli::run_latency(lat);
   } catch (const std::exception& e) {
     std::cerr << "speechface: error: " << e.what() << "\n";
     return 1;
