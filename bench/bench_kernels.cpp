@@ -149,6 +149,22 @@ void BM_Floor(benchmark::State& st) {
   set_counters(st, fx.cb);
 }
 
+// The default setting's floor: what K = 256 must read: every codeword's LSFs (Eq. 5 looks at all of
+// them) plus the PC rows of the 256 in the softmax (Eq. 8), here 256 rows spread over the codebook.
+void BM_FloorDefault(benchmark::State& st) {
+  const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  const int64_t n = fx.cb.n_codewords(), k = std::min<int64_t>(256, n), n_pcs = fx.cb.n_pcs;
+  std::vector<int32_t> rows(static_cast<size_t>(k));
+  for (int64_t i = 0; i < k; ++i) rows[static_cast<size_t>(i)] = static_cast<int32_t>((i * 7919) % n);
+  for (auto _ : st) {
+    float s = read_all(fx.cb.lsf_rad.data(), fx.cb.lsf_rad.size());
+    for (int32_t r : rows) s += read_all(fx.cb.pcs.data() + static_cast<int64_t>(r) * n_pcs, static_cast<size_t>(n_pcs));
+    benchmark::DoNotOptimize(s);
+  }
+  set_counters(st, fx.cb);
+  st.counters["default_bytes"] = static_cast<double>(fx.cb.lsf_rad.size() * 4 + static_cast<size_t>(k * n_pcs) * 4);
+}
+
 template <int kCandidates>
 void BM_Weighter(benchmark::State& st) {
   const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
@@ -187,6 +203,7 @@ void codebook_args(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK(BM_Floor)->Apply(codebook_args);
+BENCHMARK(BM_FloorDefault)->Apply(codebook_args);
 BENCHMARK(BM_Weighter<256>)->Name("BM_WeighterOptimised")->Apply(codebook_args);
 BENCHMARK(BM_Weighter<0>)->Name("BM_WeighterWholeSoftmax")->Apply(codebook_args);
 BENCHMARK(BM_WeighterPlain)->Apply(codebook_args)->Iterations(20);

@@ -74,9 +74,10 @@ md += ["## 1. Weighter against the floor", "",
        "vectorised. Optimised: blocked SIMD Eq. 5 pass over every codeword + exact selection of the 256 nearest + Eq. 6-8 on them",
        "(the default). Whole softmax: Eq. 6-8 over every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`,",
        "a double-precision transcription of Eq. 5-8 with exp() per codeword per gamma. Codebooks are real LSF frames of STEM-E2VA.", "",
-       "| codewords | order | bytes | floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor |",
-       "|---|---|---|---|---|---|---|---|---|"]
-sizes, floor_pts, opt_pts, whole_pts = [], {}, {}, {}
+       "Default floor: what the default setting (K = 256) must read: every codeword's LSFs plus the 256 PC rows of Eq. 8.", "",
+       "| codewords | order | bytes | floor us | default's bytes | default floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor | optimised / default floor |",
+       "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+sizes, floor_pts, opt_pts, whole_pts, default_floor_pts = [], {}, {}, {}, {}
 for name, b in bench.items():
     m = re.match(r"BM_Floor/(\d+)/(\d+)$", name)
     if m: sizes.append((int(m.group(2)), int(m.group(1))))
@@ -87,7 +88,10 @@ for order, n in sorted(sizes):
     if not (fl and op): continue
     f_us, o_us = ns(fl) / 1e3, ns(op) / 1e3
     w_us = ns(wh) / 1e3 if wh else float("nan"); p_us = ns(pl) / 1e3 if pl else float("nan")
-    md.append(f"| {n} | {order} | {int(fl['codebook_bytes'])} | {f_us:.1f} | {o_us:.1f} | {w_us:.1f} | {p_us:.0f} | {o_us/p_us:.4f} | {o_us/f_us:.2f} |")
+    fd = bench.get(f"BM_FloorDefault/{key}")
+    fd_us = ns(fd) / 1e3 if fd else float("nan"); fd_b = int(fd["default_bytes"]) if fd else 0
+    md.append(f"| {n} | {order} | {int(fl['codebook_bytes'])} | {f_us:.1f} | {fd_b} | {fd_us:.1f} | {o_us:.1f} | {w_us:.1f} | {p_us:.0f} | {o_us/p_us:.4f} | {o_us/f_us:.2f} | {o_us/fd_us:.2f} |")
+    if order == 20: default_floor_pts[n] = fd_us
     if order == 20:
         floor_pts[n] = f_us; opt_pts[n] = o_us; whole_pts[n] = w_us
 svg_plot(os.path.join(dest, "weighter-vs-floor.svg"), "Weighter per frame vs the read floor (order 20)", "codewords", "us per frame",
@@ -163,6 +167,31 @@ for l in jack:
         md.append(f"| {d.get('setting', '?')} | (no measurement: see bench/out/live-{d.get('setting', '')}.log) |")
 md.append("")
 
+# ---- latency measured from outside (bench/latency.sh)
+lat_rows = [json.loads(l) for l in open(os.path.join(out, "latency.jsonl"))] if os.path.exists(os.path.join(out, "latency.jsonl")) else []
+if lat_rows:
+    md += ["## 5b. Latency measured from outside (`speechface latency`, bench/latency.sh)", "",
+           "Tone bursts (100 per run, 0.4-0.8 s apart) played by a JACK client into the port the engine captures, each onset",
+           "noted in the JACK clock; latency = emit time of the pose at the onset (pose-centre rule, io/loopback.h) minus the",
+           "onset. JACK dummy server of the command's own (`--jack-dummy`), built-in model. The emulated microphone reports",
+           "one period of capture latency, as a JACK capture port does, so the period is inside the measured figure.", "",
+           "| rate | JACK period | backend | setting | block | budget ms | outside p50 ms | p99 ms | max ms | p99 - budget ms | engine's own p99 ms | detected | capture stamps | xruns JACK / device |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in lat_rows:
+        setting = "low-latency" if r.get("low_latency") else "default"
+        if "error" in r:
+            md.append(f"| {r['rate_hz']} | {r['period_frames']} | {r['backend']} | {setting} | (failed: {r['error']}) |")
+            continue
+        md.append(f"| {r['rate_hz']} | {r['period_frames']} | {r['backend']} | {setting} | {r['block_frames']} | {r['budget_ms']:.1f} | "
+                  f"{r['p50_ms']:.1f} | {r['p99_ms']:.1f} | {r['max_ms']:.1f} | {r['p99_ms'] - r['budget_ms']:+.1f} | {r['engine_p99_ms']:.1f} | "
+                  f"{r['detected']}/{r['bursts']} | {r['capture_stamps']} | {r['xruns_jack']} / {r['xruns_device']} |")
+    md += [""]
+    for svg, what in (("latency-48k-default.svg", "48 kHz, period 256, PortAudio, default"),
+                      ("latency-48k-low-latency.svg", "48 kHz, period 64, PortAudio, --low-latency")):
+        if os.path.exists(os.path.join(dest, svg)):
+            md.append(f"![latency histogram, {what}]({svg})")
+    md.append("")
+
 # ---- accuracy vs latency
 acc = [r for r in off if r.get("mode") == "accuracy"]
 md += ["## 6. Accuracy against latency (per-speaker models, dev sets, mean of CXY, DPM, JJW)", "",
@@ -209,9 +238,12 @@ if thr:
 if 16384 in opt_pts and 16384 in floor_pts:
     r16 = opt_pts[16384] / floor_pts[16384]; r64 = opt_pts.get(65536, 0) / floor_pts.get(65536, 1)
     tgt.append(f"| weighter <= 1.5x the fp32 read floor | 16k: {r16:.2f}x, 64k: {r64:.2f}x (order 20) | {'yes' if r16 <= 1.5 else 'at 64k only' if r64 <= 1.5 else 'no'} |")
+    if 16384 in default_floor_pts:
+        d16 = opt_pts[16384] / default_floor_pts[16384]
+        tgt.append(f"| weighter <= 1.2x the default setting's floor (all LSFs + 256 PC rows) | 16k: {d16:.2f}x (order 20) | {'yes' if d16 <= 1.2 else 'no'} |")
 if sustained:
     best = max(sustained.values())
-    tgt.append(f"| >= 500 real-time streams on 2 cores (zero drops, p99 service < 20 ms over all frames) | {sustained.get('256', 0)} (K=256), {sustained.get('64', 0)} (K=64); worst single stream's p99 < 20 ms: {sustained_worst.get('256', 0)} / {sustained_worst.get('64', 0)} | {'yes' if best >= 500 else 'no'} |")
+    tgt.append(f"| >= 500 real-time streams on 2 cores at the default K=256 (zero drops, p99 service < 20 ms over all frames) | {sustained.get('256', 0)} (K=256; {sustained.get('64', 0)} at K=64); worst single stream's p99 < 20 ms: {sustained_worst.get('256', 0)} / {sustained_worst.get('64', 0)} | {'yes' if sustained.get('256', 0) >= 500 else 'no'} |")
 for l in jack:
     d = dict(re.findall(r"(\w+)=(\S+)", l))
     bud = re.search(r"latency budget ([\d.]+) ms", l); lat = re.search(r"p99 ([\d.]+) ms, max", l)
@@ -226,6 +258,13 @@ for l in jack:
                 loss = float(a_def["aperture"]) - float(a_low["aperture"])
                 ok = float(bud.group(1)) <= 40 and loss <= 0.02
                 tgt.append(f"| low-latency setting <= 40 ms losing <= 0.02 aperture r | `--low-latency`: {bud.group(1)} ms, aperture {a_low['aperture']} vs {a_def['aperture']} (-{loss:.3f}) | {'yes' if ok else 'no'} |")
+for r in lat_rows:
+    if "error" in r or r["rate_hz"] != 48000 or r["backend"] != "portaudio":
+        continue
+    if not r.get("low_latency") and r["period_frames"] == 256:
+        tgt.append(f"| 48 kHz default: outside p99 <= 75 ms (PortAudio, period 256) | {r['p99_ms']:.1f} ms (budget {r['budget_ms']:.1f}) | {'yes' if r['p99_ms'] <= 75 else 'no'} |")
+    if r.get("low_latency") and r["period_frames"] in (64, 128):
+        tgt.append(f"| 48 kHz `--low-latency`: outside p99 <= 40 ms (PortAudio, period {r['period_frames']}) | {r['p99_ms']:.1f} ms (budget {r['budget_ms']:.1f}; xruns {r['xruns_jack']}) | {'yes' if r['p99_ms'] <= 40 else 'no'} |")
 tr = [float(r["total_wall_s"]) for r in off if r.get("mode") == "train"]
 if tr:
     tgt.append(f"| training the 14-minute corpus <= 5 s | {min(tr):.2f}-{max(tr):.2f} s (load {min(float(r['load_wall_s']) for r in off if r.get('mode') == 'train'):.2f} s of it) | {'yes' if max(tr) <= 5 else 'no'} |")

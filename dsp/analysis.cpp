@@ -224,7 +224,7 @@ void LsfAnalyzer::prepare(const AnalysisConfig& config) {
   a_.resize(config.lpc_order + 1);
 }
 
-bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_db) noexcept {
+bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_db, double* lpc_energy_db) noexcept {
   const int n = static_cast<int>(window_.size());
   const int order = config_.lpc_order;
   const double pre = config_.preemphasis;
@@ -243,6 +243,11 @@ bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_
     prev = x;
   }
   *energy_db = 10.0 * std::log10(energy / window_power + 1e-12);  // >= -120 dB, finite
+  if (lpc_energy_db) {
+    double e = 0.0;
+    for (int i = 0; i < n; ++i) e += frame_[i] * frame_[i];
+    *lpc_energy_db = 10.0 * std::log10(e / n + 1e-10);  // >= -100 dB, finite
+  }
   for (int k = 0; k <= order; ++k) {
     double acc = 0.0;
     for (int i = k; i < n; ++i) acc += frame_[i] * frame_[i - k];
@@ -267,6 +272,7 @@ Features analyze_signal(const std::vector<float>& samples, const AnalysisConfig&
   f.n_frames = config.n_frames(static_cast<int64_t>(samples.size()));
   f.lsf_rad.resize(static_cast<size_t>(f.n_frames * f.order));
   f.energy_db.resize(static_cast<size_t>(f.n_frames));
+  f.lpc_energy_db.resize(static_cast<size_t>(f.n_frames));
   const int n_win = config.window_samples();
   std::vector<float> buf(static_cast<size_t>(n_win + 1));
   const int64_t n_samples = static_cast<int64_t>(samples.size());
@@ -276,7 +282,7 @@ Features analyze_signal(const std::vector<float>& samples, const AnalysisConfig&
       const int64_t s = start + i;
       buf[i] = (s >= 0 && s < n_samples) ? samples[s] : 0.0f;
     }
-    if (!analyzer.analyze(buf.data(), f.lsf_rad.data() + t * f.order, &f.energy_db[t])) ++f.n_fallback;
+    if (!analyzer.analyze(buf.data(), f.lsf_rad.data() + t * f.order, &f.energy_db[t], &f.lpc_energy_db[t])) ++f.n_fallback;
   }
   return f;
 }

@@ -19,7 +19,7 @@ inline constexpr int kMaxLpcOrder = 32;
 struct AnalysisConfig {
   int sample_rate_hz = kAnalysisRateHz;
   double frame_rate_hz = 60.0;        // output frames per second (the paper's 60 Hz)
-  int lpc_order = 20;                 // P of Eq. 5 (order 20 + 30 ms: +0.02 r on STEM-E2VA, FINDINGS.md)
+  int lpc_order = 20;                 // P of Eq. 5 (order 20 + 30 ms: +0.02 r on STEM-E2VA: ../shared/design/FINDINGS.md)
   double window_ms = 30.0;            // Hamming window length
   double preemphasis = 0.97;          // x[n] - a x[n-1]
   double lag_window_hz = 60.0;        // Gaussian lag window bandwidth (0 = off): tames sharp peaks
@@ -59,9 +59,11 @@ class LsfAnalyzer {
   void prepare(const AnalysisConfig& config);
   const AnalysisConfig& config() const { return config_; }
   // Real-time safe. in: window_samples()+1 samples starting one sample before the window (the extra
-  // sample feeds pre-emphasis); out: lsf[0..order-1] (rad), energy (dB re full scale, Hamming window).
+  // sample feeds pre-emphasis); out: lsf[0..order-1] (rad), energy (dB re full scale, Hamming window)
+  // and, if non-null, the energy of the LPC frame itself (pre-emphasised and windowed):
+  // 10 log10(sum s^2 / n + 1e-10), the E_t of the Eq. 5 energy term.
   // Non-finite input samples are treated as 0. Returns false if the fallback LSFs were used.
-  bool analyze(const float* samples, double* lsf_rad, double* energy_db) noexcept;
+  bool analyze(const float* samples, double* lsf_rad, double* energy_db, double* lpc_energy_db = nullptr) noexcept;
 
  private:
   AnalysisConfig config_;
@@ -77,6 +79,7 @@ struct Features {
   int64_t n_frames = 0;
   std::vector<double> lsf_rad;    // n_frames x order, row-major
   std::vector<double> energy_db;  // n_frames
+  std::vector<double> lpc_energy_db;  // n_frames: the LPC frame's energy (pre-emphasised, windowed)
   int64_t n_fallback = 0;         // frames that used the flat-spectrum fallback
   const double* lsf(int64_t frame) const { return lsf_rad.data() + frame * order; }
 };

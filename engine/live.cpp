@@ -68,6 +68,7 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   frame_token_ = std::make_unique<moodycamel::ProducerToken>(frames_);
   analyzer_.prepare(ac_);
   weighter_.prepare(model.codebook, config.weighter);
+  energy_ref_db_ = model.energy_ref_db;
   smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz);
   ring_.assign(kRingSamples, 0.0f);
   ring_mask_ = kRingSamples - 1;
@@ -111,9 +112,9 @@ double LivePipeline::measure_compute_s() {
   double best = std::numeric_limits<double>::infinity();
   for (int i = 0; i < 5; ++i) {
     const double t0 = steady_now_s();
-    double e;
-    analyzer_.analyze(noise.data(), lsf_.data(), &e);
-    weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());
+    double e, e_lpc;
+    analyzer_.analyze(noise.data(), lsf_.data(), &e, &e_lpc);
+    weighter_.process(lsf_.data(), models::energy_norm(e_lpc, energy_ref_db_), nullptr, 0, pcs_.data());
     best = std::min(best, steady_now_s() - t0);
   }
   return best;
@@ -197,10 +198,13 @@ void LivePipeline::analyse_frame(int64_t m) {
     const int64_t s = start + i;
     window_buf_[i] = (s >= 0 && s < n_samples_) ? ring_[s & ring_mask_] : 0.0f;
   }
-  double energy;
-  analyzer_.analyze(window_buf_.data(), lsf_.data(), &energy);
+  double energy, lpc_energy;
+  analyzer_.analyze(window_buf_.data(), lsf_.data(), &energy, &lpc_energy);
   energy_ring_[static_cast<size_t>(m) % energy_ring_.size()] = energy;
-  weighter_.process(lsf_.data(), nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L codewords
+  // The energy term's E_ref live: max(P, the loudest frame so far); offline it is the utterance's
+  // loudest (the only difference between the two).
+  energy_ref_db_ = std::max(energy_ref_db_, lpc_energy);
+  weighter_.process(lsf_.data(), models::energy_norm(lpc_energy, energy_ref_db_), nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
   frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
   frame_.ready_time_s = clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries];
   if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());

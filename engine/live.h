@@ -146,6 +146,7 @@ class LivePipeline {
 
   dsp::LsfAnalyzer analyzer_;
   models::Weighter weighter_;
+  double energy_ref_db_ = 0.0;  // live E_ref of the energy term: max(P, loudest LPC frame so far), dB
   dsp::CausalTriangular smoother_;
   models::ControlMapper mapper_;
   FrameLayout layout_;

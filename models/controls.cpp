@@ -151,11 +151,11 @@ ControlCalibration calibrate_controls(const Model& model, const std::string& low
     an.prepare(model.analysis);
     std::vector<float> zeros(static_cast<size_t>(model.analysis.window_samples() + 1), 0.0f);
     std::vector<double> lsf(static_cast<size_t>(model.analysis.lpc_order));
-    double e;
-    an.analyze(zeros.data(), lsf.data(), &e);
+    double e, e_lpc;
+    an.analyze(zeros.data(), lsf.data(), &e, &e_lpc);
     Weighter w;
     w.prepare(cb, WeighterConfig{});
-    w.process(lsf.data(), nullptr, 0, pcs.data());
+    w.process(lsf.data(), energy_norm(e_lpc, model.energy_ref_db), nullptr, 0, pcs.data());  // silence, as live sees it
     model.pca.reconstruct(pcs.data(), pts.data());
     compute_measures(c.points, pts.data(), rest.data());
   }

@@ -36,18 +36,25 @@ struct Codebook {
   std::vector<float> lsf_rad;  // n_codewords x lsf_order (row-major)
   std::vector<float> pcs;      // n_codewords x n_pcs
   std::vector<int32_t> segment_of;  // n_codewords: index into segments' context list
+  // Eq. 5's energy term (beyond the paper): each codeword's e_c = (E - E_max) / 10, E its frame's LPC
+  // energy (dB) and E_max its training utterance's loudest; empty in models without it (format 1).
+  std::vector<float> energy;
   int64_t n_codewords() const { return lsf_order ? static_cast<int64_t>(lsf_rad.size()) / lsf_order : 0; }
+  bool has_energy() const { return !energy.empty(); }
+  // Dimensions of the search layout: the LSFs, then e_c when the codebook has energy.
+  int search_dims() const { return lsf_order + (has_energy() ? 1 : 0); }
 
   // Derived search layout (not stored in the file; built by build_search_layout(), which load_model
-  // and train call): the LSFs transposed in blocks of kBlock codewords so that one SIMD lane holds one
-  // codeword, lsf_blocked[(b * lsf_order + k) * kBlock + j] = L_{b * kBlock + j, k}. Padding lanes
-  // hold kPadLsfRad, far from any frame. Shared read-only by every weighter of this model.
+  // and train call): the LSFs (and e_c as one more dimension) transposed in blocks of kBlock codewords
+  // so that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * kBlock + j] = L_{b * kBlock + j, k}
+  // with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far from any
+  // frame. Shared read-only by every weighter of this model.
   static constexpr int kBlock = 8;
   static constexpr float kPadLsfRad = 1.0e4f;
   std::vector<float> lsf_blocked;
   void build_search_layout();
   bool has_search_layout() const {
-    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>((n_codewords() + kBlock - 1) / kBlock) * kBlock * lsf_order;
+    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>((n_codewords() + kBlock - 1) / kBlock) * kBlock * search_dims();
   }
 };
 
@@ -58,7 +65,9 @@ struct TrainInfo {
 };
 
 struct Model {
-  static constexpr uint32_t kVersion = 1;
+  // 2: + the energy term (codebook energy, energy_ref_db). Version 1 files load without it.
+  static constexpr uint32_t kVersion = 2;
+  uint32_t file_version = kVersion;    // the version it was read from (not stored)
   dsp::AnalysisConfig analysis;
   std::vector<std::string> point_columns;  // e.g. UL_x, UL_y, UL_z, ...
   Pca pca;
@@ -68,6 +77,8 @@ struct Model {
   std::vector<double> similarity;      // phones x phones, Eq. 3
   double nu = 10.0;                    // Eq. 3
   TrainInfo info;
+  // Live E_ref floor P: the mean over training utterances of their loudest frame's LPC energy (dB).
+  double energy_ref_db = 0.0;
   bool has_labels() const { return !phones.empty(); }
 };
 
@@ -77,6 +88,8 @@ std::string serialize_model(const Model& model);
 // checksum).
 Model load_model(const std::string& path);
 Model parse_model(const char* bytes, size_t n_bytes, const std::string& name);
+// "" or a note for the user about how this model runs (a version 1 file: without the energy term).
+std::string model_note(const Model& model, const std::string& name);
 // The built-in model (STEM-E2VA pooled, models/builtin/), embedded in the library: no file needed.
 const Model& builtin_model();
 

@@ -117,6 +117,8 @@ std::string serialize_model(const Model& m) {
   w.str(m.info.segmentation);
   w.pod<int64_t>(m.info.n_utterances);
   w.pod<int64_t>(m.info.n_frames);
+  w.vec(m.codebook.energy);  // version 2: the energy term (empty: none)
+  w.pod<double>(m.energy_ref_db);
 
   const uint32_t crc = static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
@@ -128,6 +130,12 @@ std::string serialize_model(const Model& m) {
   out.append(w.buf.data(), w.buf.size());
   out.append(reinterpret_cast<const char*>(&crc), sizeof crc);
   return out;
+}
+
+std::string model_note(const Model& m, const std::string& name) {
+  if (m.codebook.has_energy()) return "";
+  return "model " + name + " (format version " + std::to_string(m.file_version) +
+         ") has no codeword energies: it runs without Eq. 5's energy term (retrain it to use the term)";
 }
 
 Model load_model(const std::string& path) {
@@ -145,8 +153,8 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
     header.fail("has no speechface magic number (not a model file)");
   for (size_t i = 0; i < sizeof kMagic; ++i) header.pod<char>("magic");
   const auto version = header.pod<uint32_t>("version");
-  if (version != Model::kVersion)
-    header.fail("version " + std::to_string(version) + ", this build reads version " +
+  if (version != Model::kVersion && version != 1)
+    header.fail("version " + std::to_string(version) + ", this build reads versions 1 and " +
                 std::to_string(Model::kVersion) + " (retrain the model)");
   const auto size = header.pod<uint64_t>("header");
   const size_t header_bytes = sizeof kMagic + 4 + 8;
@@ -203,6 +211,15 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
   m.info.segmentation = r.str("train info");
   m.info.n_utterances = r.pod<int64_t>("train info");
   m.info.n_frames = r.pod<int64_t>("train info");
+  m.file_version = version;
+  if (version >= 2) {
+    m.codebook.energy = r.vec<float>("codebook energy");
+    if (!m.codebook.energy.empty() && m.codebook.energy.size() != n_cw) r.fail("has codebook energies for the wrong number of codewords");
+    m.energy_ref_db = r.pod<double>("energy reference");
+    for (float v : m.codebook.energy)
+      if (!std::isfinite(v)) r.fail("has a non-finite codeword energy");
+    if (!std::isfinite(m.energy_ref_db)) r.fail("has a non-finite energy reference");
+  }
   if (!r.at_end()) r.fail("has trailing bytes after the payload");
   for (float v : m.codebook.lsf_rad)
     if (!(v > 0.0f && v < 3.1416f)) r.fail("has a codeword LSF outside (0, pi)");

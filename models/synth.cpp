@@ -1,6 +1,7 @@
 #include "synth.h"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -84,8 +85,16 @@ SynthResult synthesize(const Model& model, const dsp::Features& features, const 
   std::vector<int32_t> subset;
   ContextPhone last{};
   bool have_last = false;
+  // The energy term's e_t (NaN: none, for features without LPC energies or models without the term).
+  const bool energy = weighter.uses_energy() && static_cast<int64_t>(features.lpc_energy_db.size()) == r.n_frames;
+  double e_ref = config.energy_ref == SynthConfig::EnergyRef::kLive ? model.energy_ref_db : loudest_db(features.lpc_energy_db);
   for (int64_t t = 0; t < r.n_frames; ++t) {
     double* out = &r.pcs[t * r.n_pcs];
+    double e_t = std::numeric_limits<double>::quiet_NaN();
+    if (energy) {
+      if (config.energy_ref == SynthConfig::EnergyRef::kLive) e_ref = std::max(e_ref, features.lpc_energy_db[t]);
+      e_t = energy_norm(features.lpc_energy_db[t], e_ref);
+    }
     WeighterResult wr;
     if (text) {
       if (!have_last || ctx[t] != last) {  // Eq. 4 ranking once per label
@@ -93,9 +102,9 @@ SynthResult synthesize(const Model& model, const dsp::Features& features, const 
         last = ctx[t];
         have_last = true;
       }
-      wr = weighter.process(features.lsf(t), subset.data(), static_cast<int64_t>(subset.size()), out);
+      wr = weighter.process(features.lsf(t), e_t, subset.data(), static_cast<int64_t>(subset.size()), out);
     } else {
-      wr = weighter.process(features.lsf(t), nullptr, 0, out);
+      wr = weighter.process(features.lsf(t), e_t, nullptr, 0, out);
     }
     r.gamma[t] = wr.gamma;
   }

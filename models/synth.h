@@ -19,6 +19,9 @@ struct SynthConfig {
   int top_n = 3;                  // text-assisted: top-N context-phones (paper: 3)
   double xi = 12.0;               // Eq. 4, > 10 so the centre phone dominates
   WeighterConfig weighter;
+  // E_ref of the energy term: the utterance's loudest frame (offline), or as live: max(P, the
+  // loudest frame so far), with which synth equals `live --input` (tested).
+  enum class EnergyRef { kUtterance, kLive } energy_ref = EnergyRef::kUtterance;
 };
 
 struct SynthResult {

@@ -1,4 +1,5 @@
 #include "trainer.h"
+#include "weighter.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
@@ -132,6 +133,10 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
   std::vector<Eigen::VectorXd> phone_sum(model.phones.size(), Eigen::VectorXd::Zero(k_keep));
   const double fr = analysis.frame_rate_hz;
 
+  // The energy term: every utterance must carry its LPC frame energies (analyze_signal gives them).
+  bool with_energy = config.energy;
+  for (const auto& u : corpus) with_energy = with_energy && static_cast<int64_t>(u.features.lpc_energy_db.size()) == u.features.n_frames;
+  double e_max = 0.0;  // the current utterance's loudest LPC frame (dB): e_c = (E_c - e_max) / 10
   auto add_segment = [&](const TrainUtterance& u, const Eigen::MatrixXd& poses, int64_t f0, int64_t f1,
                          const ContextPhone* ctx) {
     // Segment spans frames [f0, f1). Codeword i sits at the centre of the i-th fifth; its PC vector is
@@ -158,6 +163,7 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
       for (int k = 0; k < order; ++k) cb.lsf_rad.push_back(static_cast<float>(l[k]));
       for (int k = 0; k < k_keep; ++k) cb.pcs.push_back(static_cast<float>(mean_pc[k]));
       cb.segment_of.push_back(seg);
+      if (with_energy) cb.energy.push_back(static_cast<float>(energy_norm(u.features.lpc_energy_db[c], e_max)));
       if (ctx) {
         phone_sum[(*ctx)[kContext]] += mean_pc;
         ++phone_count[(*ctx)[kContext]];
@@ -169,9 +175,14 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
   };
 
   int64_t n_frames_total = 0;
+  double e_max_sum = 0.0;
   for (size_t ui = 0; ui < corpus.size(); ++ui) {
     const auto& u = corpus[ui];
     n_frames_total += u.features.n_frames;
+    if (with_energy) {
+      e_max = loudest_db(u.features.lpc_energy_db);
+      e_max_sum += e_max;
+    }
     if (labelled) {
       const auto& L = u.labels;
       const int n_lab = static_cast<int>(L.phone.size());
@@ -198,6 +209,7 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
   model.info.segmentation = labelled ? "labels" : "fixed-" + std::to_string(config.auto_segment_frames);
   model.info.n_utterances = static_cast<int64_t>(corpus.size());
   model.info.n_frames = n_frames_total;
+  if (with_energy) model.energy_ref_db = e_max_sum / static_cast<double>(corpus.size());  // P: the live E_ref floor
   say("codebook: " + std::to_string(cb.n_codewords()) + " codewords in " +
       std::to_string(labelled ? model.contexts.size() : static_cast<size_t>(cb.segment_of.back() + 1)) +
       (labelled ? " labelled phones" : " automatic segments"));

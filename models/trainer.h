@@ -25,6 +25,7 @@ struct TrainConfig {
   std::string normalisation = "utterance";  // "utterance": each utterance's mean pose removed; "none"
   int auto_segment_frames = 5; // automatic segmentation when there are no labels: fixed 5-frame segments
   double nu = 10.0;            // Eq. 3
+  bool energy = true;          // store each codeword's e_c for Eq. 5's energy term (beyond the paper)
 };
 
 using Progress = std::function<void(const std::string&)>;

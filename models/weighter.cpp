@@ -130,10 +130,13 @@ std::vector<double> gamma_grid(const WeighterConfig& c) {
 
 void Codebook::build_search_layout() {
   const int64_t n = n_codewords(), n_blocks = (n + kBlock - 1) / kBlock;
-  lsf_blocked.assign(static_cast<size_t>(n_blocks * kBlock * lsf_order), kPadLsfRad);
-  for (int64_t i = 0; i < n; ++i)
+  const int D = search_dims();
+  lsf_blocked.assign(static_cast<size_t>(n_blocks * kBlock * D), kPadLsfRad);
+  for (int64_t i = 0; i < n; ++i) {
     for (int k = 0; k < lsf_order; ++k)
-      lsf_blocked[static_cast<size_t>(((i / kBlock) * lsf_order + k) * kBlock + i % kBlock)] = lsf_rad[i * lsf_order + k];
+      lsf_blocked[static_cast<size_t>(((i / kBlock) * D + k) * kBlock + i % kBlock)] = lsf_rad[i * lsf_order + k];
+    if (has_energy()) lsf_blocked[static_cast<size_t>(((i / kBlock) * D + lsf_order) * kBlock + i % kBlock)] = energy[i];
+  }
 }
 
 void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
@@ -288,7 +291,19 @@ int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noex
   return k;  // fewer than asked when distances were not finite
 }
 
-WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64_t n_subset, double* pcs) noexcept {
+double loudest_db(const std::vector<double>& e) {
+  double m = -100.0;
+  for (double v : e) m = std::max(m, v);
+  return m;
+}
+
+bool Weighter::uses_energy() const {
+  const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
+  return cb.has_energy() && config_.energy_weight > 0.0;
+}
+
+WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
+                                 double* pcs) noexcept {
   const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
   const int order = cb.lsf_order, n_pcs = cb.n_pcs;
   const float* L = cb.lsf_rad.data();
@@ -298,21 +313,33 @@ WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64
   if (n_search <= 0) return res;
 
   dsp::lsf_weights(lsf, order, h_.data());  // Eq. 5 h_k from the incoming frame
-  float hf[dsp::kMaxLpcOrder], wf[dsp::kMaxLpcOrder];
+  float hf[dsp::kMaxLpcOrder + 1], wf[dsp::kMaxLpcOrder + 1];
+  double h_mean = 0.0;
   for (int k = 0; k < order; ++k) {
     hf[k] = static_cast<float>(h_[k]);
     wf[k] = static_cast<float>(lsf[k]);
+    h_mean += h_[k] / order;
   }
-  // Eq. 5: d_i = sum_k h_k |w_k - L_ik|
+  // The energy term as one more dimension of the search: weight beta * mean_k(h_k) on |e_t - e_i|
+  // (weight 0 when off: a codebook with energy then searches its LSFs alone).
+  const bool energy = cb.has_energy() && config_.energy_weight > 0.0 && std::isfinite(energy_norm);
+  const int D = cb.search_dims();
+  if (D > order) {
+    hf[order] = energy ? static_cast<float>(config_.energy_weight * h_mean) : 0.0f;
+    wf[order] = energy ? static_cast<float>(energy_norm) : 0.0f;
+  }
+  // Eq. 5: d_i = sum_k h_k |w_k - L_ik| (+ the energy term)
   float d_min = FLT_MAX;
   if (!subset) {
     const int64_t n_blocks = (n_search + kB - 1) / kB;
-    d_min = blocked_distances(cb.lsf_blocked.data(), n_blocks, order, wf, hf, distance_.data(), block_min_.data());
+    d_min = blocked_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, distance_.data(), block_min_.data());
   } else {
+    const float* E = cb.energy.data();
     for (int64_t s = 0; s < n_search; ++s) {
       const float* li = L + static_cast<int64_t>(subset[s]) * order;
       float d = 0.0f;
       for (int k = 0; k < order; ++k) d += hf[k] * std::fabs(wf[k] - li[k]);
+      if (energy) d += hf[order] * std::fabs(wf[order] - E[subset[s]]);
       distance_[s] = d;
       d_min = std::min(d_min, d);
     }
@@ -398,16 +425,20 @@ WeighterResult Weighter::process(const double* lsf, const int32_t* subset, int64
 }
 
 WeighterResult reference_weigh(const Codebook& cb, const WeighterConfig& config, const double* w,
-                               const int32_t* codewords, int64_t n_codewords, double* pcs) {
+                               const int32_t* codewords, int64_t n_codewords, double* pcs, double energy_norm) {
   const int P = cb.lsf_order, K = cb.n_pcs;
   const int64_t N = codewords ? n_codewords : cb.n_codewords();
   auto lsf = [&](int64_t s, int k) { return static_cast<double>(cb.lsf_rad[(codewords ? codewords[s] : s) * P + k]); };
   auto pc = [&](int64_t s, int k) { return static_cast<double>(cb.pcs[(codewords ? codewords[s] : s) * K + k]); };
   std::vector<double> h(P), d(N);
   dsp::lsf_weights(w, P, h.data());
-  for (int64_t i = 0; i < N; ++i) {  // Eq. 5
+  const bool energy = cb.has_energy() && config.energy_weight > 0.0 && std::isfinite(energy_norm);
+  double h_mean = 0.0;
+  for (int k = 0; k < P; ++k) h_mean += h[k] / P;
+  for (int64_t i = 0; i < N; ++i) {  // Eq. 5 (+ beta * mean(h) * |e_t - e_i|)
     d[i] = 0.0;
     for (int k = 0; k < P; ++k) d[i] += h[k] * std::fabs(w[k] - lsf(i, k));
+    if (energy) d[i] += config.energy_weight * h_mean * std::fabs(energy_norm - cb.energy[codewords ? codewords[i] : i]);
   }
   WeighterResult res;
   res.n_candidates = N;

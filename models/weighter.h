@@ -1,15 +1,19 @@
 // speechface models: the codebook weighter (Arslan & Talkin Eq. 5-8).
 //
 // Per frame: Eq. 5 perceptually weighted distance of the incoming LSF vector w to every codeword
-// LSF vector L_i; Eq. 6 softmax weights v_i(gamma); gamma chosen from the grid gamma_min..gamma_max
+// LSF vector L_i, plus (beyond the paper, in models that carry it) an energy term:
+//   d_i = sum_k h_k |w_k - L_ik| + beta * mean_k(h_k) * |e_t - e_i|,
+// e = (E - E_ref) / 10 with E the LPC frame's energy in dB (E_ref: the utterance's loudest frame
+// offline, max(P, loudest so far) live; e_i from the codeword's training utterance); Eq. 6 softmax weights v_i(gamma); gamma chosen from the grid gamma_min..gamma_max
 // (step gamma_step) minimising Eq. 5's distance between w and its reconstruction w^ (Eq. 7);
 // Eq. 8 PCs p^ = sum v_i F_i with that gamma.
 //
 // Design: the Eq. 5 pass runs over every codeword (all 5L when text-free) on a blocked layout, one
 // codeword per SIMD lane, and is the only part whose cost grows with the codebook. The softmax of
-// Eq. 6-8 then runs on the max_candidates nearest codewords (default 256), selected exactly: the
-// same set (by distance, then index) a full sort would give. Beyond them the weights are negligible
-// at the gammas Eq. 7 picks on speech (dev-set correlations equal to 0.003; bench/RESULTS.md).
+// Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
+// same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
+// gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
+// the whole codebook (docs/ACCURACY.md, scripts/accuracy.sh).
 // max_candidates = 0 runs the softmax over the whole codebook, pruned only by the exact bound:
 // codewords with gamma * (d_i - d_min) > prune_nats weigh less than e^-prune_nats of the best one
 // (40 nats: < 1e-12 relative for a million codewords).
@@ -17,6 +21,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -27,7 +32,8 @@ namespace speechface::models {
 struct WeighterConfig {
   double gamma_min = 0.2, gamma_max = 2.0, gamma_step = 0.2;  // Eq. 6-7 search grid
   double prune_nats = 40.0;  // exact pruning bound (see above); <= 0 disables it
-  int max_candidates = 256;  // > 0: softmax over this many nearest codewords; 0 = the whole codebook
+  int max_candidates = 20;   // > 0: softmax over this many nearest codewords (20: docs/ACCURACY.md); 0 = the whole codebook
+  double energy_weight = 0.25;  // beta of the energy term (0: the paper's Eq. 5; 0.25: docs/ACCURACY.md); needs codebook energy
 };
 
 struct WeighterResult {
@@ -41,9 +47,16 @@ class Weighter {
  public:
   // The codebook must outlive the weighter; its search layout is used if built, else copied here.
   void prepare(const Codebook& codebook, const WeighterConfig& config);
-  // Real-time safe. in: lsf[0..order-1] (rad); subset: codeword indices to search, or nullptr for all
-  // 5L (text-free). out: pcs[0..n_pcs-1] (Eq. 8). Never NaN for finite ordered input.
-  WeighterResult process(const double* lsf_rad, const int32_t* subset, int64_t n_subset, double* pcs) noexcept;
+  // Real-time safe. in: lsf[0..order-1] (rad); energy_norm: the frame's e_t (NaN, or a codebook
+  // without energy: no energy term); subset: codeword indices to search, or nullptr for all 5L
+  // (text-free). out: pcs[0..n_pcs-1] (Eq. 8). Never NaN for finite ordered input.
+  WeighterResult process(const double* lsf_rad, double energy_norm, const int32_t* subset, int64_t n_subset,
+                         double* pcs) noexcept;
+  // Without the energy term.
+  WeighterResult process(const double* lsf_rad, const int32_t* subset, int64_t n_subset, double* pcs) noexcept {
+    return process(lsf_rad, std::numeric_limits<double>::quiet_NaN(), subset, n_subset, pcs);
+  }
+  bool uses_energy() const;  // the codebook has energy and beta > 0
   const WeighterConfig& config() const { return config_; }
   // After process(): the codewords in the softmax (unordered) and every searched codeword's Eq. 5
   // distance (float, in search order). For tests and benchmarks.
@@ -77,10 +90,16 @@ class Weighter {
   std::vector<double> h_, w_hat_;
 };
 
+// The energy term's units: e = (E - E_ref) / 10, E and E_ref in dB.
+inline double energy_norm(double e_db, double ref_db) { return (e_db - ref_db) / 10.0; }
+// Offline E_ref: an utterance's loudest LPC frame (dB); -100 dB (the floor) when it has none.
+double loudest_db(const std::vector<double>& lpc_energy_db);
+
 // A deliberately plain transcription of Eq. 5-8 in double precision: every codeword in
 // `codewords` (all when null) in the softmax, exp() per codeword per gamma, no pruning, no layout.
 // The reference the optimised weighter is tested and benchmarked against.
 WeighterResult reference_weigh(const Codebook& codebook, const WeighterConfig& config, const double* lsf_rad,
-                               const int32_t* codewords, int64_t n_codewords, double* pcs);
+                               const int32_t* codewords, int64_t n_codewords, double* pcs,
+                               double energy_norm = std::numeric_limits<double>::quiet_NaN());
 
 }  // namespace speechface::models

@@ -135,6 +135,7 @@ const models::Model& load_model_or_builtin(const std::string& path) {
   if (path.empty()) return models::builtin_model();
   static std::vector<std::unique_ptr<models::Model>> loaded;  // kept for the process (CLI: one or two)
   loaded.push_back(std::make_unique<models::Model>(models::load_model(path)));
+  if (const auto n = models::model_note(*loaded.back(), path); !n.empty()) std::cerr << "speechface: note: " << n << "\n";
   return *loaded.back();
 }
 

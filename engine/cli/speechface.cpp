@@ -48,21 +48,27 @@ struct SynthFlags {
     app->add_option("--smoother", smoother, "triangular | causal-triangular | spline | none")->capture_default_str();
     app->add_option("--smoother-ms", cfg.triangle_ms, "triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
     app->add_option("--top-n", cfg.top_n, "text-assisted: top-N context-phones (Eq. 4)")->capture_default_str()->check(CLI::Range(1, 1000000));
-    app->add_option("--max-candidates", cfg.weighter.max_candidates, "keep only the K nearest codewords (0 = exact)")->capture_default_str();
+    app->add_option("--max-candidates", cfg.weighter.max_candidates, "softmax over the K nearest codewords (0 = the whole codebook)")->capture_default_str();
+    app->add_option("--energy-weight", cfg.weighter.energy_weight, "beta of Eq. 5's energy term (0 = the paper's Eq. 5)")
+        ->capture_default_str()->check(CLI::Range(0.0, 100.0));
+    app->add_option("--energy-ref", energy_ref, "energy term's E_ref: utterance (its loudest frame) | live (max(P, loudest so far), as live)")
+        ->capture_default_str()->check(CLI::IsMember({"utterance", "live"}));
   }
+  std::string energy_ref = "utterance";
   sf::models::SynthConfig resolve() {
     cfg.smoother = sf::dsp::parse_smoother(smoother);
+    cfg.energy_ref = energy_ref == "live" ? sf::models::SynthConfig::EnergyRef::kLive : sf::models::SynthConfig::EnergyRef::kUtterance;
     return cfg;
   }
 };
 
-int cmd_train(const std::vector<std::string>& manifests, const std::string& out, AnalysisFlags& af,
-              sf::models::TrainConfig& tc) {
-  const auto t0 = std::chrono::steady_clock::now();
+// Manifests -> a trained model (progress on stderr).
+sf::models::Model train_on(const std::vector<std::string>& manifests, const sf::dsp::AnalysisConfig& analysis,
+                           const sf::models::TrainConfig& tc) {
   const auto rows = sf::io::read_manifests(manifests);
   const auto columns = sf::io::common_columns(rows, note);
   sf::io::CorpusConfig cc;
-  cc.analysis = af.cfg;
+  cc.analysis = analysis;
   sf::dsp::LsfAnalyzer check;
   check.prepare(cc.analysis);  // validates the analysis settings before any work
   std::vector<sf::models::TrainUtterance> corpus;
@@ -71,7 +77,13 @@ int cmd_train(const std::vector<std::string>& manifests, const std::string& out,
     if (isatty(2) || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
   }
   std::cerr << "\n";
-  const auto model = sf::models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
+  return sf::models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
+}
+
+int cmd_train(const std::vector<std::string>& manifests, const std::string& out, AnalysisFlags& af,
+              sf::models::TrainConfig& tc) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto model = train_on(manifests, af.cfg, tc);
   sf::io::save_model(model, out);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   note("train: wrote " + out + " (" + std::to_string(model.codebook.n_codewords()) + " codewords, " +
@@ -83,6 +95,7 @@ int cmd_synth(const std::string& model_path, const std::string& audio, const std
               SynthFlags& sfl, const std::string& out, const std::string& controls_out, const std::string& controls_cfg) {
   auto cfg = sfl.resolve();
   const auto model = sf::models::load_model(model_path);
+  if (const auto n = sf::models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
   const auto features = sf::io::analyze_audio_file(audio, model.analysis, note);
   sf::models::Labels labels;
   if (!labels_path.empty()) {
@@ -123,6 +136,7 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
              bool json, sf::io::EvalConfig ec) {
   ec.synth = sfl.resolve();
   const auto model = sf::models::load_model(model_path);
+  if (const auto n = sf::models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
   ec.text = text;
   if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");
   const auto rows = sf::io::read_manifests(manifests);
@@ -159,6 +173,54 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
   return 0;
 }
 
+// --leave-one-speaker-out: one manifest per speaker ("TRAIN.tsv" or "TRAIN.tsv:EVAL.tsv"); for each,
+// a model trained on the others' TRAIN parts (default training settings) is evaluated on its EVAL
+// part (or the whole manifest): what every unseen user gets.
+int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bool json, sf::io::EvalConfig ec) {
+  if (manifests.size() < 2) throw std::runtime_error("--leave-one-speaker-out needs a --manifest per speaker (at least 2)");
+  ec.synth = sfl.resolve();
+  struct Part { std::string train, eval; };
+  std::vector<Part> parts;
+  for (const auto& m : manifests) {
+    const auto colon = m.find(':');
+    parts.push_back(colon == std::string::npos ? Part{m, m} : Part{m.substr(0, colon), m.substr(colon + 1)});
+  }
+  nlohmann::json j;
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  double sum[4] = {0, 0, 0, 0};
+  std::vector<std::string> lines;
+  for (size_t held = 0; held < parts.size(); ++held) {
+    std::vector<std::string> train;
+    for (size_t i = 0; i < parts.size(); ++i)
+      if (i != held) train.push_back(parts[i].train);
+    note("eval: leave out " + parts[held].eval + ": training on the other " + std::to_string(train.size()));
+    const auto model = train_on(train, sf::dsp::AnalysisConfig{}, sf::models::TrainConfig{});
+    const auto rep = sf::io::evaluate(model, sf::io::read_manifests({parts[held].eval}), ec, note);
+    const double v[4] = {rep.mean.whole, rep.mean.lower, rep.mean.upper, rep.mean.aperture};
+    for (int k = 0; k < 4; ++k) sum[k] += v[k];
+    j["held_out"].push_back({{"manifest", parts[held].eval}, {"whole", num(v[0])}, {"lower", num(v[1])}, {"upper", num(v[2])},
+                             {"aperture", num(v[3])}, {"jaw_open", num(rep.mean.jaw_open)}, {"utterances", rep.utterances.size()}});
+    char b[512];
+    std::snprintf(b, sizeof b, "%-32s %8s %8s %8s %8s %8s", parts[held].eval.substr(parts[held].eval.rfind('/') + 1).c_str(),
+                  fmt(v[0], "%.3f").c_str(), fmt(v[1], "%.3f").c_str(), fmt(v[2], "%.3f").c_str(), fmt(v[3], "%.3f").c_str(),
+                  fmt(rep.mean.jaw_open, "%.3f").c_str());
+    lines.push_back(b);
+  }
+  const double n = static_cast<double>(parts.size());
+  j["mean"] = {{"whole", num(sum[0] / n)}, {"lower", num(sum[1] / n)}, {"upper", num(sum[2] / n)}, {"aperture", num(sum[3] / n)}};
+  j["smoother"] = sfl.smoother;
+  if (json) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-32s %8s %8s %8s %8s %8s\n", "held-out speaker", "whole", "lower", "upper", "aperture", "jawOpen");
+  for (const auto& l : lines) std::printf("%s\n", l.c_str());
+  std::printf("%-32s %8s %8s %8s %8s\n", "MEAN", fmt(sum[0] / n, "%.3f").c_str(), fmt(sum[1] / n, "%.3f").c_str(),
+              fmt(sum[2] / n, "%.3f").c_str(), fmt(sum[3] / n, "%.3f").c_str());
+  std::printf("(each trained on the other speakers' manifests, default settings; smoother %s, text-free)\n", sfl.smoother.c_str());
+  return 0;
+}
+
 int cmd_analyze(const std::string& audio, const std::string& out, AnalysisFlags& af) {
   sf::dsp::LsfAnalyzer check;
   check.prepare(af.cfg);
@@ -180,6 +242,7 @@ int cmd_analyze(const std::string& audio, const std::string& out, AnalysisFlags&
 
 int cmd_similarity(const std::string& model_path) {
   const auto model = sf::models::load_model(model_path);
+  if (const auto n = sf::models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
   if (!model.has_labels())
     throw std::runtime_error(model_path + ": trained without phone labels, so it has no visual phoneme similarity matrix "
                              "(train on a labelled corpus, e.g. ../shared/data/fixtures/hprc/labelled.tsv)");
@@ -227,8 +290,10 @@ int main(int argc, char** argv) {
   auto* eval = app.add_subcommand("eval", "the paper's Table 2 on a manifest");
   bool text = false, json = false;
   sf::io::EvalConfig ec;
-  eval->add_option("--model", model, "model file")->required();
-  eval->add_option("--manifest", manifests, "manifest TSV (repeatable)")->required();
+  bool loso = false;
+  eval->add_option("--model", model, "model file (not with --leave-one-speaker-out)");
+  eval->add_option("--manifest", manifests, "manifest TSV (repeatable; with --leave-one-speaker-out one per speaker, TRAIN.tsv[:EVAL.tsv])")->required();
+  eval->add_flag("--leave-one-speaker-out", loso, "train on all manifests but one, evaluate on that one, for each: unseen speakers");
   eval->add_flag("--text,!--no-text", text, "use the labels (text-assisted); default --no-text");
   eval->add_flag("--json", json, "print JSON");
   eval->add_option("--lower-lip", ec.table2.lower_lip, "lower lip point name")->capture_default_str();
@@ -348,6 +413,8 @@ int main(int argc, char** argv) {
   try {
     if (*train) return cmd_train(manifests, out, af, tc);
     if (*synth) return cmd_synth(model, audio, labels, sfl, out, controls_out, synth_controls_cfg);
+    if (*eval && loso) return cmd_eval_loso(manifests, efl, json, ec);
+    if (*eval && model.empty()) throw std::runtime_error("eval: --model is required (or --leave-one-speaker-out)");
     if (*eval) return cmd_eval(model, manifests, efl, text, json, ec);
     if (*analyze) return cmd_analyze(audio, out, aaf);
     if (*sim) return cmd_similarity(model);

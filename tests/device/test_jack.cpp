@@ -1,7 +1,12 @@
-// Through a real audio server: JACK's dummy backend (headless, paced) at 16 kHz. A small JACK client
-// plays a real utterance into a port; `speechface live` captures it with PortAudio and with
-// RtAudio; the frames must equal offline `synth --smoother causal-triangular` of the captured audio,
-// and the captured audio must equal the played file up to the start offset.
+// Through a real audio server: JACK's dummy backend (headless, paced) at 16 kHz, and at 44.1 and
+// 48 kHz, the rates of real microphones. A small JACK client plays a real utterance into a port;
+// `speechface live` captures it with PortAudio and with RtAudio; the frames must equal offline
+// `synth --smoother causal-triangular` of the 16 kHz audio the pipeline analysed (--record), and that
+// audio must equal the played file up to the start offset (at 16 kHz exactly; through the stream
+// resampler, at r >= 0.999). The resampler's start-up delay is skipped (speexdsp skip_zeros), so the
+// recorded audio starts with the captured audio, not with zeros: its delay (5 ms at 48 kHz) shows
+// only as latency, which the budget counts.
+// `speechface latency` runs here too: at 48 kHz, bursts through its own dummy server.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -67,9 +72,16 @@ class Jack : public ::testing::Test {
     start_server();
   }
   static void TearDownTestSuite() { stop_server(); }
+  void TearDown() override {
+    if (rate_hz_ != 16000) {  // a rate test moved the server: back to 16 kHz for the next test
+      stop_server();
+      start_server();
+    }
+  }
 
-  static void start_server() {
-    jackd_ = spawn({"jackd", "-n", server_, "--no-realtime", "-d", "dummy", "-r", "16000", "-p", "256"},
+  static void start_server(int rate_hz = 16000) {
+    rate_hz_ = rate_hz;
+    jackd_ = spawn({"jackd", "-n", server_, "--no-realtime", "-d", "dummy", "-r", std::to_string(rate_hz), "-p", "256"},
                    ::testing::TempDir() + "/jackd.log");
     for (int i = 0; i < 100; ++i) {  // poll jack_lsp until the server answers (10 s)
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -93,10 +105,21 @@ class Jack : public ::testing::Test {
     if (!io::file_exists(data_dir() + "/stem-e2va/audio/CXYFNE10.wav")) SKIP_OR_FAIL("no shared data at " << data_dir());
   }
 
-  void capture_and_compare(const std::string& backend) {
-    const std::string wav = data_dir() + "/stem-e2va/audio/CXYFNE10.wav";
-    const std::string dir = ::testing::TempDir() + "/" + backend;
+  // rate_hz: the server's rate (the utterance is resampled to it with sox for the player).
+  void capture_and_compare(const std::string& backend, int rate_hz = 16000) {
+    if (rate_hz != 16000) {
+      stop_server();
+      start_server(rate_hz);
+      ASSERT_TRUE(up_) << "jackd at " << rate_hz << " Hz; see " << ::testing::TempDir() << "/jackd.log";
+    }
+    const std::string wav16 = data_dir() + "/stem-e2va/audio/CXYFNE10.wav";
+    const std::string dir = ::testing::TempDir() + "/" + backend + std::to_string(rate_hz);
     std::system(("mkdir -p " + dir).c_str());
+    std::string wav = wav16;
+    if (rate_hz != 16000) {
+      wav = dir + "/played.wav";
+      ASSERT_EQ(std::system(("sox '" + wav16 + "' -r " + std::to_string(rate_hz) + " '" + wav + "'").c_str()), 0) << "sox (scripts/setup.sh)";
+    }
     const std::string client = "sfplay_" + backend;
     const pid_t player = spawn({JACK_PLAYER, wav, client, "0.3"}, dir + "/player.log");
     bool registered = false;
@@ -114,41 +137,103 @@ class Jack : public ::testing::Test {
     EXPECT_EQ(wait_exit(player, 10), 0) << slurp(dir + "/player.log");
     const std::string log = slurp(dir + "/live.log");
     EXPECT_NE(log.find("latency budget"), std::string::npos) << log;
+    EXPECT_NE(log.find("at " + std::to_string(rate_hz) + " Hz"), std::string::npos) << log;
+    if (rate_hz != 16000) EXPECT_NE(log.find("+ resampler 5."), std::string::npos) << "the resampler's delay is in the budget\n" << log;
     EXPECT_NE(log.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << log;
+    EXPECT_NE(log.find(backend == "portaudio" ? "capture stamps adc" : "capture stamps callback"), std::string::npos) << log;
 
-    // The captured audio is the played file, shifted by the start offset.
-    const auto played = io::read_audio(wav, 16000), got = io::read_audio(rec, 16000);
+    // The analysed audio is the played file, shifted by the start offset.
+    const auto played = io::read_audio(wav16, 16000), got = io::read_audio(rec, 16000);
     auto first_loud = [](const std::vector<float>& x) {
       for (size_t i = 0; i < x.size(); ++i)
         if (std::fabs(x[i]) > 0.01f) return static_cast<long>(i);
       return -1L;
     };
-    const long offset = first_loud(got) - first_loud(played);
     ASSERT_GE(first_loud(got), 0) << "nothing captured";
+    long offset = first_loud(got) - first_loud(played);
+    if (rate_hz != 16000) {  // the best whole-sample lag near the first loud sample (the start is fractional at 16 kHz)
+      double best = -2;
+      const long guess = offset;
+      for (long lag = guess - 8; lag <= guess + 8; ++lag) {
+        if (lag < 0) continue;
+        double sxy = 0, sxx = 0, syy = 0;
+        for (size_t i = 0; i < played.size() && i + lag < got.size(); ++i) {
+          sxy += static_cast<double>(played[i]) * got[i + lag];
+          sxx += static_cast<double>(played[i]) * played[i];
+          syy += static_cast<double>(got[i + lag]) * got[i + lag];
+        }
+        const double r = sxy / std::sqrt(sxx * syy + 1e-30);
+        if (r > best) best = r, offset = lag;
+      }
+      EXPECT_GT(best, 0.999) << rate_hz << " Hz: the analysed audio is the utterance, resampled twice (sox up, the stream resampler down)";
+    }
     ASSERT_GE(offset, 0);
     ASSERT_GE(got.size(), played.size() + offset) << "capture ended before the utterance did";
-    double max_err = 0;
-    for (size_t i = 0; i < played.size(); ++i) max_err = std::max(max_err, static_cast<double>(std::fabs(got[i + offset] - played[i])));
-    EXPECT_LT(max_err, 1e-4) << "offset " << offset;
+    if (rate_hz == 16000) {
+      double max_err = 0;
+      for (size_t i = 0; i < played.size(); ++i) max_err = std::max(max_err, static_cast<double>(std::fabs(got[i + offset] - played[i])));
+      EXPECT_LT(max_err, 1e-4) << "offset " << offset;
+    }
 
     // The live frames equal offline synthesis (causal triangle) of the same audio.
-    const pid_t synth = spawn({SPEECHFACE_CLI, "synth", "--model", kModel, "--audio", rec, "--smoother", "causal-triangular",
+    const pid_t synth = spawn({SPEECHFACE_CLI, "synth", "--model", kModel, "--audio", rec, "--smoother", "causal-triangular", "--energy-ref", "live",
                                "--out", off_csv, "--controls-out", off_csv + ".controls"},
                               dir + "/synth.log");
     ASSERT_EQ(wait_exit(synth, 60), 0) << slurp(dir + "/synth.log");
     const std::string a = slurp(live_csv), b = join_csv_columns(slurp(off_csv), slurp(off_csv + ".controls"));
     EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 300);
-    EXPECT_EQ(a, b) << backend << ": live and offline CSVs (points, PCs, controls) differ";
+    EXPECT_EQ(a, b) << backend << " at " << rate_hz << " Hz: live and offline CSVs (points, PCs, controls) differ";
   }
 
   static inline std::string server_;
   static inline pid_t jackd_ = -1;
   static inline bool up_ = false;
+  static inline int rate_hz_ = 16000;
 };
 
 TEST_F(Jack, PortAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("portaudio"); }
 
 TEST_F(Jack, RtAudioCaptureEqualsOfflineSynthesis) { capture_and_compare("rtaudio"); }
+
+TEST_F(Jack, PortAudioAt44100HzEqualsOfflineOfAnalysedAudio) { capture_and_compare("portaudio", 44100); }
+TEST_F(Jack, RtAudioAt44100HzEqualsOfflineOfAnalysedAudio) { capture_and_compare("rtaudio", 44100); }
+TEST_F(Jack, PortAudioAt48kHzEqualsOfflineOfAnalysedAudio) { capture_and_compare("portaudio", 48000); }
+TEST_F(Jack, RtAudioAt48kHzEqualsOfflineOfAnalysedAudio) { capture_and_compare("rtaudio", 48000); }
+
+// `speechface latency` from outside: 20 bursts through its own JACK dummy server at 48 kHz. Every
+// burst is found; the measured latency sits near the budget (a wrong clock mapping, a missed period
+// or a broken detection moves it by tens of milliseconds or more); the JSON carries the documented keys.
+TEST_F(Jack, LatencyCommandMeasuresBurstsAt48kHz) {
+  for (const std::string backend : {"portaudio", "rtaudio"}) {
+    const std::string dir = ::testing::TempDir() + "/latency-" + backend;
+    std::system(("mkdir -p " + dir).c_str());
+    const pid_t p = spawn({SPEECHFACE_CLI, "latency", "--jack-dummy", "--rate", "48000", "--backend", backend, "--bursts", "20",
+                           "--json", "--svg", dir + "/hist.svg"},
+                          dir + "/latency.log");
+    ASSERT_EQ(wait_exit(p, 90), 0) << slurp(dir + "/latency.log");
+    const std::string out = slurp(dir + "/latency.log");
+    const auto num = [&](const std::string& key) {
+      const auto at = out.find("\"" + key + "\":");
+      return at == std::string::npos ? std::nan("") : std::atof(out.c_str() + at + key.size() + 3);
+    };
+    EXPECT_EQ(num("bursts"), 20) << out;
+    EXPECT_EQ(num("detected"), 20) << out;
+    const double budget = num("budget_ms"), p50 = num("p50_ms"), p99 = num("p99_ms"), mx = num("max_ms");
+    EXPECT_GT(budget, 40) << out;
+    EXPECT_LT(budget, 75) << out;
+    EXPECT_GT(p50, budget - 12) << out;  // one 5.3 ms period either way, plus scheduling
+    EXPECT_LT(p50, budget + 12) << out;
+    EXPECT_LE(p50, p99);
+    EXPECT_LE(p99, mx);
+    EXPECT_NE(out.find(backend == "portaudio" ? "\"capture_stamps\":\"adc\"" : "\"capture_stamps\":\"callback\""), std::string::npos) << out;
+    EXPECT_NE(slurp(dir + "/hist.svg").find("<svg"), std::string::npos);
+  }
+  // Against a running server at another rate: a clear error naming both rates.
+  const pid_t bad = spawn({SPEECHFACE_CLI, "latency", "--rate", "48000", "--bursts", "2"}, ::testing::TempDir() + "/latency-bad.log");
+  EXPECT_EQ(wait_exit(bad, 30), 1);
+  const std::string log = slurp(::testing::TempDir() + "/latency-bad.log");
+  EXPECT_NE(log.find("16000 Hz, not --rate 48000"), std::string::npos) << log;
+}
 
 // serve --mic: the server's own microphone (a JACK client playing a real utterance) reaches two
 // browser-style viewers at WS /frames?source=mic (a Python websockets client each), both getting the

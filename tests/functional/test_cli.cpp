@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -186,13 +187,13 @@ TEST(Cli, ModelOfAnotherVersionOrCorruptIsNamed) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
   std::ifstream in(small_model(), std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string bad = tmp("v2.sfm");
+  const std::string bad = tmp("v3.sfm");
   auto b = bytes;
-  b[8] = 2;
+  b[8] = 3;  // a version from the future
   std::ofstream(bad, std::ios::binary | std::ios::trunc) << b;
   auto r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
   EXPECT_NE(r.code, 0);
-  EXPECT_NE(r.err.find("version 2"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("version 3"), std::string::npos) << r.err;
   std::ofstream(bad, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
   r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
   EXPECT_NE(r.code, 0);
@@ -225,7 +226,7 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
   const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("off.csv"), ctl = tmp("off-controls.csv"),
                     live = tmp("live.csv"), bare = tmp("live-bare.csv");
-  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off +
+  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + off +
                " --controls-out " + ctl);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("delay"), std::string::npos) << "the causal smoother states its delay: " << r.err;
@@ -244,13 +245,64 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
 }
 
+// Paced mode (--realtime): the file plays as a device would, one block per block duration, so the run
+// takes the audio's length (not the fraction of it lossless mode takes), and with nothing dropped
+// the frames still equal offline causal synthesis.
+TEST(Cli, LiveRealtimeIsPacedAndEqualsOffline) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("rt-off.csv"), live = tmp("rt-live.csv");
+  auto r = run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + off);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const double audio_s = static_cast<double>(io::read_audio(wav, 16000).size()) / 16000;
+  const auto t0 = std::chrono::steady_clock::now();
+  r = run("live --model " + small_model() + " --input " + wav + " --realtime --no-controls --out " + live);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GT(wall_s, 0.95 * audio_s) << "paced: " << audio_s << " s of audio took " << wall_s << " s";
+  EXPECT_NE(r.err.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(live), slurp(off)) << "live --input --realtime and synth --smoother causal-triangular differ";
+}
+
+// Eq. 5's energy term: live and offline differ only in E_ref (offline: the utterance's loudest frame;
+// live: max(P, the loudest so far)). With E_ref as live (--energy-ref live) synth equals live (the
+// tests above); with the utterance's it differs but follows closely; with beta = 0 the term is off
+// and the frames change (the term is in use).
+TEST(Cli, EnergyTermLiveAndOfflineDifferOnlyInEref) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), live = tmp("e-live.csv"), utt = tmp("e-utt.csv"), asl = tmp("e-live-ref.csv"),
+                    off = tmp("e-off.csv");
+  ASSERT_EQ(run("live --model " + small_model() + " --input " + wav + " --no-controls --out " + live).code, 0);
+  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + asl).code, 0);
+  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + utt).code, 0);
+  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-weight 0 --out " + off).code, 0);
+  EXPECT_EQ(slurp(live), slurp(asl));
+  EXPECT_NE(slurp(utt), slurp(asl)) << "E_ref should matter at the start of the utterance, before its loudest frame";
+  EXPECT_NE(slurp(off), slurp(utt)) << "beta = 0 turns the energy term off";
+  const auto col = [](const std::string& csv, int c) {
+    std::istringstream in(csv);
+    std::string line, cell;
+    std::getline(in, line);
+    std::vector<double> v;
+    while (std::getline(in, line)) {
+      std::istringstream rr(line);
+      for (int i = 0; i <= c; ++i) std::getline(rr, cell, ',');
+      v.push_back(std::stod(cell));
+    }
+    return v;
+  };
+  const auto a = col(slurp(live), 1), b = col(slurp(utt), 1);  // PC 1
+  ASSERT_EQ(a.size(), b.size());
+  const std::vector<uint8_t> mask(a.size(), 1);
+  EXPECT_GT(models::pearson(a.data(), b.data(), static_cast<int64_t>(a.size()), 1, 1, mask), 0.95);
+}
+
 // The path every real microphone takes: a dev utterance at 48 kHz through the live stream resampler
 // follows the offline synthesis of its 16 kHz original (the resampler's quality decides this).
 TEST(Cli, LiveAt48kHzFollowsOffline16kHz) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
   const std::string wav = stem("audio/CXYFNE11.wav"), w48 = tmp("in48.wav"), off = tmp("off16.csv"), live = tmp("live48.csv");
   io::write_wav(w48, io::resample(io::read_audio(wav, 16000), 16000, 48000), 48000, /*float32=*/true);
-  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --out " + off).code, 0);
+  ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + off).code, 0);
   const auto r = run("live --model " + small_model() + " --input " + w48 + " --out " + live + " --no-controls");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("+ resampler 5.0 ms"), std::string::npos) << "the budget counts the resampler: " << r.err;
@@ -275,6 +327,35 @@ TEST(Cli, LiveAt48kHzFollowsOffline16kHz) {
   const double rr = models::pearson(a.data(), b.data(), static_cast<int64_t>(a.size()), 1, 1, mask);
   std::cerr << "48 kHz live vs 16 kHz offline: aperture r " << rr << "\n";
   EXPECT_GT(rr, 0.99);
+}
+
+// Unseen speakers, as every user of the built-in model is: each STEM-E2VA speaker held out of
+// training and evaluated on its dev set. Floors a broken pipeline cannot reach (the figures are in
+// scripts/results.sh's table).
+TEST(Cli, LeaveOneSpeakerOutBeatsFloors) {
+  REQUIRE_DATA("stem-e2va/CXY-train.tsv");
+  std::string args = "eval --leave-one-speaker-out --json";
+  for (const char* s : {"CXY", "DPM", "JJW"}) args += " --manifest " + stem(std::string(s) + "-train.tsv") + ":" + stem(std::string(s) + "-dev.tsv");
+  const std::string out = tmp("loso.json");
+  const std::string cmd = std::string(SPEECHFACE_CLI) + " " + args + " > " + out + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string j = slurp(out);
+  const auto held = std::count(j.begin(), j.end(), '{') - 2;  // top level + mean
+  EXPECT_EQ(held, 3) << j;
+  const auto mean_at = j.find("\"mean\"");
+  ASSERT_NE(mean_at, std::string::npos) << j;
+  const auto ap_at = j.find("\"aperture\":", mean_at);
+  ASSERT_NE(ap_at, std::string::npos) << j;
+  const double ap = std::atof(j.c_str() + ap_at + 11);
+  std::cerr << "leave one speaker out: mean aperture r " << ap << "\n";
+  EXPECT_GT(ap, 0.45) << j;
+  size_t at = 0;
+  int n = 0;
+  while ((at = j.find("\"aperture\":", at + 1)) != std::string::npos && at < mean_at) {
+    EXPECT_GT(std::atof(j.c_str() + at + 11), 0.3) << j;
+    ++n;
+  }
+  EXPECT_EQ(n, 3);
 }
 
 TEST(Cli, LiveJsonLinesCarryEveryField) {

@@ -15,6 +15,7 @@ TEST_P(Fixture, TrainsAndSynthesizesWithAndWithoutLabels) {
   REQUIRE_DATA(manifest);
   const auto m = train_on({manifest});
   ASSERT_TRUE(m.has_labels()) << set;
+  ASSERT_TRUE(m.codebook.has_energy()) << "the energy term is trained";
   EXPECT_GE(m.phones.size(), 3u);  // xrmb's sentence has only sil, s, a
   const auto rows = io::read_manifests({data_dir() + "/" + manifest});
   io::CorpusConfig cc;
@@ -26,6 +27,11 @@ TEST_P(Fixture, TrainsAndSynthesizesWithAndWithoutLabels) {
   ASSERT_EQ(text.n_frames, u.features.n_frames);
   for (double v : text.points) ASSERT_TRUE(std::isfinite(v));
   for (double v : free.points) ASSERT_TRUE(std::isfinite(v));
+  // Text-assisted synthesis (Eq. 4) runs with the energy term: it changes the frames, and stays finite.
+  models::SynthConfig no_energy = sc;
+  no_energy.weighter.energy_weight = 0.0;
+  const auto text0 = models::synthesize(m, u.features, &u.labels, no_energy);
+  EXPECT_NE(text0.pcs, text.pcs) << set << ": the energy term did nothing in the text-assisted search";
   // Resynthesising a training utterance with its own labels follows the true lips closely.
   io::EvalConfig ec;
   ec.text = true;

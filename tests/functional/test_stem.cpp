@@ -30,7 +30,7 @@ TEST_P(PerSpeaker, TextFreeDevCorrelationAboveFloors) {
   EXPECT_GT(rep.mean.viseme_aa, 0.45) << spk;
   std::cerr << spk << ": aperture r " << rep.mean.aperture << ", jawOpen r " << rep.mean.jaw_open << ", aa r "
             << rep.mean.viseme_aa << "\n";
-  // Smoothing helps (FINDINGS: none loses about 0.09 aperture).
+  // Smoothing helps (../shared/design/FINDINGS.md: none loses about 0.09 aperture).
   const auto none = eval_on(m, "stem-e2va/" + spk + "-dev.tsv", dsp::SmootherKind::kNone);
   EXPECT_LT(none.mean.aperture, rep.mean.aperture) << spk;
 }

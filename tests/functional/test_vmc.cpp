@@ -129,7 +129,7 @@ void check_vmc(const std::string& names, const std::vector<std::string>& expecte
   const std::string wav = data_dir() + "/stem-e2va/audio/CXYFNE11.wav";
   const std::string off = tmp("off.csv"), ctl = tmp("ctl.csv");
   std::string err;
-  ASSERT_EQ(run("synth --model " + kModel + " --audio " + wav + " --smoother causal-triangular --out " + off +
+  ASSERT_EQ(run("synth --model " + kModel + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + off +
                     " --controls-out " + ctl,
                 &err),
             0)

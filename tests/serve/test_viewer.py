@@ -31,7 +31,7 @@ def main():
     tmp = tempfile.mkdtemp(prefix="sf-viewer-")
     off = os.path.join(tmp, "off.csv")
     subprocess.run([args.cli, "synth", "--model", os.path.join(os.path.dirname(__file__), "../../models/builtin/stem-pooled.sfm"),
-                    "--audio", args.wav, "--smoother", "causal-triangular", "--out", off], check=True, stderr=subprocess.DEVNULL)
+                    "--audio", args.wav, "--smoother", "causal-triangular", "--energy-ref", "live", "--out", off], check=True, stderr=subprocess.DEVNULL)
     lines = open(off).read().splitlines()
     head = lines[0].split(",")
     iu, il = head.index("UL_z"), head.index("LL_z")

@@ -4,6 +4,8 @@
 #include <fstream>
 #include <iterator>
 
+#include <zlib.h>
+
 #include "io/files.h"
 #include "models/model.h"
 
@@ -31,6 +33,9 @@ Model small_model() {
   m.contexts = {ContextPhone{-1, -1, -1, 0, 1, -1, -1}, ContextPhone{-1, -1, 0, 1, -1, -1, -1}};
   m.info.normalisation = "utterance";
   m.info.segmentation = "labels";
+  for (int i = 0; i < 10; ++i) m.codebook.energy.push_back(-0.3f * static_cast<float>(i));
+  m.energy_ref_db = -21.5;
+  m.codebook.build_search_layout();
   return m;
 }
 
@@ -52,20 +57,83 @@ std::string error_of(const std::string& p) {
 }
 }  // namespace
 
+// Every field, with every analysis setting away from its default (a field the writer forgets, or
+// the reader takes from the defaults, fails here).
 TEST(ModelFile, RoundTrips) {
   const std::string p = ::testing::TempDir() + "/rt.sfm";
-  const Model m = small_model();
+  Model m = small_model();
+  auto& a = m.analysis;
+  a.sample_rate_hz = 16000;  // the analysis rate stays the engine's; the rest move
+  a.frame_rate_hz = 50.0;
+  a.window_ms = 27.5;
+  a.preemphasis = 0.93;
+  a.lag_window_hz = 45.0;
+  a.white_noise_db = -37.0;
+  a.min_lsf_gap_rad = 0.0041;
+  m.nu = 8.5;
+  m.info.n_utterances = 17;
+  m.info.n_frames = 12345;
   speechface::io::save_model(m, p);
   const Model r = load_model(p);
+  EXPECT_EQ(r.analysis.sample_rate_hz, a.sample_rate_hz);
+  EXPECT_EQ(r.analysis.frame_rate_hz, a.frame_rate_hz);
+  EXPECT_EQ(r.analysis.lpc_order, a.lpc_order);
+  EXPECT_EQ(r.analysis.window_ms, a.window_ms);
+  EXPECT_EQ(r.analysis.preemphasis, a.preemphasis);
+  EXPECT_EQ(r.analysis.lag_window_hz, a.lag_window_hz);
+  EXPECT_EQ(r.analysis.white_noise_db, a.white_noise_db);
+  EXPECT_EQ(r.analysis.min_lsf_gap_rad, a.min_lsf_gap_rad);
   EXPECT_EQ(r.point_columns, m.point_columns);
+  EXPECT_EQ(r.pca.n_dims, m.pca.n_dims);
+  EXPECT_EQ(r.pca.n_components, m.pca.n_components);
+  EXPECT_EQ(r.pca.mean, m.pca.mean);
   EXPECT_EQ(r.pca.basis, m.pca.basis);
+  EXPECT_EQ(r.pca.eigenvalues, m.pca.eigenvalues);
+  EXPECT_EQ(r.pca.explained_variance, m.pca.explained_variance);
+  EXPECT_EQ(r.codebook.lsf_order, m.codebook.lsf_order);
+  EXPECT_EQ(r.codebook.n_pcs, m.codebook.n_pcs);
   EXPECT_EQ(r.codebook.lsf_rad, m.codebook.lsf_rad);
+  EXPECT_EQ(r.codebook.pcs, m.codebook.pcs);
   EXPECT_EQ(r.codebook.segment_of, m.codebook.segment_of);
+  EXPECT_TRUE(r.codebook.has_search_layout()) << "the derived search layout is built at load";
   EXPECT_EQ(r.contexts, m.contexts);
   EXPECT_EQ(r.phones, m.phones);
   EXPECT_EQ(r.similarity, m.similarity);
-  EXPECT_EQ(r.analysis.lpc_order, m.analysis.lpc_order);
-  EXPECT_EQ(r.analysis.window_ms, m.analysis.window_ms);
+  EXPECT_EQ(r.nu, m.nu);
+  EXPECT_EQ(r.info.normalisation, m.info.normalisation);
+  EXPECT_EQ(r.info.segmentation, m.info.segmentation);
+  EXPECT_EQ(r.info.n_utterances, m.info.n_utterances);
+  EXPECT_EQ(r.info.n_frames, m.info.n_frames);
+  EXPECT_EQ(r.codebook.energy, m.codebook.energy);
+  EXPECT_EQ(r.energy_ref_db, m.energy_ref_db);
+  EXPECT_EQ(r.file_version, Model::kVersion);
+  EXPECT_EQ(r.codebook.search_dims(), m.analysis.lpc_order + 1);
+  EXPECT_EQ(speechface::models::serialize_model(r), speechface::models::serialize_model(m)) << "byte-identical when saved again";
+}
+
+// A version 1 file (before the energy term): it loads, without codeword energies, and says so.
+TEST(ModelFile, Version1LoadsWithoutTheEnergyTerm) {
+  Model m = small_model();
+  m.codebook.energy.clear();
+  m.energy_ref_db = 0.0;
+  const std::string v2 = speechface::models::serialize_model(m);
+  // Version 1 = version 2 without the trailing energy vector (its u64 count, 0 here) and E_ref double.
+  const size_t header = 8 + 4 + 8;
+  std::string payload = v2.substr(header, v2.size() - header - 4);
+  payload.resize(payload.size() - 16);
+  const uint32_t version = 1, crc = static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(payload.data()), static_cast<uInt>(payload.size())));
+  const uint64_t size = payload.size();
+  std::string v1 = v2.substr(0, 8);
+  v1.append(reinterpret_cast<const char*>(&version), 4);
+  v1.append(reinterpret_cast<const char*>(&size), 8);
+  v1 += payload;
+  v1.append(reinterpret_cast<const char*>(&crc), 4);
+  const Model r = speechface::models::parse_model(v1.data(), v1.size(), "old.sfm");
+  EXPECT_EQ(r.file_version, 1u);
+  EXPECT_FALSE(r.codebook.has_energy());
+  EXPECT_EQ(r.codebook.lsf_rad, m.codebook.lsf_rad);
+  EXPECT_NE(speechface::models::model_note(r, "old.sfm").find("without Eq. 5's energy term"), std::string::npos);
+  EXPECT_EQ(speechface::models::model_note(small_model(), "new.sfm"), "");
 }
 
 TEST(ModelFile, EveryTruncationIsAClearError) {

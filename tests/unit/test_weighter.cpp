@@ -1,7 +1,9 @@
 // The Eq. 5-8 weighter against a plain double-precision transcription of the equations.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <random>
 
 #include "dsp/analysis.h"
@@ -61,6 +63,7 @@ TEST(Weighter, MatchesPlainEquationsAndPruningIsExact) {
   exact.prepare(cb, no_prune);
   pruned.prepare(cb, whole);
   std::uniform_real_distribution<double> u(0.0, kPi);
+  int compared = 0;
   for (int trial = 0; trial < 40; ++trial) {
     // Query near a codeword (as speech is) so the softmax is peaked and pruning bites.
     std::vector<double> w(order);
@@ -76,11 +79,13 @@ TEST(Weighter, MatchesPlainEquationsAndPruningIsExact) {
     // Eq. 7's minimum agrees; float distances may flip a near-tie between two grid gammas.
     EXPECT_NEAR(r1.lsf_error, e_ref, 1e-5 * e_ref) << "trial " << trial;
     EXPECT_EQ(r1.gamma, r2.gamma);
+    if (std::fabs(r1.gamma - g_ref) < 1e-9) ++compared;
     for (int k = 0; k < n_pcs; ++k) {
       if (std::fabs(r1.gamma - g_ref) < 1e-9) EXPECT_NEAR(p1[k], p_ref[k], 1e-5) << "trial " << trial;
       EXPECT_NEAR(p2[k], p1[k], 1e-12) << "pruned to " << r2.n_candidates;
     }
   }
+  EXPECT_GE(compared, 36) << "the PCs were compared with the reference in too few of the 40 trials (gamma near-ties)";
 }
 
 TEST(Weighter, SubsetSearchUsesOnlyThoseCodewords) {
@@ -149,6 +154,7 @@ TEST(Weighter, NearestSelectionEqualsFullSortAndReference) {
   cfg.max_candidates = K;
   models::Weighter wt;
   wt.prepare(cb, cfg);
+  int compared = 0;
   for (int trial = 0; trial < 30; ++trial) {
     const auto w = query_near(cb, (trial * 577) % n, 0.01 + 0.02 * (trial % 3), rng);
     std::vector<double> p(n_pcs), p_ref(n_pcs);
@@ -164,9 +170,12 @@ TEST(Weighter, NearestSelectionEqualsFullSortAndReference) {
     ASSERT_EQ(got, want) << "trial " << trial;
     const auto rr = models::reference_weigh(cb, cfg, w.data(), want.data(), K, p_ref.data());
     EXPECT_NEAR(r.lsf_error, rr.lsf_error, 1e-5 * rr.lsf_error);
-    if (std::fabs(r.gamma - rr.gamma) < 1e-9)
+    if (std::fabs(r.gamma - rr.gamma) < 1e-9) {
+      ++compared;
       for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 1e-5) << "trial " << trial;
+    }
   }
+  EXPECT_GE(compared, 27) << "the PCs were compared with the reference in too few of the 30 trials (gamma near-ties)";
 }
 
 // The selection on the shapes that reach its other paths: fewer blocks than K (no threshold), a
@@ -267,4 +276,92 @@ TEST(Weighter, FewerFiniteCodewordsThanCandidatesUsesOnlyThisFramesSelection) {
       EXPECT_NEAR(pb[k], pa[k], 1e-9) << "frame " << f << " pc " << k;
     }
   }
+}
+
+// Eq. 5's energy term, d_i = sum_k h_k |w_k - L_ik| + beta mean_k(h_k) |e_t - e_i|, in both search
+// paths (the blocked SIMD pass, where e is one more dimension, and a text-assisted subset) against
+// the plain reference; the K nearest are the K nearest by the energy-extended distance; beta = 0 and
+// NaN energy give exactly the LSF-only weighter.
+TEST(Weighter, EnergyTermMatchesReferenceInBothPaths) {
+  std::mt19937 rng(21);
+  const int order = 20, n_pcs = 6, n = 3000, K = 256;
+  auto cb = random_codebook(n, order, n_pcs, rng);
+  std::uniform_real_distribution<double> ue(-6.0, 0.0);
+  for (int i = 0; i < n; ++i) cb.energy.push_back(static_cast<float>(ue(rng)));
+  cb.build_search_layout();
+  ASSERT_EQ(cb.search_dims(), order + 1);
+  auto plain = cb;  // the same LSFs without energies
+  plain.energy.clear();
+  plain.build_search_layout();
+  for (double beta : {0.5, 1.0, 2.0}) {
+    models::WeighterConfig cfg;
+    cfg.energy_weight = beta;
+    cfg.max_candidates = K;
+    models::Weighter wt;
+    wt.prepare(cb, cfg);
+    std::vector<int32_t> subset;
+    for (int i = 0; i < n; i += 3) subset.push_back(i);
+    int compared = 0;
+    for (int trial = 0; trial < 30; ++trial) {
+      const auto w = query_near(cb, (trial * 331) % n, 0.02, rng);
+      const double e_t = ue(rng);
+      std::vector<double> p(n_pcs), p_ref(n_pcs);
+      // Blocked path: the K selected are the K nearest by the extended distance.
+      const auto r = wt.process(w.data(), e_t, nullptr, 0, p.data());
+      std::vector<double> h(order), d(n);
+      dsp::lsf_weights(w.data(), order, h.data());
+      double h_mean = 0;
+      for (double v : h) h_mean += v / order;
+      std::vector<std::pair<double, int32_t>> all(n);
+      for (int i = 0; i < n; ++i) {
+        double di = beta * h_mean * std::fabs(e_t - cb.energy[i]);
+        for (int k = 0; k < order; ++k) di += h[k] * std::fabs(w[k] - cb.lsf_rad[i * order + k]);
+        all[i] = {di, i};
+      }
+      std::sort(all.begin(), all.end());
+      // The K nearest, less those past the exact pruning bound (prune_nats / gamma_min from the nearest).
+      std::vector<int32_t> want, got(wt.candidates(), wt.candidates() + r.n_candidates);
+      for (int i = 0; i < K; ++i)
+        if (all[i].first - all[0].first <= cfg.prune_nats / cfg.gamma_min) want.push_back(all[i].second);
+      std::sort(want.begin(), want.end());
+      std::sort(got.begin(), got.end());
+      // float vs double distances may swap a near-tie at the K-th place: allow one.
+      std::vector<int32_t> common;
+      std::set_intersection(want.begin(), want.end(), got.begin(), got.end(), std::back_inserter(common));
+      EXPECT_GE(common.size() + 1, want.size()) << "beta " << beta << " trial " << trial;
+      EXPECT_LE(got.size(), want.size() + 1);
+      const auto rr = models::reference_weigh(cb, cfg, w.data(), got.data(), static_cast<int64_t>(got.size()), p_ref.data(), e_t);
+      if (std::fabs(r.gamma - rr.gamma) < 1e-9) {
+        ++compared;
+        for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 1e-5) << "beta " << beta << " trial " << trial;
+      }
+      // Subset path (text-assisted).
+      const auto rs = wt.process(w.data(), e_t, subset.data(), static_cast<int64_t>(subset.size()), p.data());
+      std::vector<int32_t> sub_got(wt.candidates(), wt.candidates() + rs.n_candidates);
+      const auto rrs = models::reference_weigh(cb, cfg, w.data(), sub_got.data(), static_cast<int64_t>(sub_got.size()), p_ref.data(), e_t);
+      if (std::fabs(rs.gamma - rrs.gamma) < 1e-9)
+        for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 1e-5) << "subset, beta " << beta << " trial " << trial;
+      for (int32_t c : sub_got) ASSERT_EQ(c % 3, 0) << "a codeword outside the subset";
+    }
+    EXPECT_GE(compared, 27) << "beta " << beta;
+  }
+  // beta = 0, or no frame energy: exactly the LSF-only search.
+  models::WeighterConfig off;
+  off.energy_weight = 0.0;
+  models::Weighter a, b, c;
+  a.prepare(cb, off);
+  b.prepare(plain, {});
+  c.prepare(cb, {});
+  for (int trial = 0; trial < 10; ++trial) {
+    const auto w = query_near(cb, trial * 101, 0.02, rng);
+    std::vector<double> pa(n_pcs), pb(n_pcs), pc(n_pcs);
+    a.process(w.data(), -2.0, nullptr, 0, pa.data());
+    b.process(w.data(), -2.0, nullptr, 0, pb.data());
+    c.process(w.data(), std::nan(""), nullptr, 0, pc.data());
+    EXPECT_EQ(pa, pb);
+    EXPECT_EQ(pc, pb);
+  }
+  EXPECT_FALSE(b.uses_energy());
+  EXPECT_FALSE(a.uses_energy());
+  EXPECT_TRUE(c.uses_energy());
 }
