@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every benchmark and writes bench/RESULTS.md and bench/*.svg (raw outputs in bench/out/).
 # BENCH_SMOKE=1: a short smoke of each (CI); the tables it writes are then not figures to quote.
+# BENCH_SKIP_LATENCY=1: leave out bench/latency.sh (25 minutes) and report its last bench/out/latency.jsonl.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh >/dev/null
@@ -66,6 +67,9 @@ PY
     echo "setting=$1 period=$2 block=$3 triangle_ms=$4 $(grep -h 'latency budget\|summary' "$OUT/live-$1.log" | tr '\n' ' ')" >> "$OUT/jack.txt"
   done
 fi
+
+echo "bench: latency measured from outside (bench/latency.sh)" >&2
+if [ "${BENCH_SKIP_LATENCY:-0}" != 1 ]; then bash bench/latency.sh; fi  # =1 keeps bench/out/latency.jsonl from its own run
 
 echo "bench: serve (N WebSocket clients in real time)" >&2
 if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null

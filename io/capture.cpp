@@ -2,10 +2,12 @@
 
 #include <alsa/asoundlib.h>
 #include <fcntl.h>
+#include <jack/jack.h>
 #include <portaudio.h>
 #include <rtaudio/RtAudio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdarg>
@@ -70,6 +72,16 @@ struct PaSession {
   PaError err;
 };
 
+// The running JACK server's period in frames (0 when none answers).
+int jack_period_frames() {
+  jack_status_t status;
+  jack_client_t* c = jack_client_open("speechface-period", JackNoStartServer, &status);
+  if (!c) return 0;
+  const int n = static_cast<int>(jack_get_buffer_size(c));
+  jack_client_close(c);
+  return n;
+}
+
 bool is_number(const std::string& s) {
   return !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
 }
@@ -125,8 +137,12 @@ class PortAudioSource final : public Source {
                                " Hz: " + Pa_GetErrorText(e));
     const PaStreamInfo* si = Pa_GetStreamInfo(stream_);
     // Device buffer plus what the host API reports (JACK's report can be garbage: capped at 0.5 s).
+    // Through JACK, audio arrives a JACK period at a time (PortAudio reports 0 for it), so the buffer
+    // is the larger of our block and the server's period (measured from outside: `speechface latency`).
     const double reported = si ? si->inputLatency : 0.0;
-    latency_ = cfg.block_frames / rate_ + ((std::isfinite(reported) && reported > 0 && reported < 0.5) ? reported : 0.0);
+    int buffer_frames = cfg.block_frames;
+    if (Pa_GetHostApiInfo(di->hostApi)->type == paJACK) buffer_frames = std::max(buffer_frames, jack_period_frames());
+    latency_ = buffer_frames / rate_ + ((std::isfinite(reported) && reported > 0 && reported < 0.5) ? reported : 0.0);
   }
   ~PortAudioSource() override {
     stop();

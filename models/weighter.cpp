@@ -169,6 +169,8 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   sel_.assign(n_padded / kB + 1, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
+  prev_pcs_.assign(static_cast<size_t>(codebook.n_pcs), 0.0);
+  have_prev_ = false;
 }
 
 // The k nearest of the searched codewords by (distance, index): one pass keeping a max-heap of the
@@ -371,6 +373,18 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     }
   }
   res.n_candidates = n_cand;
+  const float* F = cb.pcs.data();
+  if (config_.continuity_weight > 0.0 && have_prev_ && n_cand > 0) {  // experimental continuity term
+    double lo = std::numeric_limits<double>::infinity();
+    for (int64_t c = 0; c < n_cand; ++c) {
+      const float* fi = F + static_cast<int64_t>(cand_[c]) * n_pcs;
+      double dp = 0.0;
+      for (int k = 0; k < n_pcs; ++k) dp += std::fabs(fi[k] - prev_pcs_[k]);
+      cand_d_[c] += config_.continuity_weight * dp;
+      lo = std::min(lo, cand_d_[c]);
+    }
+    for (int64_t c = 0; c < n_cand; ++c) cand_d_[c] -= lo;
+  }
 
   // Eq. 6-7: gamma search on the grid, criterion = Eq. 5 distance between w and w^. For every gamma
   // at once, chunk by chunk of candidates: numerators v_i = exp(-gamma (d_i - d_min)), advanced by
@@ -413,7 +427,6 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
 
   // Eq. 8: p^ = sum_i v_i F_i / sum_i v_i at the chosen gamma (numerators kept from the search when
   // the candidates fit one chunk, else recomputed).
-  const float* F = cb.pcs.data();
   const double* v_best = &chunk_v_[static_cast<size_t>(best_g) * kChunk];
   for (int64_t c = 0; c < n_cand; ++c) {
     const double v = n_cand <= kChunk ? v_best[c] : (best_gamma * cand_d_[c] > prune ? 0.0 : std::exp(-best_gamma * cand_d_[c]));
@@ -421,6 +434,10 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     for (int k = 0; k < n_pcs; ++k) pcs[k] += v * fi[k];
   }
   for (int k = 0; k < n_pcs; ++k) pcs[k] /= g_wsum_[best_g];
+  if (config_.continuity_weight > 0.0) {
+    for (int k = 0; k < n_pcs; ++k) prev_pcs_[k] = pcs[k];
+    have_prev_ = true;
+  }
   return res;
 }
 

@@ -33,6 +33,10 @@ struct WeighterConfig {
   double gamma_min = 0.2, gamma_max = 2.0, gamma_step = 0.2;  // Eq. 6-7 search grid
   double prune_nats = 40.0;  // exact pruning bound (see above); <= 0 disables it
   int max_candidates = 20;   // > 0: softmax over this many nearest codewords (20: docs/ACCURACY.md); 0 = the whole codebook
+  // Experimental (docs/ACCURACY.md, off by default): the candidates' distances gain
+  // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
+  // output (causal: no look-ahead). Makes process() depend on the previous call.
+  double continuity_weight = 0.0;
   double energy_weight = 0.25;  // beta of the energy term (0: the paper's Eq. 5; 0.25: docs/ACCURACY.md); needs codebook energy
 };
 
@@ -88,6 +92,8 @@ class Weighter {
   int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
  private:
   std::vector<double> h_, w_hat_;
+  std::vector<double> prev_pcs_;  // continuity: the previous output
+  bool have_prev_ = false;
 };
 
 // The energy term's units: e = (E - E_ref) / 10, E and E_ref in dB.

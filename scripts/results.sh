@@ -51,3 +51,20 @@ for SET in hprc emu mocha xrmb; do
     echo "| $SET | ${MODE#--} | $($SF eval --model "$OUT/$SET.sfm" --manifest "$MAN" $MODE --json 2>/dev/null | col) |"
   done
 done
+echo
+echo "### Unseen speakers: leave one speaker out (train on the other two speakers' train sets, evaluate the third's dev set)"
+echo "| held-out speaker | LL | UL | AP | whole |"
+echo "|---|---|---|---|---|"
+LOSO=()
+for S in CXY DPM JJW; do LOSO+=(--manifest "$DATA/stem-e2va/$S-train.tsv:$DATA/stem-e2va/$S-dev.tsv"); done
+$SF eval --leave-one-speaker-out "${LOSO[@]}" --json 2>/dev/null | python3 -c "
+import json, sys
+j = json.load(sys.stdin)
+f = lambda v: '%.3f' % v if v is not None else 'nan'
+for h in j['held_out']:
+    print('| %s | %s |' % (h['manifest'].split('/')[-1].split('-')[0], ' | '.join(f(h[k]) for k in ('lower', 'upper', 'aperture', 'whole'))))
+m = j['mean']
+print('| mean | %s |' % ' | '.join(f(m[k]) for k in ('lower', 'upper', 'aperture', 'whole')))"
+echo
+echo "### Cross-corpus: the built-in model (Mandarin) on the English and German fixtures (tiny: a report, not a target)"
+python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"

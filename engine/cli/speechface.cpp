@@ -51,6 +51,8 @@ struct SynthFlags {
     app->add_option("--max-candidates", cfg.weighter.max_candidates, "softmax over the K nearest codewords (0 = the whole codebook)")->capture_default_str();
     app->add_option("--energy-weight", cfg.weighter.energy_weight, "beta of Eq. 5's energy term (0 = the paper's Eq. 5)")
         ->capture_default_str()->check(CLI::Range(0.0, 100.0));
+    app->add_option("--continuity-weight", cfg.weighter.continuity_weight, "experimental: pull toward codewords near the previous output (docs/ACCURACY.md)")
+        ->capture_default_str()->check(CLI::Range(0.0, 1000.0));
     app->add_option("--energy-ref", energy_ref, "energy term's E_ref: utterance (its loudest frame) | live (max(P, loudest so far), as live)")
         ->capture_default_str()->check(CLI::IsMember({"utterance", "live"}));
   }
@@ -274,7 +276,9 @@ int main(int argc, char** argv) {
   train->add_option("--pca-variance", tc.pca_variance, "fraction of variance the PCs keep")->capture_default_str()->check(CLI::Range(0.5, 1.0));
   train->add_option("--max-pcs", tc.max_components, "cap on the number of PCs (0 = none)")->capture_default_str();
   train->add_option("--normalise", tc.normalisation, "utterance | none: per-utterance mean pose removal")->capture_default_str();
-  train->add_option("--segment-frames", tc.auto_segment_frames, "automatic segment length (frames) without labels")->capture_default_str();
+  std::vector<int> segment_frames;
+  train->add_option("--segment-frames", segment_frames, "automatic segment length (frames) without labels, default 5; several (5,15): mixed in one codebook")
+      ->delimiter(',');
 
   auto* synth = app.add_subcommand("synth", "synthesize PCs and face points for a speech file");
   SynthFlags sfl;
@@ -339,8 +343,9 @@ int main(int argc, char** argv) {
   live->add_flag("--quiet", lo.quiet, "no budget or summary on stderr");
   bool low_latency = false;
   live->add_flag("--low-latency", low_latency,
-                 "64-frame device buffer and a 66.6 ms causal triangle (1 frame delay): budget ~36 ms, "
-                 "aperture r about 0.02 below the default (bench/RESULTS.md)");
+                 "64-frame device buffer and a 66.6 ms causal triangle (1 frame delay): budget ~36 ms at 16 kHz when "
+                 "the device (a JACK server: its period) delivers 64 frames at a time, aperture r about 0.02 below the default "
+                 "(bench/RESULTS.md)");
   live->add_option("--max-candidates", lo.live.weighter.max_candidates, "softmax over the K nearest codewords (0 = whole codebook)")
       ->capture_default_str()->check(CLI::Range(0, 1 << 30));
 
@@ -411,6 +416,10 @@ int main(int argc, char** argv) {
     if (!live->count("--smoother-ms")) lo.live.triangle_ms = 66.6;
   }
   try {
+    if (!segment_frames.empty()) {
+      tc.auto_segment_frames = segment_frames[0];
+      tc.more_segment_frames.assign(segment_frames.begin() + 1, segment_frames.end());
+    }
     if (*train) return cmd_train(manifests, out, af, tc);
     if (*synth) return cmd_synth(model, audio, labels, sfl, out, controls_out, synth_controls_cfg);
     if (*eval && loso) return cmd_eval_loso(manifests, efl, json, ec);

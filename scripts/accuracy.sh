@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# The accuracy experiments of docs/ACCURACY.md, each printed as a table (dev sets and held-out
+# speakers only; the hidden texts decide elsewhere):
+#   1. Eq. 5's energy term: beta x K (softmax size) on the per-speaker dev sets;
+#   2. the same settings for unseen speakers (leave one speaker out);
+#   3. the built-in model on the English and German fixtures, with and without the term;
+#   4. other attempts (see docs/ACCURACY.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SF=./build/engine/cli/speechface
+DATA="${SPEECHFACE_DATA:-../shared/data}"
+D="$DATA/stem-e2va"
+OUT="${OUT:-/tmp/speechface-accuracy}"
+mkdir -p "$OUT"
+ap() { python3 -c "import json,sys; print('%.3f' % json.load(sys.stdin)['mean']['aperture'])"; }
+for S in CXY DPM JJW; do $SF train --manifest "$D/$S-train.tsv" --out "$OUT/$S.sfm" 2>/dev/null; done
+
+echo "### 1. Energy term: dev aperture r per speaker (per-speaker models, triangular smoother)"
+echo "| beta | K | CXY | DPM | JJW | mean |"
+echo "|---|---|---|---|---|---|"
+for B in 0 0.1 0.25 0.5 1 2; do
+  for K in 10 20 50 256; do
+    row=""; sum=0
+    for S in CXY DPM JJW; do
+      v=$($SF eval --model "$OUT/$S.sfm" --manifest "$D/$S-dev.tsv" --energy-weight $B --max-candidates $K --json 2>/dev/null | ap)
+      row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
+    done
+    echo "| $B | $K$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
+  done
+done
+echo
+echo "### 2. Unseen speakers: leave one speaker out, aperture r"
+echo "| beta | K | CXY | DPM | JJW | mean | mean UL |"
+echo "|---|---|---|---|---|---|---|"
+LOSO=()
+for S in CXY DPM JJW; do LOSO+=(--manifest "$D/$S-train.tsv:$D/$S-dev.tsv"); done
+for setting in "0 256" "0 20" "0.25 20" "0.5 20" "1 20"; do
+  set -- $setting
+  $SF eval --leave-one-speaker-out "${LOSO[@]}" --energy-weight $1 --max-candidates $2 --json 2>/dev/null | python3 -c "
+import json, sys
+j = json.load(sys.stdin)
+print('| $1 | $2 | ' + ' | '.join('%.3f' % h['aperture'] for h in j['held_out']) + ' | %.3f | %.3f |' % (j['mean']['aperture'], j['mean']['upper']))"
+done
+echo
+echo "### 3. Cross-corpus, the built-in model: the paper's Eq. 5 (beta 0, K 256) against the default (beta 0.25, K 20)"
+echo "Paper's Eq. 5:"
+python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA" --energy-weight 0 --max-candidates 256
+echo "Default:"
+python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
+echo
+echo "### 4a. Temporal continuity (causal): candidates' distances + lambda * L1(F_i - previous output), dev aperture r"
+echo "| lambda | CXY | DPM | JJW | mean |"
+echo "|---|---|---|---|---|"
+for L in 0 0.01 0.03 0.1 0.3 1; do
+  row=""; sum=0
+  for S in CXY DPM JJW; do
+    v=$($SF eval --model "$OUT/$S.sfm" --manifest "$D/$S-dev.tsv" --continuity-weight $L --json 2>/dev/null | ap)
+    row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
+  done
+  echo "| $L$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
+done
+echo
+echo "### 4b. Segment lengths mixed in one codebook (train --segment-frames A,B,...), dev aperture r"
+echo "| segments | CXY | DPM | JJW | mean |"
+echo "|---|---|---|---|---|"
+for SEG in 5 15 5,15 3,5,10; do
+  row=""; sum=0
+  for S in CXY DPM JJW; do
+    $SF train --manifest "$D/$S-train.tsv" --segment-frames $SEG --out "$OUT/$S-seg.sfm" 2>/dev/null
+    v=$($SF eval --model "$OUT/$S-seg.sfm" --manifest "$D/$S-dev.tsv" --json 2>/dev/null | ap)
+    row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
+  done
+  echo "| $SEG$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
+done
