@@ -2,7 +2,7 @@
 //
 //   bench_offline throughput   per speaker: train on <SPK>-train, then analysis + synthesis of the whole
 //                              dev set in memory, single thread; seconds of audio per CPU second
-//                              (x real time) for K = 256 (default), 64 and the whole-codebook softmax.
+//                              (x real time) for K = 20 (default), 256 (the earlier default) and the whole-codebook softmax.
 //   bench_offline train        the 14-minute corpus (all.tsv): load (decode, resample, analyse, read
 //                              trajectories) and train (PCA, codebook, similarity) timed apart.
 //   bench_offline accuracy     per-speaker models, dev sets: lower-lip and aperture correlation for
@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
         audio.push_back(io::read_audio(r.audio, 16000));
         audio_s += audio.back().size() / 16000.0;
       }
-      for (int k : {256, 64, 0}) {
+      for (int k : {20, 256, 0}) {
         models::SynthConfig sc;
         sc.weighter.max_candidates = k;
         double best = 1e30, analysis_s = 0;
@@ -118,16 +118,16 @@ int main(int argc, char** argv) {
       int candidates;
     };
     const std::vector<Setting> settings = {
-        {"none", dsp::SmootherKind::kNone, 100, 256},
-        {"causal-triangular-50ms", dsp::SmootherKind::kCausalTriangular, 50, 256},
-        {"causal-triangular-66.6ms", dsp::SmootherKind::kCausalTriangular, 66.6, 256},
-        {"causal-triangular-83.3ms", dsp::SmootherKind::kCausalTriangular, 83.3, 256},
-        {"causal-triangular-100ms", dsp::SmootherKind::kCausalTriangular, 100, 256},
-        {"causal-triangular-133.3ms", dsp::SmootherKind::kCausalTriangular, 133.3, 256},
-        {"causal-triangular-166.6ms", dsp::SmootherKind::kCausalTriangular, 166.6, 256},
-        {"triangular-100ms", dsp::SmootherKind::kTriangular, 100, 256},
-        {"spline-100ms", dsp::SmootherKind::kSpline, 100, 256},
-        {"causal-triangular-100ms-K64", dsp::SmootherKind::kCausalTriangular, 100, 64},
+        {"none", dsp::SmootherKind::kNone, 100, 20},
+        {"causal-triangular-50ms", dsp::SmootherKind::kCausalTriangular, 50, 20},
+        {"causal-triangular-66.6ms", dsp::SmootherKind::kCausalTriangular, 66.6, 20},
+        {"causal-triangular-83.3ms", dsp::SmootherKind::kCausalTriangular, 83.3, 20},
+        {"causal-triangular-100ms", dsp::SmootherKind::kCausalTriangular, 100, 20},
+        {"causal-triangular-133.3ms", dsp::SmootherKind::kCausalTriangular, 133.3, 20},
+        {"causal-triangular-166.6ms", dsp::SmootherKind::kCausalTriangular, 166.6, 20},
+        {"triangular-100ms", dsp::SmootherKind::kTriangular, 100, 20},
+        {"spline-100ms", dsp::SmootherKind::kSpline, 100, 20},
+        {"causal-triangular-100ms-K256", dsp::SmootherKind::kCausalTriangular, 100, 256},
         {"causal-triangular-100ms-whole", dsp::SmootherKind::kCausalTriangular, 100, 0},
     };
     std::vector<models::Model> models;

@@ -74,8 +74,9 @@ md += ["## 1. Weighter against the floor", "",
        "vectorised. Optimised: blocked SIMD Eq. 5 pass over every codeword + exact selection of the 256 nearest + Eq. 6-8 on them",
        "(the default). Whole softmax: Eq. 6-8 over every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`,",
        "a double-precision transcription of Eq. 5-8 with exp() per codeword per gamma. Codebooks are real LSF frames of STEM-E2VA.", "",
-       "Default floor: what the default setting (K = 256) must read: every codeword's LSFs plus the 256 PC rows of Eq. 8.", "",
-       "| codewords | order | bytes | floor us | default's bytes | default floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor | optimised / default floor |",
+       "K=256 floor: what the K = 256 setting must read: every codeword's LSFs plus the 256 PC rows of Eq. 8 (the default is",
+       "now K = 20, docs/ACCURACY.md; the kernels here keep K = 256, the setting the floors were defined for).", "",
+       "| codewords | order | bytes | floor us | K=256 bytes | K=256 floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor | optimised / K=256 floor |",
        "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 sizes, floor_pts, opt_pts, whole_pts, default_floor_pts = [], {}, {}, {}, {}
 for name, b in bench.items():
@@ -185,7 +186,19 @@ if lat_rows:
         md.append(f"| {r['rate_hz']} | {r['period_frames']} | {r['backend']} | {setting} | {r['block_frames']} | {r['budget_ms']:.1f} | "
                   f"{r['p50_ms']:.1f} | {r['p99_ms']:.1f} | {r['max_ms']:.1f} | {r['p99_ms'] - r['budget_ms']:+.1f} | {r['engine_p99_ms']:.1f} | "
                   f"{r['detected']}/{r['bursts']} | {r['capture_stamps']} | {r['xruns_jack']} / {r['xruns_device']} |")
-    md += [""]
+    md += ["", "Where measured and budget differ, and why:",
+           "- **The JACK period.** Audio reaches the engine a whole period at a time; the budget's device term is the larger of",
+           "  the block and the period (PortAudio reports 0 input latency on JACK; RtAudio reports the period and opens its buffer",
+           "  at the period). So `--low-latency` (64-frame blocks) only gets its budget when the server's period is 64 or less.",
+           "- **RtAudio** is one period later than PortAudio at the same period, measured; its budget carries its reported",
+           "  stream latency, and its capture stamps are callback arrivals (RtAudio gives no per-buffer ADC time), so its own",
+           "  figure misses what the outside one sees.",
+           "- **Scheduling.** jackd runs with `--no-realtime` here (no RT privileges in this VM): at periods of 64 and 128 frames",
+           "  at 48 kHz the server misses deadlines (the xrun columns), and every xrun is a late frame in the max and p99 columns.",
+           "  On a machine with RT scheduling those periods are routine.",
+           "- **Within one frame.** Frames are emitted at 60 Hz; a burst's latency varies with where its onset falls in the",
+           "  16.7 ms frame grid and the block grid, which is the spread between p50 and p99 where nothing else intervenes.",
+           ""]
     for svg, what in (("latency-48k-default.svg", "48 kHz, period 256, PortAudio, default"),
                       ("latency-48k-low-latency.svg", "48 kHz, period 64, PortAudio, --low-latency")):
         if os.path.exists(os.path.join(dest, svg)):
@@ -202,7 +215,7 @@ pts_ap, pts_ll = [], []
 for r in acc:
     delay = "offline only" if r["live"] == "0" else r["smoother_delay_ms"]
     md.append(f"| {r['setting']} | {delay} | {r['lower']} | {r['upper']} | {r['aperture']} |")
-    if r["live"] == "1" and "K64" not in r["setting"] and "whole" not in r["setting"]:
+    if r["live"] == "1" and "K256" not in r["setting"] and "whole" not in r["setting"]:
         pts_ap.append((float(r["smoother_delay_ms"]), float(r["aperture"])))
         pts_ll.append((float(r["smoother_delay_ms"]), float(r["lower"])))
 svg_plot(os.path.join(dest, "accuracy-vs-latency.svg"), "Dev-set correlation against smoother delay (live settings)",
@@ -227,23 +240,41 @@ for r in off:
     if r.get("mode") == "train":
         md.append(f"| {r['rep']} | {r['utterances']} | {r['audio_min']} | {r['codewords']} | {r['load_wall_s']} | {r['train_wall_s']} | {r['total_wall_s']} |")
 md.append("")
+# ---- synth at process level and in batch
+syn = [dict(re.findall(r"(\w+)=(\S+)", l)) for l in open(os.path.join(out, "synth.txt"))] if os.path.exists(os.path.join(out, "synth.txt")) else []
+if syn:
+    md += ["## 10. `speechface synth` as a user runs it: one 10-minute file, and a batch (`--manifest --jobs`)", "",
+           "Process level: reading the WAV, analysis, synthesis, writing the CSV, with a speaker model (CXY, all texts);",
+           "x real time = audio seconds / CPU seconds (user + system) of the process. Batch: `synth --manifest all.tsv",
+           "--out-dir D --jobs N` over the corpus (every STEM-E2VA utterance), wall time on this machine's 2 cores.", "",
+           "| mode | jobs | files | audio s | codewords | wall s | CPU s | files/s | x real time |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in syn:
+        if r.get("mode") == "process":
+            md.append(f"| process (rep {r['rep']}) | 1 | 1 | {r['audio_s']} | {r['codewords']} | {r['wall_s']} | {float(r['cpu_s']):.2f} | - | {r['x_realtime_cpu']} (CPU) |")
+        else:
+            md.append(f"| batch | {r['jobs']} | {r['files']} | {r['audio_s']} | - | {r['wall_s']} | {float(r['cpu_s']):.2f} | {r['files_per_s']} | {r['x_realtime_wall']} (wall) |")
+    md.append("")
+
 # ---- targets
 def first(rows, **kw):
     return next((r for r in rows if all(r.get(k) == v for k, v in kw.items())), None)
 tgt = ["## Targets: where we stand", "", "| target | measured | met |", "|---|---|---|"]
-thr = [float(r["x_realtime"]) for r in off if r.get("mode") == "throughput" and r["candidates"] == "256"]
+thr = [float(r["x_realtime"]) for r in off if r.get("mode") == "throughput" and r["candidates"] == "20"]
+proc = [float(r["x_realtime_cpu"]) for r in syn if r.get("mode") == "process"]
+if proc:
+    tgt.append(f"| `speechface synth` >= 1000x real time, process level, one core, 10-minute file, speaker model | {min(proc):.0f}-{max(proc):.0f}x | {'yes' if min(proc) >= 1000 else 'no'} |")
 if thr:
-    tgt.append(f"| offline >= 1000x real time (speaker model, ~12k codewords here) | {min(thr):.0f}-{max(thr):.0f}x (K=256); "
-               f"{min(float(r['x_realtime']) for r in off if r.get('mode') == 'throughput' and r['candidates'] == '64'):.0f}x+ (K=64) | no |")
+    tgt.append(f"| offline >= 1000x real time (speaker model, ~12k codewords here) | {min(thr):.0f}-{max(thr):.0f}x (K=20, the default); "
+               f"{min(float(r['x_realtime']) for r in off if r.get('mode') == 'throughput' and r['candidates'] == '256'):.0f}x+ (K=256) | no |")
 if 16384 in opt_pts and 16384 in floor_pts:
     r16 = opt_pts[16384] / floor_pts[16384]; r64 = opt_pts.get(65536, 0) / floor_pts.get(65536, 1)
     tgt.append(f"| weighter <= 1.5x the fp32 read floor | 16k: {r16:.2f}x, 64k: {r64:.2f}x (order 20) | {'yes' if r16 <= 1.5 else 'at 64k only' if r64 <= 1.5 else 'no'} |")
     if 16384 in default_floor_pts:
         d16 = opt_pts[16384] / default_floor_pts[16384]
-        tgt.append(f"| weighter <= 1.2x the default setting's floor (all LSFs + 256 PC rows) | 16k: {d16:.2f}x (order 20) | {'yes' if d16 <= 1.2 else 'no'} |")
+        tgt.append(f"| weighter (K=256) <= 1.2x its floor (all LSFs + 256 PC rows) | 16k: {d16:.2f}x (order 20) | {'yes' if d16 <= 1.2 else 'no'} |")
 if sustained:
     best = max(sustained.values())
-    tgt.append(f"| >= 500 real-time streams on 2 cores at the default K=256 (zero drops, p99 service < 20 ms over all frames) | {sustained.get('256', 0)} (K=256; {sustained.get('64', 0)} at K=64); worst single stream's p99 < 20 ms: {sustained_worst.get('256', 0)} / {sustained_worst.get('64', 0)} | {'yes' if sustained.get('256', 0) >= 500 else 'no'} |")
+    tgt.append(f"| >= 800 real-time streams on 2 cores (zero drops, p99 service < 20 ms over all frames) at the default K=20; at K=256 | {sustained.get('20', 0)} (K=20); {sustained.get('256', 0)} (K=256); worst single stream's p99 < 20 ms: {sustained_worst.get('20', 0)} / {sustained_worst.get('256', 0)} | {'yes' if sustained.get('20', 0) >= 800 else 'no'} |")
 for l in jack:
     d = dict(re.findall(r"(\w+)=(\S+)", l))
     bud = re.search(r"latency budget ([\d.]+) ms", l); lat = re.search(r"p99 ([\d.]+) ms, max", l)

@@ -28,12 +28,12 @@ if [ "$SMOKE" != 1 ]; then $B/bench_offline accuracy >> "$OUT/offline.txt"; fi
 echo "bench: live memory and scale" >&2
 : > "$OUT/live.txt"
 for n in 1 100; do $B/bench_live rss --streams $n >> "$OUT/live.txt"; done
-if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 500 600"; SECS=10; fi
-for k in 256 64; do
+if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 500 600 800"; SECS=10; fi
+for k in 20 256; do
   for n in $SWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates $k >> "$OUT/live.txt"; done
 done
 if [ "$SMOKE" = 1 ]; then PSWEEP="10"; else PSWEEP="300 400 500"; fi  # independent sources, near the edge
-for n in $PSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 256 --phases 16 >> "$OUT/live.txt"; done
+for n in $PSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 20 --phases 16 >> "$OUT/live.txt"; done
 
 echo "bench: capture-to-emit through JACK (dummy backend)" >&2
 : > "$OUT/jack.txt"
@@ -74,6 +74,9 @@ if [ "${BENCH_SKIP_LATENCY:-0}" != 1 ]; then bash bench/latency.sh; fi  # =1 kee
 echo "bench: serve (N WebSocket clients in real time)" >&2
 if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null
 else $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,50,100,200,400 --seconds 60 > "$OUT/serve.md" 2>/dev/null; fi
+
+echo "bench: synth at process level (10-minute file) and in batch (all.tsv, 1 and 2 jobs)" >&2
+BENCH_SMOKE="$SMOKE" bash bench/synth.sh
 
 echo "bench: report" >&2
 DEST=bench; [ "$SMOKE" = 1 ] && DEST="$OUT"  # a smoke never overwrites the committed figures

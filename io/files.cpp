@@ -240,7 +240,7 @@ models::Labels read_labels(const std::string& path) {
   return labels;
 }
 
-std::vector<ManifestRow> read_manifest(const std::string& path) {
+std::vector<ManifestRow> read_manifest(const std::string& path, bool need_trajectory) {
   std::ifstream in(path);
   if (!in) fail(path, "manifest not found or unreadable");
   std::string line;
@@ -252,8 +252,9 @@ std::vector<ManifestRow> read_manifest(const std::string& path) {
     return -1;
   };
   const int c_utt = col("utt"), c_audio = col("audio"), c_traj = col("trajectory"), c_lab = col("labels");
-  if (c_utt < 0 || c_audio < 0 || c_traj < 0)
-    fail(path + ":1", "header must have tab-separated columns utt, audio, trajectory (and labels)");
+  if (c_utt < 0 || c_audio < 0 || (need_trajectory && c_traj < 0))
+    fail(path + ":1", need_trajectory ? "header must have tab-separated columns utt, audio, trajectory (and labels)"
+                                      : "header must have tab-separated columns utt, audio (and trajectory, labels)");
   const std::string base = dirname_of(path);
   std::vector<ManifestRow> rows;
   int line_no = 1;
@@ -262,7 +263,7 @@ std::vector<ManifestRow> read_manifest(const std::string& path) {
     if (trim(line).empty()) continue;
     auto f = split(line, '\t');
     const std::string where = path + ":" + std::to_string(line_no);
-    const int need = std::max({c_utt, c_audio, c_traj}) + 1;
+    const int need = std::max({c_utt, c_audio, need_trajectory ? c_traj : 0}) + 1;
     if (static_cast<int>(f.size()) < need)
       fail(where, "has " + std::to_string(f.size()) + " tab-separated fields, expected at least " + std::to_string(need));
     ManifestRow r;
@@ -270,9 +271,11 @@ std::vector<ManifestRow> read_manifest(const std::string& path) {
     r.line = line_no;
     r.utt = trim(f[c_utt]);
     r.audio = resolve(base, trim(f[c_audio]));
-    r.trajectory = resolve(base, trim(f[c_traj]));
+    if (c_traj >= 0 && c_traj < static_cast<int>(f.size()) && !trim(f[c_traj]).empty()) r.trajectory = resolve(base, trim(f[c_traj]));
     if (c_lab >= 0 && c_lab < static_cast<int>(f.size()) && !trim(f[c_lab]).empty()) r.labels = resolve(base, trim(f[c_lab]));
-    if (r.utt.empty() || trim(f[c_audio]).empty() || trim(f[c_traj]).empty()) fail(where, "empty utt, audio or trajectory field");
+    if (r.utt.empty() || trim(f[c_audio]).empty() || (need_trajectory && r.trajectory.empty()))
+      fail(where, need_trajectory ? "empty utt, audio or trajectory field" : "empty utt or audio field");
+    if (r.utt.find('/') != std::string::npos || r.utt == "." || r.utt == "..") fail(where, "utt '" + r.utt + "' is not a plain name");
     for (const auto* p : {&r.audio, &r.trajectory, &r.labels})
       if (!p->empty() && !file_exists(*p)) fail(where, "points to '" + *p + "', which does not exist");
     rows.push_back(r);

@@ -47,7 +47,8 @@ struct ManifestRow {
   int line = 0;
 };
 // Tab-separated, header "utt audio trajectory labels" (labels column may be empty or absent).
-std::vector<ManifestRow> read_manifest(const std::string& path);
+// need_trajectory = false (batch synthesis): the trajectory column may be absent or empty.
+std::vector<ManifestRow> read_manifest(const std::string& path, bool need_trajectory = true);
 
 // The one atomic-write helper: output goes to "<path>.tmp.<pid>" (registered for removal if a signal
 // ends the process) and is renamed over path by commit(); removed if never committed. kPathOnly: no

@@ -5,7 +5,7 @@
 //   - JackBurstPlayer: a JACK client that plays the train into its port and notes each burst's onset
 //     in the JACK clock (jack_frames_to_time), mapped onto the engine's steady clock (CLOCK_MONOTONIC)
 //     by reading both clocks together at each onset: jackd2 keeps its time in CLOCK_MONOTONIC_RAW,
-//     which on this machine stood 0.19 s away from CLOCK_MONOTONIC;
+//     which stands a drifting offset away from CLOCK_MONOTONIC;
 //   - measure_burst_latency: onset times + the engine's frames (emit time, energy) -> one latency per
 //     burst: the emit time of the first frame whose pose centre has reached the onset, minus the onset.
 //

@@ -14,6 +14,6 @@ std::string temp_path_for(const std::string& path);  // "<path>.tmp.<pid>"
 void register_temp_file(const std::string& tmp);     // at most kMaxTempFiles at once (extra ones: not guarded)
 void unregister_temp_file(const std::string& tmp);
 void install_temp_file_cleanup();
-inline constexpr int kMaxTempFiles = 16;
+inline constexpr int kMaxTempFiles = 64;
 
 }  // namespace speechface::io

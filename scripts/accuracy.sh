@@ -63,7 +63,7 @@ echo
 echo "### 4b. Segment lengths mixed in one codebook (train --segment-frames A,B,...), dev aperture r"
 echo "| segments | CXY | DPM | JJW | mean |"
 echo "|---|---|---|---|---|"
-for SEG in 5 15 5,15 3,5,10; do
+for SEG in 3 5 10 15 5,15 3,5,10; do
   row=""; sum=0
   for S in CXY DPM JJW; do
     $SF train --manifest "$D/$S-train.tsv" --segment-frames $SEG --out "$OUT/$S-seg.sfm" 2>/dev/null
@@ -71,4 +71,18 @@ for SEG in 5 15 5,15 3,5,10; do
     row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
   done
   echo "| $SEG$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
+done
+echo
+echo "### 5. Analysis settings: LPC order and window (per-speaker models, defaults otherwise), dev aperture r"
+echo "| LPC order / window | CXY | DPM | JJW | mean |"
+echo "|---|---|---|---|---|"
+for setting in "20 30" "16 25" "16 30" "24 30"; do
+  set -- $setting
+  row=""; sum=0
+  for S in CXY DPM JJW; do
+    $SF train --manifest "$D/$S-train.tsv" --lpc-order $1 --window-ms $2 --out "$OUT/$S-lpc.sfm" 2>/dev/null
+    v=$($SF eval --model "$OUT/$S-lpc.sfm" --manifest "$D/$S-dev.tsv" --json 2>/dev/null | ap)
+    row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
+  done
+  echo "| $1 / $2 ms$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
 done

@@ -45,7 +45,7 @@ unset JACK_DEFAULT_SERVER
 if [ "${FIGURES_LONG:-1}" = 1 ]; then
   echo "## 3. a paced 10-minute run (live --input --realtime)"
   LIST=()
-  for i in $(seq 6); do for f in "$DATA"/stem-e2va/audio/CXYFNE1*.wav "$DATA"/stem-e2va/audio/DPMNE1*.wav; do LIST+=("$f"); done; done
+  for i in 1 2; do for f in "$DATA"/stem-e2va/audio/CXY*.wav "$DATA"/stem-e2va/audio/DPM*.wav; do LIST+=("$f"); done; done
   sox "${LIST[@]}" "$TMP/long.wav" trim 0 600
   echo "input: $(soxi -D "$TMP/long.wav") s"
   read -r CPU WALL RSS < <(cpu_of "$CLI" live --input "$TMP/long.wav" --realtime --out "$TMP/long.csv")

@@ -76,7 +76,7 @@ typedef struct sf_frame {
 
 typedef struct sf_options {
   uint32_t struct_size;          /* sizeof(sf_options) */
-  int32_t max_candidates;        /* softmax over the K nearest codewords (256; 0 = whole codebook) */
+  int32_t max_candidates;        /* softmax over the K nearest codewords (default 20; 0 = whole codebook) */
   double smoother_ms;            /* causal triangle length (100 ms: 2 frames of delay) */
   int32_t controls;              /* 1: compute the avatar controls (default), 0: leave them out */
   double speech_threshold_db;    /* speech flag and controls gate (-45 dBFS) */

@@ -358,6 +358,46 @@ TEST(Cli, LeaveOneSpeakerOutBeatsFloors) {
   EXPECT_EQ(n, 3);
 }
 
+// Batch synthesis: a manifest on 2 threads gives, file by file, exactly what one-by-one `synth`
+// gives; the shards i/3 (i = 0, 1, 2) cover the manifest exactly once and their union is the same.
+TEST(Cli, BatchSynthEqualsOneByOneAndShardsCoverOnce) {
+  REQUIRE_DATA("stem-e2va/CXY-dev.tsv");
+  const std::string a = stem("CXY-dev.tsv"), b = stem("DPM-dev.tsv"), dir = tmp("batch"), shards = tmp("shards");
+  auto r = run("synth --model " + small_model() + " --manifest " + a + " --manifest " + b + " --out-dir " + dir + " --jobs 2 --controls");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("on 2 threads"), std::string::npos) << r.err;
+  const auto rows_a = io::read_manifest(a), rows_b = io::read_manifest(b);
+  std::vector<io::ManifestRow> rows(rows_a);
+  rows.insert(rows.end(), rows_b.begin(), rows_b.end());
+  ASSERT_GE(rows.size(), 4u);
+  for (const auto& row : rows) {
+    const std::string one = tmp("one-" + row.utt + ".csv");
+    ASSERT_EQ(run("synth --model " + small_model() + " --audio " + row.audio + " --out " + one + " --controls-out " + one + ".c").code, 0);
+    EXPECT_EQ(slurp(dir + "/" + row.utt + ".csv"), slurp(one)) << row.utt;
+    EXPECT_EQ(slurp(dir + "/" + row.utt + ".controls.csv"), slurp(one + ".c")) << row.utt;
+  }
+  size_t total = 0;
+  for (int i = 0; i < 3; ++i) {
+    r = run("synth --model " + small_model() + " --manifest " + a + " --manifest " + b + " --out-dir " + shards + " --shard " +
+            std::to_string(i) + "/3");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto at = r.err.find("synth: ");
+    ASSERT_NE(at, std::string::npos) << r.err;
+    total += std::stoul(r.err.substr(at + 7));
+  }
+  EXPECT_EQ(total, rows.size()) << "each row in exactly one shard";
+  for (const auto& row : rows) EXPECT_EQ(slurp(shards + "/" + row.utt + ".csv"), slurp(dir + "/" + row.utt + ".csv")) << row.utt;
+  // Bad shard specs and a row that fails are named.
+  EXPECT_NE(run("synth --model " + small_model() + " --manifest " + a + " --out-dir " + shards + " --shard 3/3").code, 0);
+  const std::string bad = tmp("bad.tsv");
+  write(bad, "utt\taudio\nok\t" + rows[0].audio + "\nbroken\t" + tmp("bad.tsv") + "\n");
+  r = run("synth --model " + small_model() + " --manifest " + bad + " --out-dir " + tmp("badout"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("(broken)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("1 of 2 files"), std::string::npos) << r.err;
+  EXPECT_TRUE(io::file_exists(tmp("badout") + "/ok.csv"));
+}
+
 TEST(Cli, LiveJsonLinesCarryEveryField) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
   const std::string out = tmp("live.jsonl");
