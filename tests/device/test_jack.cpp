@@ -3,7 +3,7 @@
 // `speechface live` captures it with PortAudio and with RtAudio; the frames must equal offline
 // `synth --smoother causal-triangular` of the 16 kHz audio the pipeline analysed (--record), and that
 // audio must equal the played file up to the start offset (at 16 kHz exactly; through the stream
-// resampler, at r >= 0.999). The resampler's start-up delay is skipped (speexdsp skip_zeros), so the
+// resampler, at r >= 0.99: a fractional start phase). The resampler's start-up delay is skipped (speexdsp skip_zeros), so the
 // recorded audio starts with the captured audio, not with zeros: its delay (5 ms at 48 kHz) shows
 // only as latency, which the budget counts.
 // `speechface latency` runs here too: at 48 kHz, bursts through its own dummy server.
@@ -118,7 +118,8 @@ class Jack : public ::testing::Test {
     std::string wav = wav16;
     if (rate_hz != 16000) {
       wav = dir + "/played.wav";
-      ASSERT_EQ(std::system(("sox '" + wav16 + "' -r " + std::to_string(rate_hz) + " '" + wav + "'").c_str()), 0) << "sox (scripts/setup.sh)";
+      ASSERT_EQ(std::system(("sox '" + wav16 + "' -b 32 -e floating-point -r " + std::to_string(rate_hz) + " '" + wav + "' 2>/dev/null").c_str()), 0)
+          << "sox (scripts/setup.sh)";
     }
     const std::string client = "sfplay_" + backend;
     const pid_t player = spawn({JACK_PLAYER, wav, client, "0.3"}, dir + "/player.log");
@@ -165,7 +166,9 @@ class Jack : public ::testing::Test {
         const double r = sxy / std::sqrt(sxx * syy + 1e-30);
         if (r > best) best = r, offset = lag;
       }
-      EXPECT_GT(best, 0.999) << rate_hz << " Hz: the analysed audio is the utterance, resampled twice (sox up, the stream resampler down)";
+      // Resampled twice (sox up, the stream resampler down) and started at a fraction of a 16 kHz sample
+      // (the device's start phase), so not exact; a missing block or a wrong rate falls far below.
+      EXPECT_GT(best, 0.99) << rate_hz << " Hz: the analysed audio should be the utterance";
     }
     ASSERT_GE(offset, 0);
     ASSERT_GE(got.size(), played.size() + offset) << "capture ended before the utterance did";
