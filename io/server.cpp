@@ -187,10 +187,12 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
       gone_ = true;
       return;
     }
+    accepted_ = true;  // writes may start now (none may overlap the handshake's own)
     if (viewer_) {
       Json hello = {{"hello", {{"source", "mic"}, {"model", srv_.cfg.model_name}, {"points", srv_.model.point_columns}}}};
       queue_text(hello.dump());
     }
+    write_next();  // anything queued during the handshake (a shutdown's close)
     read();
   }
 
@@ -312,7 +314,10 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   void send_frame(const engine::FaceFrame& f) { queue_frame_text(engine::json_frame(f, layout_)); }
 
   void queue_frame_text(std::string text) {
-    if (gone_ || closing_) return;
+    // A viewer joins when its handshake completes: the mic's frames before that are not its own, and
+    // writing one while async_accept still writes the handshake response would corrupt the stream
+    // (found by the device test under ASan timing: the client saw "incorrect masking").
+    if (gone_ || closing_ || !accepted_) return;
     if (outq_.size() >= srv_.cfg.send_queue_frames) {  // a slow reader: drop, count, never wait
       ++send_dropped_;
       srv_.metrics.frames_dropped++;
@@ -330,7 +335,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   }
 
   void write_next() {
-    if (writing_ || gone_) return;
+    if (writing_ || gone_ || !accepted_) return;
     if (outq_.empty()) {
       if (closing_ && !close_sent_) {
         close_sent_ = true;
@@ -377,6 +382,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   bool viewer_;
   beast::flat_buffer buf_;
   StreamHello hello_;
+  bool accepted_ = false;  // the WebSocket handshake completed
   bool hello_done_ = false, ended_ = false, closing_ = false, close_sent_ = false, writing_ = false, gone_ = false,
        closed_ = false;
   websocket::close_code close_code_ = websocket::close_code::normal;
