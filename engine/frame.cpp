@@ -1,15 +1,45 @@
 #include "frame.h"
 
 #include <cmath>
+#include <charconv>
 #include <cstdio>
+#include <cstring>
 
 namespace speechface::engine {
 
-std::string format_number(double v, const char* fmt) {
-  if (!std::isfinite(v)) return "nan";
+void append_number(std::string& s, double v, const char* fmt) {
+  if (!std::isfinite(v)) {
+    s += "nan";
+    return;
+  }
   char buf[64];
+  // "%.<p>f" and "%.<p>g" by std::to_chars (specified as printf's output for the same precision, and
+  // several times faster); anything else by snprintf.
+  const size_t len = std::strlen(fmt);
+  if (len >= 4 && len <= 5 && fmt[0] == '%' && fmt[1] == '.' && (fmt[len - 1] == 'f' || fmt[len - 1] == 'g')) {
+    int precision = 0;
+    bool digits = true;
+    for (size_t i = 2; i + 1 < len; ++i) {
+      digits = digits && fmt[i] >= '0' && fmt[i] <= '9';
+      precision = precision * 10 + (fmt[i] - '0');
+    }
+    if (digits) {
+      const auto r = std::to_chars(buf, buf + sizeof buf, v,
+                                   fmt[len - 1] == 'f' ? std::chars_format::fixed : std::chars_format::general, precision);
+      if (r.ec == std::errc()) {
+        s.append(buf, r.ptr);
+        return;
+      }
+    }
+  }
   std::snprintf(buf, sizeof buf, fmt, v);
-  return buf;
+  s += buf;
+}
+
+std::string format_number(double v, const char* fmt) {
+  std::string s;
+  append_number(s, v, fmt);
+  return s;
 }
 
 std::string csv_header(const std::vector<std::string>& cols, int n_pcs) {
@@ -19,11 +49,23 @@ std::string csv_header(const std::vector<std::string>& cols, int n_pcs) {
   return s + "\n";
 }
 
+void append_csv_row(std::string& s, double time_s, const double* pcs, int n_pcs, const double* points, int n_dims) {
+  append_number(s, time_s, "%.6f");
+  for (int k = 0; k < n_pcs; ++k) {
+    s += ',';
+    append_number(s, pcs[k], "%.6g");
+  }
+  for (int d = 0; d < n_dims; ++d) {
+    s += ',';
+    append_number(s, points[d], "%.4f");
+  }
+  s += '\n';
+}
+
 std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* points, int n_dims) {
-  std::string s = format_number(time_s, "%.6f");
-  for (int k = 0; k < n_pcs; ++k) s += "," + format_number(pcs[k]);
-  for (int d = 0; d < n_dims; ++d) s += "," + format_number(points[d], "%.4f");
-  return s + "\n";
+  std::string s;
+  append_csv_row(s, time_s, pcs, n_pcs, points, n_dims);
+  return s;
 }
 
 std::string FrameLayout::name(int c, const std::string& set) const {

@@ -60,7 +60,11 @@ class FrameSink {
 };
 
 // Formatting shared with `synth` so that live and offline CSVs are byte-identical.
+// fmt: a printf format for one double ("%.<p>f" and "%.<p>g" take a fast path with the same output);
+// non-finite values print "nan". append_*: onto s, for writers that reuse one buffer.
 std::string format_number(double v, const char* fmt = "%.6g");
+void append_number(std::string& s, double v, const char* fmt = "%.6g");
+void append_csv_row(std::string& s, double time_s, const double* pcs, int n_pcs, const double* points, int n_dims);
 std::string csv_header(const std::vector<std::string>& point_columns, int n_pcs);
 std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* points, int n_dims);
 // Control columns: ",bs_<name>" per blendshape then ",vis_<name>" per viseme (names as the layout's).

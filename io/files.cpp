@@ -75,7 +75,7 @@ bool file_exists(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
 
-std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, double out_rate_hz) {
+std::vector<float> resample(std::vector<float> in, double in_rate_hz, double out_rate_hz) {
   if (in_rate_hz == out_rate_hz || in.empty()) return in;
   const size_t out_len = static_cast<size_t>(std::llround(in.size() * out_rate_hz / in_rate_hz));
   std::vector<float> out(out_len + 16);
@@ -105,31 +105,39 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
     fail(path, "audio has " + std::to_string(sfi.channels) + " channels at " + std::to_string(sfi.samplerate) +
                    " Hz: expected 1-256 channels at 1000-768000 Hz");
   }
-  std::vector<float> interleaved(static_cast<size_t>(sfi.frames) * sfi.channels);
-  const sf_count_t got = sf_readf_float(sf, interleaved.data(), sfi.frames);
+  // Decoded a chunk at a time and mixed to mono as it comes: no whole-file interleaved copy.
+  constexpr sf_count_t kChunkFrames = 16384;
+  std::vector<float> chunk(static_cast<size_t>(kChunkFrames) * sfi.channels);
+  std::vector<float> mono;
+  mono.reserve(static_cast<size_t>(std::max<sf_count_t>(sfi.frames, 0)));
+  sf_count_t got = 0;
+  for (;;) {
+    const sf_count_t n = sf_readf_float(sf, chunk.data(), kChunkFrames);
+    if (n <= 0) break;
+    got += n;
+    for (sf_count_t i = 0; i < n; ++i) {
+      double acc = 0.0;
+      for (int c = 0; c < sfi.channels; ++c) {
+        float v = chunk[static_cast<size_t>(i) * sfi.channels + c];
+        if (!std::isfinite(v)) {
+          ++info.n_nonfinite;
+          v = 0.0f;
+        }
+        if (std::fabs(v) >= 0.9999f) ++info.n_clipped;
+        // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
+        // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
+        v = std::clamp(v, -kMaxSample, kMaxSample);
+        acc += v;
+      }
+      mono.push_back(static_cast<float>(acc / sfi.channels));
+    }
+  }
   const int sf_err = sf_error(sf);
   sf_close(sf);
   if (got < sfi.frames && sf_err != SF_ERR_NO_ERROR)
     fail(path, "audio truncated or unreadable after " + std::to_string(got) + " of " + std::to_string(sfi.frames) + " frames");
   if (got <= 0) fail(path, "audio has no samples");
-  std::vector<float> mono(static_cast<size_t>(got));
-  for (sf_count_t i = 0; i < got; ++i) {
-    double acc = 0.0;
-    for (int c = 0; c < sfi.channels; ++c) {
-      float v = interleaved[static_cast<size_t>(i) * sfi.channels + c];
-      if (!std::isfinite(v)) {
-        ++info.n_nonfinite;
-        v = 0.0f;
-      }
-      if (std::fabs(v) >= 0.9999f) ++info.n_clipped;
-      // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
-      // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
-      v = std::clamp(v, -kMaxSample, kMaxSample);
-      acc += v;
-    }
-    mono[i] = static_cast<float>(acc / sfi.channels);
-  }
-  auto out = resample(mono, sfi.samplerate, out_rate_hz > 0 ? out_rate_hz : sfi.samplerate);
+  auto out = resample(std::move(mono), sfi.samplerate, out_rate_hz > 0 ? out_rate_hz : sfi.samplerate);
   for (float& v : out)  // belt and braces: the resampler of clamped input stays finite
     if (!std::isfinite(v)) {
       ++info.n_nonfinite;

@@ -28,7 +28,7 @@ struct AudioInfo {
 std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info = nullptr);
 
 // Offline resampling of a mono float buffer (soxr HQ).
-std::vector<float> resample(const std::vector<float>& in, double in_rate_hz, double out_rate_hz);
+std::vector<float> resample(std::vector<float> in, double in_rate_hz, double out_rate_hz);
 
 // Writes mono float samples as a WAV (atomically): 16-bit PCM, or 32-bit float (bit-exact).
 void write_wav(const std::string& path, const std::vector<float>& samples, int rate_hz, bool float32 = false);

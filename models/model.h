@@ -45,16 +45,31 @@ struct Codebook {
   int search_dims() const { return lsf_order + (has_energy() ? 1 : 0); }
 
   // Derived search layout (not stored in the file; built by build_search_layout(), which load_model
-  // and train call): the LSFs (and e_c as one more dimension) transposed in blocks of kBlock codewords
-  // so that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * kBlock + j] = L_{b * kBlock + j, k}
-  // with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far from any
-  // frame. Shared read-only by every weighter of this model.
+  // and train call). Shared read-only by every weighter of this model.
+  // - The codewords in search order: a k-d order (recursive halving on the dimension of widest
+  //   weighted spread), so that neighbouring codewords are alike. search_order[pos] = codeword,
+  //   search_pos[codeword] = pos; positions n_codewords() and up are padding.
+  // - lsf_blocked: the LSFs (and e_c as one more dimension) transposed in blocks of kBlock positions so
+  //   that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * kBlock + j] = L_{order[b * kBlock
+  //   + j], k} with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far
+  //   from any frame.
+  // - Bounding boxes for the bounded search: of each block (box_lo / box_hi, transposed in groups of
+  //   kBlock blocks, [(g * D + k) * kBlock + j] for block g * kBlock + j), and of each group of kBlock
+  //   blocks (group_lo / group_hi, [g * box_dims() + k], zero past D). Padding blocks' boxes hold
+  //   kPadLsfRad.
   static constexpr int kBlock = 8;
   static constexpr float kPadLsfRad = 1.0e4f;
+  std::vector<int32_t> search_order, search_pos;
   std::vector<float> lsf_blocked;
+  std::vector<float> box_lo, box_hi, group_lo, group_hi;
   void build_search_layout();
+  int64_t n_blocks() const { return (n_codewords() + kBlock - 1) / kBlock; }
+  int64_t n_groups() const { return (n_blocks() + kBlock - 1) / kBlock; }
+  int box_dims() const { return (search_dims() + kBlock - 1) / kBlock * kBlock; }
   bool has_search_layout() const {
-    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>((n_codewords() + kBlock - 1) / kBlock) * kBlock * search_dims();
+    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * kBlock * search_dims()) &&
+           search_order.size() == static_cast<size_t>(n_blocks() * kBlock) &&
+           group_lo.size() == static_cast<size_t>(n_groups() * box_dims());
   }
 };
 

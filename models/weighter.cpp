@@ -21,7 +21,8 @@ constexpr int kB = Codebook::kBlock;
 #define SF_SIMD_CLONES
 #endif
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
-constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
+constexpr size_t kEdgeKeys = 4096;
+constexpr int kMaxBoxDims = (dsp::kMaxLpcOrder + 1 + Codebook::kBlock - 1) / Codebook::kBlock * Codebook::kBlock;  // selection scratch: keys of the histogram bin holding the k-th
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
 // registers in the default one).
@@ -41,8 +42,8 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
   auto finish_block = [&](int64_t b, v8f acc) {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
-    float bm = acc[0];
-    for (int j = 1; j < kB; ++j) bm = acc[j] < bm ? acc[j] : bm;
+    float bm = std::numeric_limits<float>::infinity();  // NaN lanes (a corrupt codeword) never count
+    for (int j = 0; j < kB; ++j) bm = acc[j] < bm ? acc[j] : bm;
     block_min[b] = bm;
   };
   auto term = [&](const float* p, int k) {
@@ -71,6 +72,109 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
     finish_block(b + 3, a3);
   }
   for (; b < n_blocks; ++b) {
+    const float* p = blocked + b * order * kB;
+    v8f acc{};
+    for (int k = 0; k < order; ++k) acc += term(p, k);
+    finish_block(b, acc);
+  }
+  float m = FLT_MAX;
+  for (int j = 0; j < kB; ++j) m = std::min(m, lane_min[j]);
+  return m;
+}
+
+// The bounded search's lower bounds. For a box [lo, hi] holding codeword values L, every term
+// h_k max(lo_k - w_k, w_k - hi_k, 0) is <= h_k |w_k - L_k|, in float too (subtraction, product and
+// sum round monotonically), so a box's bound is <= the Eq. 5 distance of every codeword in it. Per
+// group of kBlock blocks: its box, then (unless that exceeds `keep_below`) its blocks' boxes, one per
+// lane. keep[] gets the blocks whose box bound is within keep_below; returns how many. Real-time
+// safe; cloned like the above.
+SF_SIMD_CLONES
+int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, const float* w_pad, const float* h_pad,
+                     float keep_below, int32_t* keep) noexcept {
+  const int D = cb.search_dims(), Dp = cb.box_dims();
+  const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
+  const v8f zero{};
+  int64_t n_keep = 0;
+  for (int64_t g = 0; g < n_groups; ++g) {
+    const float* glo = cb.group_lo.data() + g * Dp;
+    const float* ghi = cb.group_hi.data() + g * Dp;
+    v8f acc{};
+    for (int k0 = 0; k0 < Dp; k0 += kB) {  // the group's box, one dimension per lane
+      v8f lo, hi, wv, hv;
+      std::memcpy(&lo, glo + k0, sizeof lo);
+      std::memcpy(&hi, ghi + k0, sizeof hi);
+      std::memcpy(&wv, w_pad + k0, sizeof wv);
+      std::memcpy(&hv, h_pad + k0, sizeof hv);
+      const v8f below = lo - wv, above = wv - hi;
+      v8f x = below > above ? below : above;
+      x = x > zero ? x : zero;
+      acc += hv * x;
+    }
+    float lb = 0.0f;
+    for (int j = 0; j < kB; ++j) lb += acc[j];
+    if (lb * (1.0f - 1e-4f) > keep_below) continue;  // a differently ordered sum: a rounding margin
+    const float* blo = cb.box_lo.data() + g * D * kB;
+    const float* bhi = cb.box_hi.data() + g * D * kB;
+    v8f a{};
+    for (int k = 0; k < D; ++k) {  // its blocks' boxes, one block per lane, in Eq. 5's order
+      v8f lo, hi;
+      std::memcpy(&lo, blo + k * kB, sizeof lo);
+      std::memcpy(&hi, bhi + k * kB, sizeof hi);
+      const v8f below = lo - w[k], above = w[k] - hi;
+      v8f x = below > above ? below : above;
+      x = x > zero ? x : zero;
+      a += h[k] * x;
+    }
+    for (int j = 0; j < kB; ++j) {
+      const int64_t b = g * kB + j;
+      keep[n_keep] = static_cast<int32_t>(b);
+      n_keep += static_cast<int64_t>((a[j] <= keep_below) & (b < n_blocks));
+    }
+  }
+  return n_keep;
+}
+
+// Eq. 5 in full for the listed blocks (same terms, same order as blocked_distances: the same bits).
+// Returns their smallest distance. Real-time safe; cloned like the above.
+SF_SIMD_CLONES
+float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
+                       const float* h, float* d, float* block_min) noexcept {
+  const v8i abs_mask = v8i{} + 0x7fffffff;
+  v8f lane_min = v8f{} + FLT_MAX;
+  auto term = [&](const float* p, int k) {
+    v8f l;
+    std::memcpy(&l, p + k * kB, sizeof l);
+    const v8f diff = w[k] - l;
+    return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & abs_mask);
+  };
+  auto finish_block = [&](int64_t b, v8f acc) {
+    std::memcpy(d + b * kB, &acc, sizeof acc);
+    lane_min = acc < lane_min ? acc : lane_min;
+    float bm = std::numeric_limits<float>::infinity();  // NaN lanes (a corrupt codeword) never count
+    for (int j = 0; j < kB; ++j) bm = acc[j] < bm ? acc[j] : bm;
+    block_min[b] = bm;
+  };
+  int64_t s = 0;
+  for (; s + 4 <= n_list; s += 4) {
+    const int64_t b0 = list[s], b1 = list[s + 1], b2 = list[s + 2], b3 = list[s + 3];
+    const float* p0 = blocked + b0 * order * kB;
+    const float* p1 = blocked + b1 * order * kB;
+    const float* p2 = blocked + b2 * order * kB;
+    const float* p3 = blocked + b3 * order * kB;
+    v8f a0{}, a1{}, a2{}, a3{};
+    for (int k = 0; k < order; ++k) {
+      a0 += term(p0, k);
+      a1 += term(p1, k);
+      a2 += term(p2, k);
+      a3 += term(p3, k);
+    }
+    finish_block(b0, a0);
+    finish_block(b1, a1);
+    finish_block(b2, a2);
+    finish_block(b3, a3);
+  }
+  for (; s < n_list; ++s) {
+    const int64_t b = list[s];
     const float* p = blocked + b * order * kB;
     v8f acc{};
     for (int k = 0; k < order; ++k) acc += term(p, k);
@@ -129,13 +233,87 @@ std::vector<double> gamma_grid(const WeighterConfig& c) {
 }  // namespace
 
 void Codebook::build_search_layout() {
-  const int64_t n = n_codewords(), n_blocks = (n + kBlock - 1) / kBlock;
-  const int D = search_dims();
-  lsf_blocked.assign(static_cast<size_t>(n_blocks * kBlock * D), kPadLsfRad);
+  const int64_t n = n_codewords(), nb = n_blocks(), ng = n_groups();
+  const int D = search_dims(), Dp = box_dims();
+  auto value = [&](int64_t i, int k) { return k < lsf_order ? lsf_rad[i * lsf_order + k] : energy[i]; };
+  // The k-d order. Spread is weighed by typical Eq. 5 weights: the codewords' own (they are frames of
+  // speech), the energy dimension at beta 0.25. The order changes only the speed, never a result.
+  std::vector<double> typical(D, 0.0), lsf(lsf_order), h(lsf_order);
   for (int64_t i = 0; i < n; ++i) {
-    for (int k = 0; k < lsf_order; ++k)
-      lsf_blocked[static_cast<size_t>(((i / kBlock) * D + k) * kBlock + i % kBlock)] = lsf_rad[i * lsf_order + k];
-    if (has_energy()) lsf_blocked[static_cast<size_t>(((i / kBlock) * D + lsf_order) * kBlock + i % kBlock)] = energy[i];
+    for (int k = 0; k < lsf_order; ++k) lsf[k] = lsf_rad[i * lsf_order + k];
+    dsp::lsf_weights(lsf.data(), lsf_order, h.data());
+    double h_mean = 0.0;
+    for (int k = 0; k < lsf_order; ++k) {
+      typical[k] += h[k];
+      h_mean += h[k] / lsf_order;
+    }
+    if (D > lsf_order) typical[lsf_order] += 0.25 * h_mean;
+  }
+  search_order.assign(static_cast<size_t>(nb * kBlock), -1);
+  for (int64_t i = 0; i < n; ++i) search_order[i] = static_cast<int32_t>(i);
+  // Halve [lo, hi) (lo a multiple of kBlock) at a block boundary, on the dimension of largest weighted
+  // variance, down to single blocks. Ties broken by index: the order is deterministic.
+  std::vector<std::pair<int64_t, int64_t>> todo{{0, n}};
+  while (!todo.empty()) {
+    const auto [lo, hi] = todo.back();
+    todo.pop_back();
+    if (hi - lo <= kBlock) continue;
+    int best = 0;
+    double best_spread = -1.0;
+    for (int k = 0; k < D; ++k) {
+      double sum = 0.0, sum2 = 0.0;
+      int64_t count = 0;
+      for (int64_t p = lo; p < hi; ++p) {
+        const double v = value(search_order[p], k);
+        if (!std::isfinite(v)) continue;  // a corrupt codeword: ordered last, never searched
+        sum += v;
+        sum2 += v * v;
+        ++count;
+      }
+      const double var = count ? std::max(0.0, sum2 / count - (sum / count) * (sum / count)) : 0.0;
+      if (var * typical[k] * typical[k] > best_spread) {
+        best_spread = var * typical[k] * typical[k];
+        best = k;
+      }
+    }
+    const int64_t mid = lo + ((hi - lo + kBlock - 1) / kBlock / 2) * kBlock;
+    std::nth_element(search_order.begin() + lo, search_order.begin() + mid, search_order.begin() + hi,
+                     [&](int32_t a, int32_t b) {
+                       auto key = [&](int32_t i) {  // NaN last: a strict weak order
+                         const float v = value(i, best);
+                         return std::isnan(v) ? std::numeric_limits<float>::infinity() : v;
+                       };
+                       const float va = key(a), vb = key(b);
+                       return va < vb || (va == vb && a < b);
+                     });
+    todo.push_back({lo, mid});
+    todo.push_back({mid, hi});
+  }
+  search_pos.assign(static_cast<size_t>(n), 0);
+  for (int64_t p = 0; p < n; ++p) search_pos[search_order[p]] = static_cast<int32_t>(p);
+
+  lsf_blocked.assign(static_cast<size_t>(nb * kBlock * D), kPadLsfRad);
+  box_lo.assign(static_cast<size_t>(ng * D * kBlock), kPadLsfRad);
+  box_hi.assign(box_lo.size(), kPadLsfRad);
+  group_lo.assign(static_cast<size_t>(ng * Dp), 0.0f);
+  group_hi.assign(group_lo.size(), 0.0f);
+  for (int64_t b = 0; b < nb; ++b) {
+    const int64_t g = b / kBlock, jb = b % kBlock;
+    for (int k = 0; k < D; ++k) {
+      float lo = FLT_MAX, hi = -FLT_MAX;
+      for (int64_t p = b * kBlock; p < std::min(n, (b + 1) * kBlock); ++p) {
+        const float v = value(search_order[p], k);
+        lsf_blocked[static_cast<size_t>((b * D + k) * kBlock + p % kBlock)] = v;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      box_lo[static_cast<size_t>((g * D + k) * kBlock + jb)] = lo;
+      box_hi[static_cast<size_t>((g * D + k) * kBlock + jb)] = hi;
+      float& glo = group_lo[static_cast<size_t>(g * Dp + k)];
+      float& ghi = group_hi[static_cast<size_t>(g * Dp + k)];
+      glo = jb == 0 ? lo : std::min(glo, lo);
+      ghi = jb == 0 ? hi : std::max(ghi, hi);
+    }
   }
 }
 
@@ -167,6 +345,12 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   keys_.assign(n_padded + kB, 0u);
   edge_.assign(std::min<size_t>(n_padded + kB, kEdgeKeys), 0u);
   sel_.assign(n_padded / kB + 1, 0);
+  const size_t k_max = static_cast<size_t>(std::max(config.max_candidates, 0));
+  prev_.assign(k_max, 0);
+  prev_sorted_.assign(k_max, 0);
+  bound_d_.assign(2 * k_max, 0.0f);
+  n_prev_ = 0;
+  keep_.assign(n_padded / kB + kB, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   prev_pcs_.assign(static_cast<size_t>(codebook.n_pcs), 0.0);
@@ -202,8 +386,10 @@ int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float 
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept {
-  const int64_t n_blocks = (n + kB - 1) / kB;
+int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, int64_t n, const int32_t* order,
+                                         float d_min, int64_t k, float cap) noexcept {
+  const int64_t n_blocks = list ? n_list : (n + kB - 1) / kB;
+  auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
@@ -216,7 +402,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noex
     const uint32_t last = static_cast<uint32_t>(hist_.size()) - 1;
     for (int64_t b = 0; b < n_blocks; ++b) {
       uint32_t bits;
-      std::memcpy(&bits, &block_min_[b], 4);
+      std::memcpy(&bits, &block_min_[block(b)], 4);
       ++hist_[std::min((bits >> 16) - lo, last)];
     }
     int64_t seen = 0;
@@ -230,14 +416,15 @@ int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noex
       std::memcpy(&threshold, &edge, 4);
     }
   }
+  threshold = std::min(threshold, cap);  // the bounded search: nothing beyond its bound is needed
   // Collected as 64-bit keys (distance bits, index): non-negative floats order as their bits, so
   // integer order is (distance, index) order.
   // Branch-free (which blocks and codewords pass is data, not a pattern a predictor learns): every
   // candidate is written, and the count advances only for those within T (and not padding).
   int64_t n_sel = 0;
   for (int64_t b = 0; b < n_blocks; ++b) {
-    sel_[n_sel] = static_cast<int32_t>(b);
-    n_sel += block_min_[b] <= threshold;
+    sel_[n_sel] = static_cast<int32_t>(block(b));
+    n_sel += block_min_[block(b)] <= threshold;
   }
   size_t n_keys = 0;
   for (int64_t s = 0; s < n_sel; ++s) {
@@ -245,7 +432,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noex
     for (int64_t i = i0; i < i0 + kB; ++i) {
       uint32_t bits;
       std::memcpy(&bits, &distance_[i], 4);
-      keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(i);
+      keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
       n_keys += static_cast<size_t>((distance_[i] <= threshold) & (i < n));
     }
   }
@@ -283,6 +470,9 @@ int64_t Weighter::select_nearest_blocked(int64_t n, float d_min, int64_t k) noex
       std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
     }
   }
+  // In (distance, index) order: the softmax's sums then run in an order that does not depend on
+  // the layout or on which blocks the bounded search skipped (bit-identical output either way).
+  std::sort(keys_.begin(), keys_.begin() + k);
   for (int64_t c = 0; c < k; ++c) {
     const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
     float dist;
@@ -302,6 +492,35 @@ double loudest_db(const std::vector<double>& e) {
 bool Weighter::uses_energy() const {
   const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
   return cb.has_energy() && config_.energy_weight > 0.0;
+}
+
+// An upper bound on the max_candidates-th smallest Eq. 5 distance (FLT_MAX: none yet): the k-th
+// smallest distance of any k distinct codewords bounds it. They are the previous frame's nearest and
+// each one's successor (the next codeword of its segment: speech moves on), computed here in another
+// order of float operations and so inflated by 1e-4 relative (the two sums differ by at most
+// D * 2^-24 relative). Only after a frame that selected max_candidates.
+float Weighter::nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept {
+  const int64_t k = config_.max_candidates, n = cb.n_codewords();
+  if (n_prev_ < k) return FLT_MAX;
+  auto distance = [&](int32_t i) {
+    const int64_t pos = cb.search_pos[i];
+    const float* p = cb.lsf_blocked.data() + (pos / kB) * D * kB + pos % kB;
+    float acc = 0.0f;
+    for (int j = 0; j < D; ++j) acc += hf[j] * std::fabs(wf[j] - p[j * kB]);
+    return acc;
+  };
+  // Distinct codewords: the previous set, then successors not in it (the sorted set answers that).
+  std::copy(prev_.begin(), prev_.begin() + n_prev_, prev_sorted_.begin());
+  std::sort(prev_sorted_.begin(), prev_sorted_.begin() + n_prev_);
+  int64_t m = 0;
+  for (int64_t c = 0; c < n_prev_; ++c) bound_d_[m++] = distance(prev_sorted_[c]);
+  for (int64_t c = 0; c < n_prev_; ++c) {
+    const int32_t next = prev_sorted_[c] + 1;
+    if (next < n && !(c + 1 < n_prev_ && prev_sorted_[c + 1] == next)) bound_d_[m++] = distance(next);
+  }
+  std::nth_element(bound_d_.begin(), bound_d_.begin() + (k - 1), bound_d_.begin() + m);
+  const float t = bound_d_[k - 1];
+  return t < FLT_MAX / 2 ? t * (1.0f + 1e-4f) : FLT_MAX;  // not finite (no bound) for NaN too
 }
 
 WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
@@ -332,9 +551,29 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   }
   // Eq. 5: d_i = sum_k h_k |w_k - L_ik| (+ the energy term)
   float d_min = FLT_MAX;
+  const bool select = config_.max_candidates > 0 && n_search > config_.max_candidates;
+  float cap = std::numeric_limits<float>::infinity();  // selection threshold cap: the bounded search's bound
+  const int32_t* kept = nullptr;                        // the blocks searched in full (null: all)
+  int64_t n_kept = 0;
   if (!subset) {
-    const int64_t n_blocks = (n_search + kB - 1) / kB;
-    d_min = blocked_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, distance_.data(), block_min_.data());
+    const int64_t n_blocks = cb.n_blocks();
+    const float bound = select && config_.bounded_search ? nearest_bound(cb, D, wf, hf) : FLT_MAX;
+    if (bound < FLT_MAX) {
+      // The bounded search: Eq. 5 in full only in blocks whose box could hold a codeword within the
+      // bound (and so one of the max_candidates nearest); the rest are never read.
+      float wp[kMaxBoxDims] = {}, hp[kMaxBoxDims] = {};
+      std::copy(wf, wf + D, wp);
+      std::copy(hf, hf + D, hp);
+      n_kept = boxed_blocks(cb, wf, hf, wp, hp, bound * (1.0f + 2e-4f), keep_.data());
+      kept = keep_.data();
+      d_min = listed_distances(cb.lsf_blocked.data(), kept, n_kept, D, wf, hf, distance_.data(), block_min_.data());
+      cap = bound;
+    } else {
+      n_kept = n_blocks;
+      d_min = blocked_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, distance_.data(), block_min_.data());
+    }
+    searched_blocks_ += n_blocks;
+    kept_blocks_ += n_kept;
   } else {
     const float* E = cb.energy.data();
     for (int64_t s = 0; s < n_search; ++s) {
@@ -352,11 +591,17 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   const double prune = config_.prune_nats > 0.0 ? config_.prune_nats : std::numeric_limits<double>::infinity();
   const double cutoff = prune / gammas_.front();
   int64_t n_cand = 0;
-  if (config_.max_candidates > 0 && n_search > config_.max_candidates) {
+  n_prev_ = 0;
+  if (select) {
     // Only the candidates selected for this frame (fewer than max_candidates when distances were
     // not finite): the rest of cand_ still holds the previous frame's.
     const int64_t n_sel = subset ? select_nearest(subset, n_search, d_min, config_.max_candidates)
-                                 : select_nearest_blocked(n_search, d_min, config_.max_candidates);
+                                 : select_nearest_blocked(kept, n_kept, n_search, cb.search_order.data(), d_min,
+                                                          config_.max_candidates, cap);
+    if (!subset) {  // the next frame's bound starts from these
+      std::copy(cand_.begin(), cand_.begin() + n_sel, prev_.begin());
+      n_prev_ = n_sel;
+    }
     for (int64_t c = 0; c < n_sel; ++c) {
       if (cand_d_[c] > cutoff) continue;
       cand_[n_cand] = cand_[c];
@@ -367,7 +612,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     for (int64_t s = 0; s < n_search; ++s) {
       const double dd = static_cast<double>(distance_[s]) - d_min;
       if (dd > cutoff) continue;
-      cand_[n_cand] = subset ? subset[s] : static_cast<int32_t>(s);
+      cand_[n_cand] = subset ? subset[s] : cb.search_order[s];
       cand_d_[n_cand] = dd;
       ++n_cand;
     }

@@ -37,6 +37,11 @@ struct WeighterConfig {
   // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
   // output (causal: no look-ahead). Makes process() depend on the previous call.
   double continuity_weight = 0.0;
+  // Exact speed-up of the text-free search when max_candidates selects: Eq. 5 in full only in the
+  // blocks of the k-d ordered codebook whose bounding box could hold a codeword within a bound on
+  // the max_candidates-th nearest (from the previous frame's nearest). Same candidates, same output;
+  // false: every distance in full (distances() then holds them all).
+  bool bounded_search = true;
   double energy_weight = 0.25;  // beta of the energy term (0: the paper's Eq. 5; 0.25: docs/ACCURACY.md); needs codebook energy
 };
 
@@ -63,14 +68,18 @@ class Weighter {
   bool uses_energy() const;  // the codebook has energy and beta > 0
   const WeighterConfig& config() const { return config_; }
   // After process(): the codewords in the softmax (unordered) and every searched codeword's Eq. 5
-  // distance (float, in search order). For tests and benchmarks.
+  // distance (float, in search order: the subset's, or Codebook::search_order; with the bounded
+  // search only the blocks searched in full are current). For tests and benchmarks.
   const int32_t* candidates() const { return cand_.data(); }
   const float* distances() const { return distance_.data(); }
 
  private:
   // Return how many were selected (k, or fewer when distances were not finite).
   int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
-  int64_t select_nearest_blocked(int64_t n, float d_min, int64_t k) noexcept;
+  // list: the blocks searched (null: all of the n codewords'); order: position -> codeword.
+  int64_t select_nearest_blocked(const int32_t* list, int64_t n_list, int64_t n, const int32_t* order, float d_min,
+                                 int64_t k, float cap) noexcept;
+  float nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept;
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;
@@ -90,7 +99,12 @@ class Weighter {
   bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:
   int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
+  int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them searched in full
  private:
+  std::vector<int32_t> prev_, prev_sorted_;  // the previous frame's nearest (the bounded search)
+  int64_t n_prev_ = 0;
+  std::vector<float> bound_d_;               // their distances and their successors'
+  std::vector<int32_t> keep_;                // blocks searched in full
   std::vector<double> h_, w_hat_;
   std::vector<double> prev_pcs_;  // continuity: the previous output
   bool have_prev_ = false;

@@ -118,8 +118,14 @@ void synth_one(const sf::models::Model& model, const std::string& model_name, co
   sf::io::AtomicFile file(out);
   auto& os = file.stream();
   os << sf::engine::csv_header(model.point_columns, r.n_pcs);
-  for (int64_t t = 0; t < r.n_frames; ++t)
-    os << sf::engine::csv_row(t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
+  std::string rows;  // written 64 KiB at a time
+  for (int64_t t = 0; t < r.n_frames; ++t) {
+    sf::engine::append_csv_row(rows, t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
+    if (rows.size() >= 65536 || t + 1 == r.n_frames) {
+      os.write(rows.data(), static_cast<std::streamsize>(rows.size()));
+      rows.clear();
+    }
+  }
   if (!controls_out.empty()) {  // offline controls, one row per 60 Hz frame (the live frames' bs_/vis_ columns)
     const auto layout = sf::engine::make_frame_layout(model.point_columns, r.n_pcs, *cal, cc);
     const auto ctl = sf::models::compute_controls(*cal, cc, model.analysis.frame_rate_hz, -45.0, r.points.data(), r.n_dims,

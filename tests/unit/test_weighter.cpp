@@ -4,9 +4,14 @@
 #include <algorithm>
 #include <cmath>
 #include <iterator>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
+#include <string>
 
 #include "dsp/analysis.h"
+#include "io/files.h"
+#include "models/model.h"
 #include "models/weighter.h"
 
 using namespace speechface;
@@ -128,8 +133,10 @@ TEST(Weighter, BlockedDistancesMatchEq5) {
   auto cb = random_codebook(1003, order, 4, rng);  // not a multiple of the block size
   cb.build_search_layout();
   ASSERT_TRUE(cb.has_search_layout());
+  models::WeighterConfig full;
+  full.bounded_search = false;  // every distance
   models::Weighter wt;
-  wt.prepare(cb, {});
+  wt.prepare(cb, full);
   for (int trial = 0; trial < 5; ++trial) {
     const auto w = query_near(cb, trial * 101, 0.03, rng);
     std::vector<double> p(4), h(order);
@@ -138,7 +145,7 @@ TEST(Weighter, BlockedDistancesMatchEq5) {
     for (int64_t i = 0; i < cb.n_codewords(); ++i) {
       double d = 0;
       for (int k = 0; k < order; ++k) d += h[k] * std::fabs(w[k] - cb.lsf_rad[i * order + k]);
-      ASSERT_NEAR(wt.distances()[i], d, 1e-5 * d + 1e-6) << "codeword " << i;
+      ASSERT_NEAR(wt.distances()[cb.search_pos[i]], d, 1e-5 * d + 1e-6) << "codeword " << i;
     }
   }
 }
@@ -152,16 +159,20 @@ TEST(Weighter, NearestSelectionEqualsFullSortAndReference) {
   cb.build_search_layout();
   models::WeighterConfig cfg;
   cfg.max_candidates = K;
-  models::Weighter wt;
+  models::WeighterConfig full = cfg;
+  full.bounded_search = false;
+  models::Weighter wt, all_d;  // the default (bounded) search; every distance
   wt.prepare(cb, cfg);
+  all_d.prepare(cb, full);
   int compared = 0;
   for (int trial = 0; trial < 30; ++trial) {
     const auto w = query_near(cb, (trial * 577) % n, 0.01 + 0.02 * (trial % 3), rng);
     std::vector<double> p(n_pcs), p_ref(n_pcs);
     const auto r = wt.process(w.data(), nullptr, 0, p.data());
+    all_d.process(w.data(), nullptr, 0, p_ref.data());
     ASSERT_EQ(r.n_candidates, K);
     std::vector<std::pair<float, int32_t>> all(n);
-    for (int i = 0; i < n; ++i) all[i] = {wt.distances()[i], i};
+    for (int i = 0; i < n; ++i) all[i] = {all_d.distances()[cb.search_pos[i]], i};
     std::sort(all.begin(), all.end());
     std::vector<int32_t> want(K), got(wt.candidates(), wt.candidates() + K);
     for (int i = 0; i < K; ++i) want[i] = all[i].second;
@@ -202,15 +213,19 @@ TEST(Weighter, NearestSelectionExactOnEdgeShapesAndTies) {
     models::WeighterConfig cfg;
     cfg.max_candidates = sh.k;
     cfg.prune_nats = 0;  // no pruning after the selection: every selected codeword is reported
-    models::Weighter wt;
+    models::WeighterConfig full = cfg;
+    full.bounded_search = false;
+    models::Weighter wt, all_d;  // the default (bounded) search; every distance
     wt.prepare(rep, cfg);
+    all_d.prepare(rep, full);
     for (int trial = 0; trial < 10; ++trial) {
       const auto w = query_near(rep, (trial * 397) % sh.n, 0.02, rng);
-      std::vector<double> p(n_pcs);
+      std::vector<double> p(n_pcs), p_full(n_pcs);
       const auto r = wt.process(w.data(), nullptr, 0, p.data());
+      all_d.process(w.data(), nullptr, 0, p_full.data());
       ASSERT_EQ(r.n_candidates, sh.k) << sh.n;
       std::vector<std::pair<float, int32_t>> all(sh.n);
-      for (int i = 0; i < sh.n; ++i) all[i] = {wt.distances()[i], i};
+      for (int i = 0; i < sh.n; ++i) all[i] = {all_d.distances()[rep.search_pos[i]], i};
       std::sort(all.begin(), all.end());
       std::vector<int32_t> want(sh.k), got(wt.candidates(), wt.candidates() + sh.k);
       for (int i = 0; i < sh.k; ++i) want[i] = all[i].second;
@@ -355,13 +370,126 @@ TEST(Weighter, EnergyTermMatchesReferenceInBothPaths) {
   for (int trial = 0; trial < 10; ++trial) {
     const auto w = query_near(cb, trial * 101, 0.02, rng);
     std::vector<double> pa(n_pcs), pb(n_pcs), pc(n_pcs);
-    a.process(w.data(), -2.0, nullptr, 0, pa.data());
-    b.process(w.data(), -2.0, nullptr, 0, pb.data());
-    c.process(w.data(), std::nan(""), nullptr, 0, pc.data());
-    EXPECT_EQ(pa, pb);
-    EXPECT_EQ(pc, pb);
+    const auto ra = a.process(w.data(), -2.0, nullptr, 0, pa.data());
+    std::vector<int32_t> ca(a.candidates(), a.candidates() + ra.n_candidates);
+    const auto rb = b.process(w.data(), -2.0, nullptr, 0, pb.data());
+    std::vector<int32_t> cbs(b.candidates(), b.candidates() + rb.n_candidates);
+    const auto rc = c.process(w.data(), std::nan(""), nullptr, 0, pc.data());
+    std::vector<int32_t> cc(c.candidates(), c.candidates() + rc.n_candidates);
+    // The same codewords (the two codebooks' search orders differ, and with them the order of the
+    // softmax's sums: equal within rounding).
+    for (auto* v : {&ca, &cbs, &cc}) std::sort(v->begin(), v->end());
+    EXPECT_EQ(ca, cbs);
+    EXPECT_EQ(cc, cbs);
+    EXPECT_EQ(ra.gamma, rb.gamma);
+    EXPECT_EQ(rc.gamma, rb.gamma);
+    for (int k = 0; k < n_pcs; ++k) {
+      EXPECT_NEAR(pa[k], pb[k], 1e-12);
+      EXPECT_NEAR(pc[k], pb[k], 1e-12);
+    }
   }
   EXPECT_FALSE(b.uses_energy());
   EXPECT_FALSE(a.uses_energy());
   EXPECT_TRUE(c.uses_energy());
+}
+
+namespace {
+// The bounded search against the full one, frame by frame over a sequence of queries (the bound
+// comes from the previous frame): the same candidates, gamma, distances and PCs, bit for bit.
+// Returns the share of blocks the bounded search computed in full.
+double expect_bounded_equals_full(const models::Codebook& cb, const models::WeighterConfig& cfg,
+                                  const std::vector<std::vector<double>>& queries, const std::vector<double>& energy,
+                                  const std::string& what) {
+  models::WeighterConfig full = cfg;
+  full.bounded_search = false;
+  models::Weighter bounded, all;
+  bounded.prepare(cb, cfg);
+  all.prepare(cb, full);
+  std::vector<double> pb(cb.n_pcs), pa(cb.n_pcs);
+  for (size_t t = 0; t < queries.size(); ++t) {
+    const double e = energy.empty() ? std::nan("") : energy[t];
+    const auto rb = bounded.process(queries[t].data(), e, nullptr, 0, pb.data());
+    const auto ra = all.process(queries[t].data(), e, nullptr, 0, pa.data());
+    std::vector<int32_t> cb_(bounded.candidates(), bounded.candidates() + rb.n_candidates);
+    std::vector<int32_t> ca(all.candidates(), all.candidates() + ra.n_candidates);
+    EXPECT_EQ(cb_, ca) << what << " frame " << t;  // the same codewords, in the same order
+    EXPECT_EQ(rb.gamma, ra.gamma) << what << " frame " << t;
+    EXPECT_EQ(rb.min_distance, ra.min_distance) << what << " frame " << t;
+    EXPECT_EQ(rb.lsf_error, ra.lsf_error) << what << " frame " << t;
+    EXPECT_EQ(pb, pa) << what << " frame " << t;
+    if (testing::Test::HasFailure()) return 1.0;
+  }
+  EXPECT_EQ(all.kept_blocks_, all.searched_blocks_);
+  return static_cast<double>(bounded.kept_blocks_) / static_cast<double>(bounded.searched_blocks_);
+}
+}  // namespace
+
+// Real data: the built-in model's codebook and real speech from each speaker, at K = 1, 20 (the
+// default) and 256, with and without the energy term. The bound must also do its job: most blocks
+// skipped at the default.
+TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> queries;
+  std::vector<double> energy;
+  for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
+    const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + utt + ".wav";
+    if (!io::file_exists(wav)) {
+      if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
+      GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
+    }
+    const auto f = dsp::analyze_signal(io::read_audio(wav, model.analysis.sample_rate_hz), model.analysis);
+    const double ref = models::loudest_db(f.lpc_energy_db);
+    for (int64_t t = 0; t < f.n_frames; ++t) {
+      queries.emplace_back(f.lsf(t), f.lsf(t) + f.order);
+      energy.push_back(models::energy_norm(f.lpc_energy_db[t], ref));
+    }
+  }
+  ASSERT_GT(queries.size(), 500u);
+  for (int k : {1, 20, 256}) {
+    models::WeighterConfig cfg;
+    cfg.max_candidates = k;
+    const double kept = expect_bounded_equals_full(model.codebook, cfg, queries, energy, "K " + std::to_string(k));
+    std::printf("K %d: %.1f %% of %lld blocks searched in full over %zu frames\n", k, 100.0 * kept,
+                static_cast<long long>(model.codebook.n_blocks()), queries.size());
+    if (k == 20) EXPECT_LT(kept, 0.5) << "the bound skipped too little";
+    cfg.energy_weight = 0.0;
+    expect_bounded_equals_full(model.codebook, cfg, queries, {}, "no energy, K " + std::to_string(k));
+  }
+}
+
+// Random codebooks on the shapes that reach the edges: not a whole number of blocks, exact ties
+// (repeated codewords), K one less than the codebook, K = 1, corrupt (NaN) codewords mixed in, and
+// queries that jump (a loose bound) as well as ones that walk.
+TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
+  std::mt19937 rng(31);
+  const int order = 20, n_pcs = 5;
+  struct Shape { int n, k, repeats; bool nan; };
+  for (const Shape sh : {Shape{1003, 20, 1, false}, Shape{4000, 256, 4, false}, Shape{777, 776, 1, false},
+                         Shape{2049, 1, 1, false}, Shape{3000, 20, 3, true}, Shape{640, 20, 640, false}}) {
+    const auto base = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
+    models::Codebook cb;
+    cb.lsf_order = order;
+    cb.n_pcs = n_pcs;
+    std::uniform_real_distribution<double> ue(-5.0, 0.0);
+    for (int i = 0; i < sh.n; ++i) {
+      const int src = i / sh.repeats;
+      const bool corrupt = sh.nan && i % 97 == 5;
+      for (int k = 0; k < order; ++k) cb.lsf_rad.push_back(corrupt ? NAN : base.lsf_rad[src * order + k]);
+      cb.pcs.insert(cb.pcs.end(), base.pcs.begin() + src * n_pcs, base.pcs.begin() + (src + 1) * n_pcs);
+      cb.segment_of.push_back(i / 5);
+      cb.energy.push_back(static_cast<float>(ue(rng)));
+    }
+    cb.build_search_layout();
+    std::vector<std::vector<double>> queries;
+    std::vector<double> energy;
+    for (int t = 0; t < 40; ++t) {
+      const int at = t % 10 == 9 ? (t * 7919) % sh.n : (t / 2) % sh.n;  // walking, with jumps
+      auto w = query_near(base, at / sh.repeats, 0.01, rng);
+      queries.push_back(w);
+      energy.push_back(ue(rng));
+    }
+    models::WeighterConfig cfg;
+    cfg.max_candidates = sh.k;
+    expect_bounded_equals_full(cb, cfg, queries, energy, "n " + std::to_string(sh.n) + " k " + std::to_string(sh.k));
+  }
 }
