@@ -36,47 +36,139 @@ inline double chebyshev(const double* c, int n_terms, double x) noexcept {
   return x * b1 - b2 + c[0];
 }
 
-// Roots in x of a Chebyshev series on the descending grid (every `stride`-th point); appends
-// omegas. Each bracket is refined by the Illinois variant of regula falsi (superlinear, keeps the
-// bracket) to |hi - lo| < 1e-14 or an exact zero, capped at kRefineSteps. Returns the count.
-int chebyshev_roots(const double* c, int n_terms, double* omega_out, int max_roots, int stride) noexcept {
+// Clenshaw at several points at once (independent chains in flight; each point's arithmetic is
+// chebyshev()'s).
+inline void chebyshev_many(const double* c, int n_terms, const double* x, double* f, int count) noexcept {
+  constexpr int kMax = kMaxLpcOrder + 2;
+  double b1[kMax] = {}, b2[kMax] = {};
+  for (int m = n_terms - 1; m >= 1; --m) {
+    for (int j = 0; j < count; ++j) {
+      const double b0 = 2.0 * x[j] * b1[j] - b2[j] + c[m];
+      b2[j] = b1[j];
+      b1[j] = b0;
+    }
+  }
+  for (int j = 0; j < count; ++j) f[j] = x[j] * b1[j] - b2[j] + c[0];
+}
+
+// A bracket [a, b] of one root, f(a) and f(b) of opposite signs (neither zero).
+struct Bracket {
+  double a, fa, b, fb;
+};
+
+// The Illinois variant of regula falsi (superlinear, keeps the bracket) on each bracket, to
+// |b - a| < 1e-14 or an exact zero, capped at kRefineSteps. All brackets step together (their
+// evaluations are independent), each exactly as it would alone. out: the roots in x.
+void refine_roots(const double* c, int n_terms, Bracket* br, int n, double* x_out) noexcept {
+  constexpr int kMax = kMaxLpcOrder + 2;
+  int side[kMax] = {}, live[kMax];
+  double xm[kMax], fm[kMax];
+  int n_live = 0;
+  for (int j = 0; j < n; ++j) live[n_live++] = j;
+  for (int it = 0; it < kRefineSteps && n_live > 0; ++it) {
+    int still = 0;
+    for (int t = 0; t < n_live; ++t) {
+      const int j = live[t];
+      if (std::fabs(br[j].b - br[j].a) > 1e-14) {
+        live[still++] = j;
+      } else {
+        x_out[j] = 0.5 * (br[j].a + br[j].b);
+      }
+    }
+    n_live = still;
+    for (int t = 0; t < n_live; ++t) {
+      const Bracket& q = br[live[t]];
+      xm[t] = (q.a * q.fb - q.b * q.fa) / (q.fb - q.fa);
+    }
+    chebyshev_many(c, n_terms, xm, fm, n_live);
+    still = 0;
+    for (int t = 0; t < n_live; ++t) {
+      const int j = live[t];
+      Bracket& q = br[j];
+      if (fm[t] == 0.0) {
+        x_out[j] = xm[t];
+        continue;
+      }
+      if ((fm[t] < 0.0) == (q.fb < 0.0)) {  // root in [a, m]
+        q.b = xm[t];
+        q.fb = fm[t];
+        if (side[j] == -1) q.fa *= 0.5;  // Illinois: halve the stale end
+        side[j] = -1;
+      } else {  // root in [m, b]
+        q.a = xm[t];
+        q.fa = fm[t];
+        if (side[j] == 1) q.fb *= 0.5;
+        side[j] = 1;
+      }
+      live[still++] = j;
+    }
+    n_live = still;
+  }
+  for (int t = 0; t < n_live; ++t) x_out[live[t]] = 0.5 * (br[live[t]].a + br[live[t]].b);
+}
+
+// Roots in x of a Chebyshev series on the descending grid (every `stride`-th point), each bracket
+// refined by refine_roots; writes them in descending x. Returns the count.
+int chebyshev_roots(const double* c, int n_terms, double* x_out, int max_roots, int stride) noexcept {
   const double* grid = cos_grid();
-  int n = 0;
+  constexpr int kMax = kMaxLpcOrder + 2;
+  Bracket br[kMax];
+  int slot[kMax], n = 0, n_br = 0;
+  double exact[kMax];
+  bool is_exact[kMax] = {};
   double x_prev = grid[0];
   double f_prev = chebyshev(c, n_terms, x_prev);
   for (int i = stride; i <= kLsfGridPoints && n < max_roots; i += stride) {
     const double x = grid[i];
     const double f = chebyshev(c, n_terms, x);
     if (f_prev == 0.0) {  // exact root on a grid point
-      omega_out[n++] = std::acos(x_prev);
+      is_exact[n] = true;
+      exact[n++] = x_prev;
     } else if ((f_prev < 0.0) != (f < 0.0) && f != 0.0) {
-      double a = x_prev, fa = f_prev, b = x, fb = f;  // f(a), f(b) of opposite signs
-      int side = 0;
-      for (int it = 0; it < kRefineSteps && std::fabs(b - a) > 1e-14; ++it) {
-        const double m = (a * fb - b * fa) / (fb - fa);
-        const double fm = chebyshev(c, n_terms, m);
-        if (fm == 0.0) {
-          a = b = m;
-          break;
-        }
-        if ((fm < 0.0) == (fb < 0.0)) {  // root in [a, m]
-          b = m;
-          fb = fm;
-          if (side == -1) fa *= 0.5;  // Illinois: halve the stale end
-          side = -1;
-        } else {  // root in [m, b]
-          a = m;
-          fa = fm;
-          if (side == 1) fb *= 0.5;
-          side = 1;
-        }
-      }
-      omega_out[n++] = std::acos(0.5 * (a + b));
+      slot[n_br] = n++;
+      br[n_br++] = {x_prev, f_prev, x, f};
     }
     x_prev = x;
     f_prev = f;
   }
+  double refined[kMax];
+  refine_roots(c, n_terms, br, n_br, refined);
+  for (int j = 0; j < n; ++j)
+    if (is_exact[j]) x_out[j] = exact[j];
+  for (int j = 0; j < n_br; ++j) x_out[slot[j]] = refined[j];
   return n;
+}
+
+// The m roots of a degree-m Chebyshev series near the previous frame's (prev: m roots, descending
+// x): interval j runs between the midpoints to prev[j]'s neighbours (the ends: +-1) and is split at
+// prev[j]. A degree-m series has at most m roots, so a sign change in each of the m intervals finds
+// every root, one per interval, each then refined as on the grid. Returns false (search the grid)
+// when an interval shows none.
+bool seeded_roots(const double* c, int m, const double* prev, double* x_out) noexcept {
+  constexpr int kMax = kMaxLpcOrder + 2;
+  double x[2 * kMax], f[2 * kMax];  // the interval ends x[2j] (j = 0..m) and the splits x[2j+1]
+  for (int j = 0; j <= m; ++j) {
+    x[2 * j] = j == 0 ? 1.0 : j == m ? -1.0 : 0.5 * (prev[j - 1] + prev[j]);
+    if (j < m) x[2 * j + 1] = prev[j];
+  }
+  chebyshev_many(c, m + 1, x, f, 2 * m + 1);
+  Bracket br[kMax];
+  int slot[kMax], n_br = 0;
+  for (int j = 0; j < m; ++j) {
+    const double f_hi = f[2 * j], f_mid = f[2 * j + 1], f_lo = f[2 * j + 2];
+    if (f_hi == 0.0 || f_lo == 0.0 || (f_hi < 0.0) == (f_lo < 0.0)) return false;
+    if (f_mid == 0.0) {
+      x_out[j] = x[2 * j + 1];
+      continue;
+    }
+    slot[n_br] = j;
+    br[n_br++] = (f_mid < 0.0) != (f_hi < 0.0) ? Bracket{x[2 * j], f_hi, x[2 * j + 1], f_mid}
+                                               : Bracket{x[2 * j + 1], f_mid, x[2 * j + 2], f_lo};
+  }
+  double refined[kMax];
+  refine_roots(c, m + 1, br, n_br, refined);
+  for (int j = 0; j < n_br; ++j) x_out[slot[j]] = refined[j];
+  return true;
 }
 
 void flat_lsf(int order, double* lsf_rad) noexcept {
@@ -122,7 +214,7 @@ double levinson_durbin(const double* r, int order, double* a) noexcept {
   return err;
 }
 
-bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept {
+bool lpc_to_lsf(const double* a, int order, double* lsf_rad, LsfSeed* seed) noexcept {
   if (order < 1 || order > kMaxLpcOrder) return false;
   // P(z) = A(z) + z^-(p+1) A(1/z), Q(z) = A(z) - z^-(p+1) A(1/z); coefficients k = 0..p+1.
   double p[kMaxLpcOrder + 2], q[kMaxLpcOrder + 2];
@@ -158,18 +250,32 @@ bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept {
   cq[0] = qq[mq];
   for (int m = 1; m <= mq; ++m) cq[m] = 2.0 * qq[mq - m];
 
-  double roots[kMaxLpcOrder + 2];
-  int n = chebyshev_roots(cp, mp + 1, roots, mp, kCoarseStride);
-  n += chebyshev_roots(cq, mq + 1, roots + n, mq, kCoarseStride);
-  if (n != order) {  // two roots in one coarse cell: the fine grid
-    n = chebyshev_roots(cp, mp + 1, roots, mp, 1);
-    n += chebyshev_roots(cq, mq + 1, roots + n, mq, 1);
+  // Roots in x = cos(omega): from the previous frame's when seeded (LSFs move little in 16 ms), else
+  // (or when that misses one) on the coarse grid, then the fine one when a coarse cell hides two.
+  double xp[kMaxLpcOrder / 2 + 2], xq[kMaxLpcOrder / 2 + 2];
+  bool found = seed && seed->valid && seed->n_p == mp && seed->n_q == mq && seeded_roots(cp, mp, seed->x_p, xp) &&
+               seeded_roots(cq, mq, seed->x_q, xq);
+  if (seed) ++(found ? seed->seeded : seed->searched);
+  if (!found) {
+    found = chebyshev_roots(cp, mp + 1, xp, mp, kCoarseStride) == mp && chebyshev_roots(cq, mq + 1, xq, mq, kCoarseStride) == mq;
+    if (!found)
+      found = chebyshev_roots(cp, mp + 1, xp, mp, 1) == mp && chebyshev_roots(cq, mq + 1, xq, mq, 1) == mq;
   }
-  if (n != order) {
+  if (seed) seed->valid = found;
+  if (!found) {
     flat_lsf(order, lsf_rad);
     return false;
   }
-  std::sort(roots, roots + n);
+  double roots[kMaxLpcOrder + 2];
+  for (int k = 0; k < mp; ++k) roots[k] = std::acos(xp[k]);
+  for (int k = 0; k < mq; ++k) roots[mp + k] = std::acos(xq[k]);
+  if (seed) {
+    seed->n_p = mp;
+    seed->n_q = mq;
+    std::copy(xp, xp + mp, seed->x_p);
+    std::copy(xq, xq + mq, seed->x_q);
+  }
+  std::sort(roots, roots + order);
   for (int k = 0; k < order; ++k) lsf_rad[k] = roots[k];
   return true;
 }
@@ -219,6 +325,9 @@ void LsfAnalyzer::prepare(const AnalysisConfig& config) {
     lag_window_[k] = std::exp(-0.5 * x * x);  // Gaussian lag window
   }
   lag_window_[0] = 1.0 + std::pow(10.0, config.white_noise_db / 10.0);  // white-noise correction
+  window_power_ = 0.0;
+  for (int i = 0; i < n; ++i) window_power_ += window_[i] * window_[i];
+  seed_ = LsfSeed{};
   frame_.resize(n);
   r_.resize(config.lpc_order + 1);
   a_.resize(config.lpc_order + 1);
@@ -232,31 +341,42 @@ bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_
     const double v = samples[i];
     return std::isfinite(v) ? v : 0.0;
   };
-  double energy = 0.0, window_power = 0.0;
+  double energy = 0.0;
   double prev = sample(0);
   for (int i = 0; i < n; ++i) {
     const double x = sample(i + 1);
     const double w = window_[i];
     energy += (w * x) * (w * x);
-    window_power += w * w;
     frame_[i] = w * (x - pre * prev);  // pre-emphasis, then Hamming
     prev = x;
   }
-  *energy_db = 10.0 * std::log10(energy / window_power + 1e-12);  // >= -120 dB, finite
-  if (lpc_energy_db) {
-    double e = 0.0;
-    for (int i = 0; i < n; ++i) e += frame_[i] * frame_[i];
-    *lpc_energy_db = 10.0 * std::log10(e / n + 1e-10);  // >= -100 dB, finite
-  }
-  for (int k = 0; k <= order; ++k) {
-    double acc = 0.0;
-    for (int i = k; i < n; ++i) acc += frame_[i] * frame_[i - k];
-    r_[k] = acc * lag_window_[k];
+  *energy_db = 10.0 * std::log10(energy / window_power_ + 1e-12);  // >= -120 dB, finite
+  // Autocorrelation, kLags lags per pass over the frame (independent sums in flight); each lag's
+  // sum still runs over i ascending, as one lag at a time would.
+  constexpr int kLags = 8;
+  for (int k0 = 0; k0 <= order; k0 += kLags) {
+    const int n_lags = std::min(kLags, order + 1 - k0);
+    double acc[kLags] = {};
+    const int i_all = std::min(k0 + n_lags - 1, n);  // from here on every lag of the pass has a term
+    for (int j = 0; j < n_lags; ++j)
+      for (int i = k0 + j; i < i_all; ++i) acc[j] += frame_[i] * frame_[i - k0 - j];
+    if (n_lags == kLags) {
+      for (int i = i_all; i < n; ++i) {
+        const double fi = frame_[i];
+        const double* back = &frame_[i - k0];
+        for (int j = 0; j < kLags; ++j) acc[j] += fi * back[-j];
+      }
+    } else {
+      for (int i = i_all; i < n; ++i)
+        for (int j = 0; j < n_lags; ++j) acc[j] += frame_[i] * frame_[i - k0 - j];
+    }
+    for (int j = 0; j < n_lags; ++j) r_[k0 + j] = acc[j] * lag_window_[k0 + j];
+    if (k0 == 0 && lpc_energy_db) *lpc_energy_db = 10.0 * std::log10(acc[0] / n + 1e-10);  // >= -100 dB, finite
   }
   bool ok = false;
   if (r_[0] > 1e-14 * n) {  // below this the frame is digital silence: LPC is undefined
     levinson_durbin(r_.data(), order, a_.data());
-    ok = lpc_to_lsf(a_.data(), order, lsf_rad);
+    ok = lpc_to_lsf(a_.data(), order, lsf_rad, &seed_);
   } else {
     flat_lsf(order, lsf_rad);
   }

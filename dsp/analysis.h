@@ -40,11 +40,22 @@ struct AnalysisConfig {
 // coefficient with |k| >= 1 stops the recursion and keeps the stable lower-order filter.
 double levinson_durbin(const double* r, int order, double* a) noexcept;
 
+// A stream's previous roots of the P and Q series (x = cos omega, descending), which seed the next
+// frame's root search, and how many frames each search found.
+struct LsfSeed {
+  bool valid = false;
+  int n_p = 0, n_q = 0;
+  double x_p[kMaxLpcOrder / 2 + 2] = {}, x_q[kMaxLpcOrder / 2 + 2] = {};
+  int64_t seeded = 0, searched = 0;  // frames whose roots the seeds bracketed; frames searched on the grid
+};
+
 // LPC -> LSF (Kabal & Ramachandran 1986: Chebyshev series of P and Q; coarse grid search, the fine
-// grid when a cell hides two roots, Illinois refinement of each bracket).
+// grid when a cell hides two roots, Illinois refinement of each bracket). With a seed: first one
+// bracket per previous root (all roots are then provably found, and the same to 1e-14 as on the
+// grid), the grid when a bracket misses; the seed is updated.
 // in: a[0..order] with a[0] = 1; out: lsf[0..order-1] in radians, ascending in (0, pi).
 // Returns false (and writes the flat-spectrum LSFs k*pi/(order+1)) when not all roots were found.
-bool lpc_to_lsf(const double* a, int order, double* lsf_rad) noexcept;
+bool lpc_to_lsf(const double* a, int order, double* lsf_rad, LsfSeed* seed = nullptr) noexcept;
 
 // Eq. 5 weights h_k = 1 / min(|w_k - w_{k-1}|, |w_k - w_{k+1}|), w_0 = 0, w_{P+1} = pi.
 // in: lsf[0..order-1] (ascending); out: h[0..order-1].
@@ -58,6 +69,7 @@ class LsfAnalyzer {
  public:
   void prepare(const AnalysisConfig& config);
   const AnalysisConfig& config() const { return config_; }
+  const LsfSeed& seed() const { return seed_; }  // how many frames the seeded root search found
   // Real-time safe. in: window_samples()+1 samples starting one sample before the window (the extra
   // sample feeds pre-emphasis); out: lsf[0..order-1] (rad), energy (dB re full scale, Hamming window)
   // and, if non-null, the energy of the LPC frame itself (pre-emphasised and windowed):
@@ -71,6 +83,8 @@ class LsfAnalyzer {
   std::vector<double> lag_window_;  // [0..order]
   std::vector<double> frame_;       // pre-emphasised, windowed
   std::vector<double> r_, a_;
+  double window_power_ = 0.0;  // sum of the window's squares
+  LsfSeed seed_;               // the previous frame's roots
 };
 
 // Offline: one LSF vector per output frame of a 16 kHz signal (zero padding outside it).

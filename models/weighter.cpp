@@ -22,6 +22,8 @@ constexpr int kB = Codebook::kBlock;
 #endif
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;
+constexpr int kHeadDims = 8;             // bounded search: terms before a group of blocks may stop
+constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
 constexpr int kMaxBoxDims = (dsp::kMaxLpcOrder + 1 + Codebook::kBlock - 1) / Codebook::kBlock * Codebook::kBlock;  // selection scratch: keys of the histogram bin holding the k-th
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
@@ -138,7 +140,8 @@ int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, const f
 // Returns their smallest distance. Real-time safe; cloned like the above.
 SF_SIMD_CLONES
 float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
-                       const float* h, float* d, float* block_min) noexcept {
+                       const float* h, float* d, float* block_min, int head = 0, float bound = FLT_MAX) noexcept {
+  const v8f bv = v8f{} + bound;
   const v8i abs_mask = v8i{} + 0x7fffffff;
   v8f lane_min = v8f{} + FLT_MAX;
   auto term = [&](const float* p, int k) {
@@ -162,7 +165,23 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
     const float* p2 = blocked + b2 * order * kB;
     const float* p3 = blocked + b3 * order * kB;
     v8f a0{}, a1{}, a2{}, a3{};
-    for (int k = 0; k < order; ++k) {
+    int k = 0;
+    for (; k < head; ++k) {
+      a0 += term(p0, k);
+      a1 += term(p1, k);
+      a2 += term(p2, k);
+      a3 += term(p3, k);
+    }
+    // Partial sums only grow: four blocks all past the bound already are done (their minima +inf).
+    const v8f lo4 = (a0 < a1 ? a0 : a1) < (a2 < a3 ? a2 : a3) ? (a0 < a1 ? a0 : a1) : (a2 < a3 ? a2 : a3);
+    const v8i within = lo4 <= bv;
+    int32_t any = 0;
+    for (int j = 0; j < kB; ++j) any |= within[j];
+    if (!any) {
+      block_min[b0] = block_min[b1] = block_min[b2] = block_min[b3] = std::numeric_limits<float>::infinity();
+      continue;
+    }
+    for (; k < order; ++k) {
       a0 += term(p0, k);
       a1 += term(p1, k);
       a2 += term(p2, k);
@@ -347,8 +366,9 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   sel_.assign(n_padded / kB + 1, 0);
   const size_t k_max = static_cast<size_t>(std::max(config.max_candidates, 0));
   prev_.assign(k_max, 0);
-  prev_sorted_.assign(k_max, 0);
-  bound_d_.assign(2 * k_max, 0.0f);
+  bound_d_.assign(2 * k_max * kB, 0.0f);
+  probe_.assign(2 * k_max, 0);
+  probe_mark_.assign(n_padded / kB / 8 + 1, 0);
   n_prev_ = 0;
   keep_.assign(n_padded / kB + kB, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
@@ -391,6 +411,33 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
   const int64_t n_blocks = list ? n_list : (n + kB - 1) / kB;
   auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
   float threshold = std::numeric_limits<float>::infinity();
+  if (list) {
+    // The bounded search: its bound is within a few per cent of the k-th distance, so the codewords
+    // within it are few; collect them and take the k smallest directly.
+    size_t n_keys = 0;
+    for (int64_t s = 0; s < n_list; ++s) {
+      const int64_t i0 = static_cast<int64_t>(list[s]) * kB;
+      if (!(block_min_[list[s]] <= cap)) continue;
+      for (int64_t i = i0; i < i0 + kB; ++i) {
+        uint32_t bits;
+        std::memcpy(&bits, &distance_[i], 4);
+        keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
+        n_keys += static_cast<size_t>((distance_[i] <= cap) & (i < n));
+      }
+    }
+    collected_ += static_cast<int64_t>(n_keys);
+    k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));
+    if (static_cast<int64_t>(n_keys) > k && k > 0) std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + n_keys);
+    std::sort(keys_.begin(), keys_.begin() + k);
+    for (int64_t c = 0; c < k; ++c) {
+      const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
+      float dist;
+      std::memcpy(&dist, &bits, 4);
+      cand_[c] = static_cast<int32_t>(keys_[c] & 0xffffffffu);
+      cand_d_[c] = static_cast<double>(dist) - d_min;
+    }
+    return k;
+  }
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
     // guarantee holds). Non-negative floats order as their bit patterns; bins are the top 16 bits
@@ -495,32 +542,61 @@ bool Weighter::uses_energy() const {
 }
 
 // An upper bound on the max_candidates-th smallest Eq. 5 distance (FLT_MAX: none yet): the k-th
-// smallest distance of any k distinct codewords bounds it. They are the previous frame's nearest and
-// each one's successor (the next codeword of its segment: speech moves on), computed here in another
-// order of float operations and so inflated by 1e-4 relative (the two sums differ by at most
-// D * 2^-24 relative). Only after a frame that selected max_candidates.
+// smallest distance of any k distinct codewords bounds it. They are the codewords of every block that
+// holds one of the previous frame's nearest or its successor (the next codeword of its segment:
+// speech moves on); k-d neighbours are alike, so those blocks hold more near ones. Computed by the
+// search's own kernel (so the bound is one of its distances), and left marked and listed in probe_
+// for the search to reuse. Only after a frame that selected max_candidates.
 float Weighter::nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept {
   const int64_t k = config_.max_candidates, n = cb.n_codewords();
+  n_probe_ = 0;
   if (n_prev_ < k) return FLT_MAX;
-  auto distance = [&](int32_t i) {
-    const int64_t pos = cb.search_pos[i];
-    const float* p = cb.lsf_blocked.data() + (pos / kB) * D * kB + pos % kB;
-    float acc = 0.0f;
-    for (int j = 0; j < D; ++j) acc += hf[j] * std::fabs(wf[j] - p[j * kB]);
-    return acc;
+  auto add = [&](int32_t codeword) {
+    const int32_t b = cb.search_pos[codeword] / kB;
+    uint8_t& byte = probe_mark_[static_cast<size_t>(b) >> 3];
+    const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
+    if (byte & bit) return;
+    byte |= bit;
+    probe_[n_probe_++] = b;
   };
-  // Distinct codewords: the previous set, then successors not in it (the sorted set answers that).
-  std::copy(prev_.begin(), prev_.begin() + n_prev_, prev_sorted_.begin());
-  std::sort(prev_sorted_.begin(), prev_sorted_.begin() + n_prev_);
-  int64_t m = 0;
-  for (int64_t c = 0; c < n_prev_; ++c) bound_d_[m++] = distance(prev_sorted_[c]);
   for (int64_t c = 0; c < n_prev_; ++c) {
-    const int32_t next = prev_sorted_[c] + 1;
-    if (next < n && !(c + 1 < n_prev_ && prev_sorted_[c + 1] == next)) bound_d_[m++] = distance(next);
+    add(prev_[c]);
+    if (prev_[c] + 1 < n) add(prev_[c] + 1);
   }
-  std::nth_element(bound_d_.begin(), bound_d_.begin() + (k - 1), bound_d_.begin() + m);
-  const float t = bound_d_[k - 1];
-  return t < FLT_MAX / 2 ? t * (1.0f + 1e-4f) : FLT_MAX;  // not finite (no bound) for NaN too
+  probe_min_ = listed_distances(cb.lsf_blocked.data(), probe_.data(), n_probe_, D, wf, hf, distance_.data(), block_min_.data());
+  int64_t m = 0;
+  for (int64_t s = 0; s < n_probe_; ++s) {
+    const int64_t b = probe_[s];
+    for (int64_t pos = b * kB; pos < std::min(n, (b + 1) * kB); ++pos)
+      if (distance_[pos] < FLT_MAX) bound_d_[m++] = distance_[pos];  // not NaN
+  }
+  float bound = FLT_MAX;
+  if (m >= k && m <= 8 * k) {
+    std::nth_element(bound_d_.begin(), bound_d_.begin() + (k - 1), bound_d_.begin() + m);
+    bound = bound_d_[k - 1];
+  } else if (m > 8 * k) {
+    // Many: not the k-th itself but the largest value in the histogram bins (256 over [min, max])
+    // that hold the k smallest. At least k values are <= it, so it is a bound, and a value of the set.
+    float lo = FLT_MAX, hi = 0.0f;
+    for (int64_t j = 0; j < m; ++j) {
+      lo = std::min(lo, bound_d_[j]);
+      hi = std::max(hi, bound_d_[j]);
+    }
+    const float scale = hi > lo ? 255.0f / (hi - lo) : 0.0f;
+    uint32_t hist[256] = {};
+    for (int64_t j = 0; j < m; ++j) ++hist[std::min(255, static_cast<int>((bound_d_[j] - lo) * scale))];
+    int bin = 0;
+    for (int64_t seen = 0; bin < 255 && (seen += hist[bin]) < k; ++bin) {
+    }
+    bound = lo;
+    for (int64_t j = 0; j < m; ++j)
+      if (std::min(255, static_cast<int>((bound_d_[j] - lo) * scale)) <= bin) bound = std::max(bound, bound_d_[j]);
+  }
+  if (bound >= FLT_MAX) {  // no bound: nothing listed for reuse
+    for (int64_t s = 0; s < n_probe_; ++s) probe_mark_[static_cast<size_t>(probe_[s]) >> 3] = 0;
+    n_probe_ = 0;
+  }
+  return bound;
 }
 
 WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
@@ -557,7 +633,10 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   int64_t n_kept = 0;
   if (!subset) {
     const int64_t n_blocks = cb.n_blocks();
-    const float bound = select && config_.bounded_search ? nearest_bound(cb, D, wf, hf) : FLT_MAX;
+    // Bounded only for small K: at K = 256 its bound and selection cost more than they save
+    // (bench_kernels BM_Weighter*).
+    const bool bounded = select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates;
+    const float bound = bounded ? nearest_bound(cb, D, wf, hf) : FLT_MAX;
     if (bound < FLT_MAX) {
       // The bounded search: Eq. 5 in full only in blocks whose box could hold a codeword within the
       // bound (and so one of the max_candidates nearest); the rest are never read.
@@ -565,8 +644,22 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       std::copy(wf, wf + D, wp);
       std::copy(hf, hf + D, hp);
       n_kept = boxed_blocks(cb, wf, hf, wp, hp, bound * (1.0f + 2e-4f), keep_.data());
+      // The bound's probe blocks are done already: search the others, then list the probe with them.
+      int64_t n_rest = 0;
+      for (int64_t s = 0; s < n_kept; ++s) {
+        const int32_t b = keep_[s];
+        keep_[n_rest] = b;
+        n_rest += !(probe_mark_[static_cast<size_t>(b) >> 3] & (1u << (b & 7)));
+      }
+      d_min = listed_distances(cb.lsf_blocked.data(), keep_.data(), n_rest, D, wf, hf, distance_.data(), block_min_.data(),
+                               std::min(D, kHeadDims), bound);
+      d_min = std::min(d_min, probe_min_);
+      for (int64_t s = 0; s < n_probe_; ++s) {
+        keep_[n_rest++] = probe_[s];
+        probe_mark_[static_cast<size_t>(probe_[s]) >> 3] = 0;
+      }
+      n_kept = n_rest;
       kept = keep_.data();
-      d_min = listed_distances(cb.lsf_blocked.data(), kept, n_kept, D, wf, hf, distance_.data(), block_min_.data());
       cap = bound;
     } else {
       n_kept = n_blocks;

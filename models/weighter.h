@@ -37,7 +37,7 @@ struct WeighterConfig {
   // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
   // output (causal: no look-ahead). Makes process() depend on the previous call.
   double continuity_weight = 0.0;
-  // Exact speed-up of the text-free search when max_candidates selects: Eq. 5 in full only in the
+  // Exact speed-up of the text-free search when max_candidates (up to 64) selects: Eq. 5 in full only in the
   // blocks of the k-d ordered codebook whose bounding box could hold a codeword within a bound on
   // the max_candidates-th nearest (from the previous frame's nearest). Same candidates, same output;
   // false: every distance in full (distances() then holds them all).
@@ -101,9 +101,13 @@ class Weighter {
   int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
   int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them searched in full
  private:
-  std::vector<int32_t> prev_, prev_sorted_;  // the previous frame's nearest (the bounded search)
+  std::vector<int32_t> prev_;                // the previous frame's nearest (the bounded search)
   int64_t n_prev_ = 0;
-  std::vector<float> bound_d_;               // their distances and their successors'
+  std::vector<int32_t> probe_;               // the blocks that bound is computed from
+  int64_t n_probe_ = 0;
+  float probe_min_ = 0.0f;                   // their smallest distance
+  std::vector<uint8_t> probe_mark_;          // a bit per block: listed (cleared after each frame)
+  std::vector<float> bound_d_;               // their distances
   std::vector<int32_t> keep_;                // blocks searched in full
   std::vector<double> h_, w_hat_;
   std::vector<double> prev_pcs_;  // continuity: the previous output

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
+#include <string>
 #include <vector>
 
 extern "C" {
@@ -192,4 +194,43 @@ TEST(Analyzer, FrameClockIsRoundedSixtiethOfASecond) {
   EXPECT_EQ(cfg.n_frames(16000), 60);    // centres 0 .. 15733
   EXPECT_EQ(cfg.n_frames(1), 1);
   EXPECT_EQ(cfg.window_samples(), 480);  // 30 ms
+}
+
+// The seeded root search (one bracket per previous frame's root) against the grid search of a fresh
+// analyzer, frame by frame over real speech of each speaker: the same LSFs to 1e-12 rad, the same
+// energies bit for bit, and the seeds carry most frames.
+TEST(Analyzer, SeededRootSearchEqualsGridSearchOnRealSpeech) {
+  dsp::AnalysisConfig cfg;
+  const int n = cfg.window_samples(), order = cfg.lpc_order;
+  dsp::LsfAnalyzer seeded;
+  seeded.prepare(cfg);
+  int64_t frames = 0;
+  for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
+    const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + utt + ".wav";
+    if (!io::file_exists(wav)) {
+      if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
+      GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
+    }
+    const auto x = io::read_audio(wav, 16000);
+    for (int64_t f = 1; f < cfg.n_frames(static_cast<int64_t>(x.size())) - 2; ++f) {
+      const int64_t s0 = cfg.window_start(f) - 1;
+      if (s0 < 0 || s0 + n + 1 > static_cast<int64_t>(x.size())) continue;
+      std::vector<double> a(order), b(order);
+      double ea, eb, la, lb;
+      const bool ok_a = seeded.analyze(&x[s0], a.data(), &ea, &la);
+      dsp::LsfAnalyzer fresh;  // no seed: the grid
+      fresh.prepare(cfg);
+      const bool ok_b = fresh.analyze(&x[s0], b.data(), &eb, &lb);
+      ASSERT_EQ(ok_a, ok_b) << utt << " frame " << f;
+      for (int k = 0; k < order; ++k) ASSERT_NEAR(a[k], b[k], 1e-12) << utt << " frame " << f << " k " << k;
+      ASSERT_EQ(ea, eb);
+      ASSERT_EQ(la, lb);
+      ++frames;
+    }
+  }
+  const auto& s = seeded.seed();
+  std::printf("%lld frames: %lld by the seeded search, %lld on the grid\n", static_cast<long long>(frames),
+              static_cast<long long>(s.seeded), static_cast<long long>(s.searched));
+  EXPECT_GT(frames, 500);
+  EXPECT_GT(s.seeded, 0.8 * static_cast<double>(s.seeded + s.searched));  // 88 % when written
 }

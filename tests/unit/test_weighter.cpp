@@ -425,7 +425,7 @@ double expect_bounded_equals_full(const models::Codebook& cb, const models::Weig
 }  // namespace
 
 // Real data: the built-in model's codebook and real speech from each speaker, at K = 1, 20 (the
-// default) and 256, with and without the energy term. The bound must also do its job: most blocks
+// default) and 64 (the largest it runs at), with and without the energy term. The bound must also do its job: most blocks
 // skipped at the default.
 TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
   const auto& model = models::builtin_model();
@@ -445,7 +445,7 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
     }
   }
   ASSERT_GT(queries.size(), 500u);
-  for (int k : {1, 20, 256}) {
+  for (int k : {1, 20, 64}) {
     models::WeighterConfig cfg;
     cfg.max_candidates = k;
     const double kept = expect_bounded_equals_full(model.codebook, cfg, queries, energy, "K " + std::to_string(k));
@@ -464,7 +464,7 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
   std::mt19937 rng(31);
   const int order = 20, n_pcs = 5;
   struct Shape { int n, k, repeats; bool nan; };
-  for (const Shape sh : {Shape{1003, 20, 1, false}, Shape{4000, 256, 4, false}, Shape{777, 776, 1, false},
+  for (const Shape sh : {Shape{1003, 20, 1, false}, Shape{4000, 64, 4, false}, Shape{65, 64, 1, false},
                          Shape{2049, 1, 1, false}, Shape{3000, 20, 3, true}, Shape{640, 20, 640, false}}) {
     const auto base = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
     models::Codebook cb;
