@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -39,8 +40,9 @@ inline double chebyshev(const double* c, int n_terms, double x) noexcept {
 // Clenshaw at several points at once (independent chains in flight; each point's arithmetic is
 // chebyshev()'s).
 inline void chebyshev_many(const double* c, int n_terms, const double* x, double* f, int count) noexcept {
-  constexpr int kMax = kMaxLpcOrder + 2;
-  double b1[kMax] = {}, b2[kMax] = {};
+  constexpr int kMax = 2 * (kMaxLpcOrder + 2);
+  double b1[kMax], b2[kMax];
+  for (int j = 0; j < count; ++j) b1[j] = b2[j] = 0.0;
   for (int m = n_terms - 1; m >= 1; --m) {
     for (int j = 0; j < count; ++j) {
       const double b0 = 2.0 * x[j] * b1[j] - b2[j] + c[m];
@@ -61,10 +63,13 @@ struct Bracket {
 // evaluations are independent), each exactly as it would alone. out: the roots in x.
 void refine_roots(const double* c, int n_terms, Bracket* br, int n, double* x_out) noexcept {
   constexpr int kMax = kMaxLpcOrder + 2;
-  int side[kMax] = {}, live[kMax];
+  int side[kMax], live[kMax];
   double xm[kMax], fm[kMax];
   int n_live = 0;
-  for (int j = 0; j < n; ++j) live[n_live++] = j;
+  for (int j = 0; j < n; ++j) {
+    side[j] = 0;
+    live[n_live++] = j;
+  }
   for (int it = 0; it < kRefineSteps && n_live > 0; ++it) {
     int still = 0;
     for (int t = 0; t < n_live; ++t) {
@@ -252,15 +257,18 @@ bool lpc_to_lsf(const double* a, int order, double* lsf_rad, LsfSeed* seed) noex
 
   // Roots in x = cos(omega): from the previous frame's when seeded (LSFs move little in 16 ms), else
   // (or when that misses one) on the coarse grid, then the fine one when a coarse cell hides two.
+  // P and Q each on its own: a seed that misses sends only its own series to the grid.
   double xp[kMaxLpcOrder / 2 + 2], xq[kMaxLpcOrder / 2 + 2];
-  bool found = seed && seed->valid && seed->n_p == mp && seed->n_q == mq && seeded_roots(cp, mp, seed->x_p, xp) &&
-               seeded_roots(cq, mq, seed->x_q, xq);
-  if (seed) ++(found ? seed->seeded : seed->searched);
-  if (!found) {
-    found = chebyshev_roots(cp, mp + 1, xp, mp, kCoarseStride) == mp && chebyshev_roots(cq, mq + 1, xq, mq, kCoarseStride) == mq;
-    if (!found)
-      found = chebyshev_roots(cp, mp + 1, xp, mp, 1) == mp && chebyshev_roots(cq, mq + 1, xq, mq, 1) == mq;
-  }
+  const bool seeds = seed && seed->valid && seed->n_p == mp && seed->n_q == mq;
+  auto roots_of = [&](const double* c, int m, const double* prev, double* x) {
+    if (seeds && seeded_roots(c, m, prev, x)) return 1;
+    if (chebyshev_roots(c, m + 1, x, m, kCoarseStride) == m) return 0;
+    return chebyshev_roots(c, m + 1, x, m, 1) == m ? 0 : -1;
+  };
+  const int by_p = roots_of(cp, mp, seed ? seed->x_p : nullptr, xp);
+  const int by_q = by_p < 0 ? -1 : roots_of(cq, mq, seed ? seed->x_q : nullptr, xq);
+  const bool found = by_p >= 0 && by_q >= 0;
+  if (seed) ++(by_p == 1 && by_q == 1 ? seed->seeded : seed->searched);
   if (seed) seed->valid = found;
   if (!found) {
     flat_lsf(order, lsf_rad);
@@ -357,18 +365,31 @@ bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_
   for (int k0 = 0; k0 <= order; k0 += kLags) {
     const int n_lags = std::min(kLags, order + 1 - k0);
     double acc[kLags] = {};
-    const int i_all = std::min(k0 + n_lags - 1, n);  // from here on every lag of the pass has a term
-    for (int j = 0; j < n_lags; ++j)
+    // All kLags lags are summed (those past the order, in the last pass, are dropped).
+    const int i_all = std::min(k0 + kLags - 1, n);  // from here on every lag of the pass has a term
+    for (int j = 0; j < kLags; ++j)
       for (int i = k0 + j; i < i_all; ++i) acc[j] += frame_[i] * frame_[i - k0 - j];
-    if (n_lags == kLags) {
+    {
+      // Lag pairs in SSE2 registers, in memory order: pair q holds lags (k0 + 2q + 1, k0 + 2q), whose
+      // terms frame[i - k0 - 2q - 1], frame[i - k0 - 2q] are adjacent. Per lane: a multiply and an add,
+      // as in the scalar loop.
+      typedef double v2d __attribute__((vector_size(16)));
+      v2d p0 = {acc[1], acc[0]}, p1 = {acc[3], acc[2]}, p2 = {acc[5], acc[4]}, p3 = {acc[7], acc[6]};
+      const double* f = frame_.data();
       for (int i = i_all; i < n; ++i) {
-        const double fi = frame_[i];
-        const double* back = &frame_[i - k0];
-        for (int j = 0; j < kLags; ++j) acc[j] += fi * back[-j];
+        const v2d fi = {f[i], f[i]};
+        v2d b0, b1, b2, b3;
+        std::memcpy(&b0, f + i - k0 - 1, sizeof b0);
+        std::memcpy(&b1, f + i - k0 - 3, sizeof b1);
+        std::memcpy(&b2, f + i - k0 - 5, sizeof b2);
+        std::memcpy(&b3, f + i - k0 - 7, sizeof b3);
+        p0 += fi * b0;
+        p1 += fi * b1;
+        p2 += fi * b2;
+        p3 += fi * b3;
       }
-    } else {
-      for (int i = i_all; i < n; ++i)
-        for (int j = 0; j < n_lags; ++j) acc[j] += frame_[i] * frame_[i - k0 - j];
+      acc[0] = p0[1], acc[1] = p0[0], acc[2] = p1[1], acc[3] = p1[0];
+      acc[4] = p2[1], acc[5] = p2[0], acc[6] = p3[1], acc[7] = p3[0];
     }
     for (int j = 0; j < n_lags; ++j) r_[k0 + j] = acc[j] * lag_window_[k0 + j];
     if (k0 == 0 && lpc_energy_db) *lpc_energy_db = 10.0 * std::log10(acc[0] / n + 1e-10);  // >= -100 dB, finite

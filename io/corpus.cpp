@@ -39,12 +39,63 @@ std::vector<std::string> common_columns(const std::vector<ManifestRow>& rows, co
   return common;
 }
 
+namespace {
+// A file already at the analysis rate, analysed as it decodes: no whole-file buffer. Frame by frame
+// the same as dsp::analyze_signal of read_audio's samples (the same windows, zero padding outside).
+dsp::Features analyze_stream(MonoReader& reader, const dsp::AnalysisConfig& config) {
+  dsp::LsfAnalyzer analyzer;
+  analyzer.prepare(config);
+  dsp::Features f;
+  f.order = config.lpc_order;
+  const int n_win = config.window_samples();
+  const int64_t expect = config.n_frames(std::clamp<int64_t>(reader.info().source_frames, 0, int64_t{1} << 26));
+  f.lsf_rad.reserve(static_cast<size_t>(expect * f.order));
+  f.energy_db.reserve(static_cast<size_t>(expect));
+  f.lpc_energy_db.reserve(static_cast<size_t>(expect));
+  std::vector<float> pending, chunk, buf(static_cast<size_t>(n_win + 1));
+  int64_t base = 0, total = 0, t = 0;  // pending[j] is sample base + j; total samples decoded
+  auto analyze_frame = [&](int64_t frame) {
+    const int64_t start = config.window_start(frame) - 1;  // one extra sample for pre-emphasis
+    for (int i = 0; i <= n_win; ++i) {
+      const int64_t s = start + i;
+      buf[i] = (s >= 0 && s < total) ? pending[static_cast<size_t>(s - base)] : 0.0f;
+    }
+    double lsf[dsp::kMaxLpcOrder], e, le;
+    if (!analyzer.analyze(buf.data(), lsf, &e, &le)) ++f.n_fallback;
+    f.lsf_rad.insert(f.lsf_rad.end(), lsf, lsf + f.order);
+    f.energy_db.push_back(e);
+    f.lpc_energy_db.push_back(le);
+  };
+  while (reader.read(chunk)) {
+    pending.insert(pending.end(), chunk.begin(), chunk.end());
+    total += static_cast<int64_t>(chunk.size());
+    // Every frame whose window lies within the samples so far (its centre then does too).
+    while (config.window_start(t) + n_win <= total) analyze_frame(t++);
+    const int64_t keep_from = std::max<int64_t>(config.window_start(t) - 1, base);
+    if (keep_from - base > 4 * MonoReader::kChunkFrames) {
+      pending.erase(pending.begin(), pending.begin() + (keep_from - base));
+      base = keep_from;
+    }
+  }
+  for (const int64_t n = config.n_frames(total); t < n; ++t) analyze_frame(t);
+  f.n_frames = t;
+  return f;
+}
+}  // namespace
+
 dsp::Features analyze_audio_file(const std::string& path, const dsp::AnalysisConfig& analysis, const Note& note) {
   AudioInfo info;
-  const auto samples = read_audio(path, analysis.sample_rate_hz, &info);
+  dsp::Features f;
+  {
+    MonoReader reader(path);
+    if (reader.info().source_rate_hz == analysis.sample_rate_hz) {
+      f = analyze_stream(reader, analysis);
+      info = reader.info();
+    }
+  }
+  if (info.source_rate_hz == 0) f = dsp::analyze_signal(read_audio(path, analysis.sample_rate_hz, &info), analysis);
   if (note && info.n_nonfinite) note("warning: " + path + ": " + std::to_string(info.n_nonfinite) + " NaN/Inf samples replaced by 0");
   if (note && info.n_clipped > 100) note("warning: " + path + ": " + std::to_string(info.n_clipped) + " clipped samples");
-  auto f = dsp::analyze_signal(samples, analysis);
   if (f.n_frames == 0) throw std::runtime_error(path + ": audio is shorter than one frame");
   return f;
 }

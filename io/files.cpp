@@ -90,54 +90,73 @@ std::vector<float> resample(std::vector<float> in, double in_rate_hz, double out
   return out;
 }
 
-std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info_out) {
+MonoReader::MonoReader(const std::string& path) : path_(path) {
   if (!file_exists(path)) fail(path, "audio file not found");
   SF_INFO sfi;
   std::memset(&sfi, 0, sizeof sfi);
-  SNDFILE* sf = sf_open(path.c_str(), SFM_READ, &sfi);
-  if (!sf) fail(path, std::string("cannot read audio: ") + sf_strerror(nullptr));
-  AudioInfo info;
-  info.source_rate_hz = sfi.samplerate;
-  info.source_channels = sfi.channels;
-  info.source_frames = sfi.frames;
+  sf_ = sf_open(path.c_str(), SFM_READ, &sfi);
+  if (!sf_) fail(path, std::string("cannot read audio: ") + sf_strerror(nullptr));
+  info_.source_rate_hz = sfi.samplerate;
+  info_.source_channels = sfi.channels;
+  info_.source_frames = sfi.frames;
   if (sfi.channels < 1 || sfi.channels > 256 || sfi.samplerate < 1000 || sfi.samplerate > 768000) {
-    sf_close(sf);
+    sf_close(static_cast<SNDFILE*>(sf_));
+    sf_ = nullptr;
     fail(path, "audio has " + std::to_string(sfi.channels) + " channels at " + std::to_string(sfi.samplerate) +
                    " Hz: expected 1-256 channels at 1000-768000 Hz");
   }
-  // Decoded a chunk at a time and mixed to mono as it comes: no whole-file interleaved copy.
-  constexpr sf_count_t kChunkFrames = 16384;
-  std::vector<float> chunk(static_cast<size_t>(kChunkFrames) * sfi.channels);
-  std::vector<float> mono;
-  mono.reserve(static_cast<size_t>(std::max<sf_count_t>(sfi.frames, 0)));
-  sf_count_t got = 0;
-  for (;;) {
-    const sf_count_t n = sf_readf_float(sf, chunk.data(), kChunkFrames);
-    if (n <= 0) break;
-    got += n;
-    for (sf_count_t i = 0; i < n; ++i) {
-      double acc = 0.0;
-      for (int c = 0; c < sfi.channels; ++c) {
-        float v = chunk[static_cast<size_t>(i) * sfi.channels + c];
-        if (!std::isfinite(v)) {
-          ++info.n_nonfinite;
-          v = 0.0f;
-        }
-        if (std::fabs(v) >= 0.9999f) ++info.n_clipped;
-        // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
-        // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
-        v = std::clamp(v, -kMaxSample, kMaxSample);
-        acc += v;
-      }
-      mono.push_back(static_cast<float>(acc / sfi.channels));
-    }
+  chunk_.resize(static_cast<size_t>(kChunkFrames) * sfi.channels);
+}
+
+MonoReader::~MonoReader() {
+  if (sf_) sf_close(static_cast<SNDFILE*>(sf_));
+}
+
+size_t MonoReader::read(std::vector<float>& mono) {
+  mono.clear();
+  if (!sf_) return 0;
+  auto* sf = static_cast<SNDFILE*>(sf_);
+  const int channels = info_.source_channels;
+  const sf_count_t n = sf_readf_float(sf, chunk_.data(), kChunkFrames);
+  if (n <= 0) {  // the end: was it all there?
+    const int sf_err = sf_error(sf);
+    sf_close(sf);
+    sf_ = nullptr;
+    if (got_ < info_.source_frames && sf_err != SF_ERR_NO_ERROR)
+      fail(path_, "audio truncated or unreadable after " + std::to_string(got_) + " of " +
+                      std::to_string(info_.source_frames) + " frames");
+    if (got_ <= 0) fail(path_, "audio has no samples");
+    return 0;
   }
-  const int sf_err = sf_error(sf);
-  sf_close(sf);
-  if (got < sfi.frames && sf_err != SF_ERR_NO_ERROR)
-    fail(path, "audio truncated or unreadable after " + std::to_string(got) + " of " + std::to_string(sfi.frames) + " frames");
-  if (got <= 0) fail(path, "audio has no samples");
-  auto out = resample(std::move(mono), sfi.samplerate, out_rate_hz > 0 ? out_rate_hz : sfi.samplerate);
+  got_ += n;
+  mono.resize(static_cast<size_t>(n));
+  for (sf_count_t i = 0; i < n; ++i) {
+    double acc = 0.0;
+    for (int c = 0; c < channels; ++c) {
+      float v = chunk_[static_cast<size_t>(i) * channels + c];
+      if (!std::isfinite(v)) {
+        ++info_.n_nonfinite;
+        v = 0.0f;
+      }
+      if (std::fabs(v) >= 0.9999f) ++info_.n_clipped;
+      // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
+      // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
+      v = std::clamp(v, -kMaxSample, kMaxSample);
+      acc += v;
+    }
+    mono[static_cast<size_t>(i)] = static_cast<float>(acc / channels);
+  }
+  return static_cast<size_t>(n);
+}
+
+std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info_out) {
+  MonoReader reader(path);
+  std::vector<float> mono, chunk;
+  mono.reserve(static_cast<size_t>(std::clamp<int64_t>(reader.info().source_frames, 0, int64_t{1} << 26)));  // a header may lie
+  while (reader.read(chunk)) mono.insert(mono.end(), chunk.begin(), chunk.end());
+  AudioInfo info = reader.info();
+  const int rate = info.source_rate_hz;
+  auto out = resample(std::move(mono), rate, out_rate_hz > 0 ? out_rate_hz : rate);
   for (float& v : out)  // belt and braces: the resampler of clamped input stays finite
     if (!std::isfinite(v)) {
       ++info.n_nonfinite;
