@@ -21,10 +21,9 @@ constexpr int kB = Codebook::kBlock;
 #define SF_SIMD_CLONES
 #endif
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
-constexpr size_t kEdgeKeys = 4096;
-constexpr int kHeadDims = 8;             // bounded search: terms before a group of blocks may stop
+constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
-constexpr int kMaxBoxDims = (dsp::kMaxLpcOrder + 1 + Codebook::kBlock - 1) / Codebook::kBlock * Codebook::kBlock;  // selection scratch: keys of the histogram bin holding the k-th
+constexpr int kMaxBoxDims = (dsp::kMaxLpcOrder + 1 + Codebook::kBlock - 1) / Codebook::kBlock * Codebook::kBlock;
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
 // registers in the default one).
@@ -140,8 +139,7 @@ int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, const f
 // Returns their smallest distance. Real-time safe; cloned like the above.
 SF_SIMD_CLONES
 float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
-                       const float* h, float* d, float* block_min, int head = 0, float bound = FLT_MAX) noexcept {
-  const v8f bv = v8f{} + bound;
+                       const float* h, float* d, float* block_min) noexcept {
   const v8i abs_mask = v8i{} + 0x7fffffff;
   v8f lane_min = v8f{} + FLT_MAX;
   auto term = [&](const float* p, int k) {
@@ -165,23 +163,7 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
     const float* p2 = blocked + b2 * order * kB;
     const float* p3 = blocked + b3 * order * kB;
     v8f a0{}, a1{}, a2{}, a3{};
-    int k = 0;
-    for (; k < head; ++k) {
-      a0 += term(p0, k);
-      a1 += term(p1, k);
-      a2 += term(p2, k);
-      a3 += term(p3, k);
-    }
-    // Partial sums only grow: four blocks all past the bound already are done (their minima +inf).
-    const v8f lo4 = (a0 < a1 ? a0 : a1) < (a2 < a3 ? a2 : a3) ? (a0 < a1 ? a0 : a1) : (a2 < a3 ? a2 : a3);
-    const v8i within = lo4 <= bv;
-    int32_t any = 0;
-    for (int j = 0; j < kB; ++j) any |= within[j];
-    if (!any) {
-      block_min[b0] = block_min[b1] = block_min[b2] = block_min[b3] = std::numeric_limits<float>::infinity();
-      continue;
-    }
-    for (; k < order; ++k) {
+    for (int k = 0; k < order; ++k) {
       a0 += term(p0, k);
       a1 += term(p1, k);
       a2 += term(p2, k);
@@ -351,14 +333,17 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   const auto n = static_cast<size_t>(codebook.n_codewords());
   const size_t n_padded = (n + kB - 1) / kB * kB;
   distance_.assign(n_padded, 0.0f);
-  cand_.assign(n, 0);
-  cand_d_.assign(n, 0.0);
+  // Candidates: at most max_candidates (all n only in whole-codebook mode). Per-stream memory: a
+  // pool of hundreds of live streams keeps this small.
+  const size_t n_cand_max = config.max_candidates > 0 ? std::min(n, static_cast<size_t>(config.max_candidates)) : n;
+  cand_.assign(n_cand_max, 0);
+  cand_d_.assign(n_cand_max, 0.0);
   chunk_lsf_.assign(static_cast<size_t>(kChunk * codebook.lsf_order), 0.0);
   chunk_v_.assign(gammas_.size() * kChunk, 0.0);
   g_lsf_sum_.assign(gammas_.size() * codebook.lsf_order, 0.0);
   g_wsum_.assign(gammas_.size(), 0.0);
   heap_.clear();
-  heap_.reserve(n);
+  heap_.reserve(n_cand_max);
   block_min_.assign(n_padded / kB, 0.0f);
   hist_.assign(1024, 0u);
   keys_.assign(n_padded + kB, 0u);
@@ -517,9 +502,9 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
       std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
     }
   }
-  // In (distance, index) order: the softmax's sums then run in an order that does not depend on
-  // the layout or on which blocks the bounded search skipped (bit-identical output either way).
-  std::sort(keys_.begin(), keys_.begin() + k);
+  // Up to kMaxBoundedCandidates, in (distance, index) order: the softmax's sums then run in an order
+  // that does not depend on which blocks the bounded search skipped (bit-identical output either way).
+  if (k <= kMaxBoundedCandidates) std::sort(keys_.begin(), keys_.begin() + k);
   for (int64_t c = 0; c < k; ++c) {
     const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
     float dist;
@@ -651,8 +636,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
         keep_[n_rest] = b;
         n_rest += !(probe_mark_[static_cast<size_t>(b) >> 3] & (1u << (b & 7)));
       }
-      d_min = listed_distances(cb.lsf_blocked.data(), keep_.data(), n_rest, D, wf, hf, distance_.data(), block_min_.data(),
-                               std::min(D, kHeadDims), bound);
+      d_min = listed_distances(cb.lsf_blocked.data(), keep_.data(), n_rest, D, wf, hf, distance_.data(), block_min_.data());
       d_min = std::min(d_min, probe_min_);
       for (int64_t s = 0; s < n_probe_; ++s) {
         keep_[n_rest++] = probe_[s];
