@@ -165,11 +165,12 @@ void BM_FloorDefault(benchmark::State& st) {
   st.counters["default_bytes"] = static_cast<double>(fx.cb.lsf_rad.size() * 4 + static_cast<size_t>(k * n_pcs) * 4);
 }
 
-template <int kCandidates>
+template <int kCandidates, bool kBounded = true>
 void BM_Weighter(benchmark::State& st) {
   const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
   models::WeighterConfig cfg;
   cfg.max_candidates = kCandidates;
+  cfg.bounded_search = kBounded;
   models::Weighter w;
   w.prepare(fx.cb, cfg);
   std::vector<double> pcs(14);
@@ -183,6 +184,8 @@ void BM_Weighter(benchmark::State& st) {
   set_counters(st, fx.cb);
   st.counters["mean_candidates"] = static_cast<double>(n_cand) / static_cast<double>(st.iterations());
   st.counters["mean_collected"] = static_cast<double>(w.collected_) / static_cast<double>(st.iterations());
+  st.counters["blocks_searched_share"] =
+      w.searched_blocks_ ? static_cast<double>(w.kept_blocks_) / static_cast<double>(w.searched_blocks_) : 1.0;
 }
 
 void BM_WeighterPlain(benchmark::State& st) {
@@ -204,6 +207,8 @@ void codebook_args(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_Floor)->Apply(codebook_args);
 BENCHMARK(BM_FloorDefault)->Apply(codebook_args);
+BENCHMARK(BM_Weighter<20>)->Name("BM_WeighterDefault")->Apply(codebook_args);  // K = 20, the bounded search
+BENCHMARK(BM_Weighter<20, false>)->Name("BM_WeighterDefaultFull")->Apply(codebook_args);  // K = 20, every distance
 BENCHMARK(BM_Weighter<256>)->Name("BM_WeighterOptimised")->Apply(codebook_args);
 BENCHMARK(BM_Weighter<0>)->Name("BM_WeighterWholeSoftmax")->Apply(codebook_args);
 BENCHMARK(BM_WeighterPlain)->Apply(codebook_args)->Iterations(20);

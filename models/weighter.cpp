@@ -396,33 +396,6 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
   const int64_t n_blocks = list ? n_list : (n + kB - 1) / kB;
   auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
   float threshold = std::numeric_limits<float>::infinity();
-  if (list) {
-    // The bounded search: its bound is within a few per cent of the k-th distance, so the codewords
-    // within it are few; collect them and take the k smallest directly.
-    size_t n_keys = 0;
-    for (int64_t s = 0; s < n_list; ++s) {
-      const int64_t i0 = static_cast<int64_t>(list[s]) * kB;
-      if (!(block_min_[list[s]] <= cap)) continue;
-      for (int64_t i = i0; i < i0 + kB; ++i) {
-        uint32_t bits;
-        std::memcpy(&bits, &distance_[i], 4);
-        keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
-        n_keys += static_cast<size_t>((distance_[i] <= cap) & (i < n));
-      }
-    }
-    collected_ += static_cast<int64_t>(n_keys);
-    k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));
-    if (static_cast<int64_t>(n_keys) > k && k > 0) std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + n_keys);
-    std::sort(keys_.begin(), keys_.begin() + k);
-    for (int64_t c = 0; c < k; ++c) {
-      const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
-      float dist;
-      std::memcpy(&dist, &bits, 4);
-      cand_[c] = static_cast<int32_t>(keys_[c] & 0xffffffffu);
-      cand_d_[c] = static_cast<double>(dist) - d_min;
-    }
-    return k;
-  }
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
     // guarantee holds). Non-negative floats order as their bit patterns; bins are the top 16 bits
