@@ -71,14 +71,16 @@ def ns(b):
     return b["real_time"] * f
 md += ["## 1. Weighter against the floor", "",
        "Per frame, text-free, over the whole codebook. Floor: one plain read of the codebook's bytes (LSF + PC vectors, fp32),",
-       "vectorised. Optimised: blocked SIMD Eq. 5 pass over every codeword + exact selection of the 256 nearest + Eq. 6-8 on them",
-       "(the default). Whole softmax: Eq. 6-8 over every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`,",
-       "a double-precision transcription of Eq. 5-8 with exp() per codeword per gamma. Codebooks are real LSF frames of STEM-E2VA.", "",
-       "K=256 floor: what the K = 256 setting must read: every codeword's LSFs plus the 256 PC rows of Eq. 8 (the default is",
-       "now K = 20, docs/ACCURACY.md; the kernels here keep K = 256, the setting the floors were defined for).", "",
-       "| codewords | order | bytes | floor us | K=256 bytes | K=256 floor us | optimised us | whole softmax us | plain us | optimised / plain | optimised / floor | optimised / K=256 floor |",
-       "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-sizes, floor_pts, opt_pts, whole_pts, default_floor_pts = [], {}, {}, {}, {}
+       "vectorised. K=256 floor: every codeword's LSFs plus 256 PC rows (what an exhaustive Eq. 5 pass must read).",
+       "Default: K = 20 with the exact bounded search (k-d ordered codebook, bounding boxes, the bound from the previous",
+       "frame's nearest; the same candidates and output as computing every distance, tested), the queries consecutive real",
+       "frames. K=20 full: every distance (`bounded_search = false`). K=256: the blocked SIMD pass over every codeword +",
+       "exact selection of the 256 nearest + Eq. 6-8 (the bounded search runs only up to K = 64). Whole softmax: Eq. 6-8 over",
+       "every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`, a double-precision transcription of",
+       "Eq. 5-8. Codebooks are real LSF frames of STEM-E2VA (jittered repeats past the frames there are).", "",
+       "| codewords | order | bytes | floor us | K=256 floor us | default (K=20) us | blocks searched | K=20 full us | K=256 us | whole softmax us | plain us | default / K=256 floor | default / K=20 full | K=256 / K=256 floor |",
+       "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+sizes, floor_pts, opt_pts, whole_pts, default_floor_pts, def_pts = [], {}, {}, {}, {}, {}
 for name, b in bench.items():
     m = re.match(r"BM_Floor/(\d+)/(\d+)$", name)
     if m: sizes.append((int(m.group(2)), int(m.group(1))))
@@ -86,24 +88,27 @@ for order, n in sorted(sizes):
     key = f"{n}/{order}"
     fl = bench.get(f"BM_Floor/{key}"); op = bench.get(f"BM_WeighterOptimised/{key}")
     wh = bench.get(f"BM_WeighterWholeSoftmax/{key}"); pl = bench.get(f"BM_WeighterPlain/{key}/iterations:20")
-    if not (fl and op): continue
-    f_us, o_us = ns(fl) / 1e3, ns(op) / 1e3
+    de = bench.get(f"BM_WeighterDefault/{key}"); df = bench.get(f"BM_WeighterDefaultFull/{key}")
+    if not (fl and op and de and df): continue
+    f_us, o_us, d_us, df_us = ns(fl) / 1e3, ns(op) / 1e3, ns(de) / 1e3, ns(df) / 1e3
     w_us = ns(wh) / 1e3 if wh else float("nan"); p_us = ns(pl) / 1e3 if pl else float("nan")
     fd = bench.get(f"BM_FloorDefault/{key}")
-    fd_us = ns(fd) / 1e3 if fd else float("nan"); fd_b = int(fd["default_bytes"]) if fd else 0
-    md.append(f"| {n} | {order} | {int(fl['codebook_bytes'])} | {f_us:.1f} | {fd_b} | {fd_us:.1f} | {o_us:.1f} | {w_us:.1f} | {p_us:.0f} | {o_us/p_us:.4f} | {o_us/f_us:.2f} | {o_us/fd_us:.2f} |")
-    if order == 20: default_floor_pts[n] = fd_us
+    fd_us = ns(fd) / 1e3 if fd else float("nan")
+    share = de.get("blocks_searched_share", float("nan"))
+    md.append(f"| {n} | {order} | {int(fl['codebook_bytes'])} | {f_us:.1f} | {fd_us:.1f} | {d_us:.1f} | {100*share:.0f} % | {df_us:.1f} | {o_us:.1f} | {w_us:.1f} | {p_us:.0f} | {d_us/fd_us:.2f} | {d_us/df_us:.2f} | {o_us/fd_us:.2f} |")
     if order == 20:
+        default_floor_pts[n] = fd_us; def_pts[n] = d_us
         floor_pts[n] = f_us; opt_pts[n] = o_us; whole_pts[n] = w_us
 svg_plot(os.path.join(dest, "weighter-vs-floor.svg"), "Weighter per frame vs the read floor (order 20)", "codewords", "us per frame",
-         [("read floor", list(floor_pts.items())), ("optimised (K=256)", list(opt_pts.items())),
+         [("read floor", list(floor_pts.items())), ("default (K=20, bounded)", list(def_pts.items())), ("K=256", list(opt_pts.items())),
           ("whole softmax", [(k, v) for k, v in whole_pts.items() if v == v])], logx=True, logy=True)
 md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
 
 md += ["## 2. Kernels per frame (order 20, 30 ms window, 14 PCs, 7 points)", "", "| kernel | ns per frame |", "|---|---|"]
 for name, label in [("BM_LpcAutocorrLevinson", "autocorrelation + Levinson-Durbin (LPC)"), ("BM_LpcToLsf", "LPC -> LSF"),
                     ("BM_AnalyzeFrame", "whole analysis (pre-emphasis, window, LPC, LSF, energy)"),
-                    ("BM_WeighterOptimised/16384/20", "weighter, 16k codewords (with gamma search)"),
+                    ("BM_WeighterDefault/16384/20", "weighter, 16k codewords, default K = 20 (bounded search, gamma search)"),
+                    ("BM_WeighterOptimised/16384/20", "weighter, 16k codewords, K = 256 (with gamma search)"),
                     ("BM_CausalTriangularPush", "causal triangular smoother (100 ms)"), ("BM_PointRebuild", "point rebuild from PCs")]:
     if name in bench: md.append(f"| {label} | {ns(bench[name]):.0f} |")
 md.append("")
@@ -251,6 +256,10 @@ if syn:
     for r in syn:
         if r.get("mode") == "process":
             md.append(f"| process (rep {r['rep']}) | 1 | 1 | {r['audio_s']} | {r['codewords']} | {r['wall_s']} | {float(r['cpu_s']):.2f} | - | {r['x_realtime_cpu']} (CPU) |")
+        elif r.get("mode") == "baseline":
+            md.append(f"| process, baseline {r['rev']} (rep {r['rep']}) | 1 | 1 | {r['audio_s']} | {r['codewords']} | {r['wall_s']} | {float(r['cpu_s']):.2f} | - | {r['x_realtime_cpu']} (CPU) |")
+        elif r.get("mode") == "compare":
+            md.append(f"| the two CSVs byte-identical | | | | | | | | {r['same_csv']} |")
         else:
             md.append(f"| batch | {r['jobs']} | {r['files']} | {r['audio_s']} | - | {r['wall_s']} | {float(r['cpu_s']):.2f} | {r['files_per_s']} | {r['x_realtime_wall']} (wall) |")
     md.append("")
@@ -272,6 +281,9 @@ if 16384 in opt_pts and 16384 in floor_pts:
     if 16384 in default_floor_pts:
         d16 = opt_pts[16384] / default_floor_pts[16384]
         tgt.append(f"| weighter (K=256) <= 1.2x its floor (all LSFs + 256 PC rows) | 16k: {d16:.2f}x (order 20) | {'yes' if d16 <= 1.2 else 'no'} |")
+    if 16384 in def_pts and 16384 in default_floor_pts:
+        e16 = def_pts[16384] / default_floor_pts[16384]; e64 = def_pts.get(65536, 0) / default_floor_pts.get(65536, 1)
+        tgt.append(f"| weighter at the default (K=20, bounded search) <= 1.2x the exhaustive read floor (all LSFs + 256 PC rows) | 16k: {e16:.2f}x, 64k: {e64:.2f}x (order 20) | {'yes' if e16 <= 1.2 else 'no'} |")
 if sustained:
     best = max(sustained.values())
     tgt.append(f"| >= 800 real-time streams on 2 cores (zero drops, p99 service < 20 ms over all frames) at the default K=20; at K=256 | {sustained.get('20', 0)} (K=20); {sustained.get('256', 0)} (K=256); worst single stream's p99 < 20 ms: {sustained_worst.get('20', 0)} / {sustained_worst.get('256', 0)} | {'yes' if sustained.get('20', 0) >= 800 else 'no'} |")
