@@ -336,21 +336,36 @@ class RecordingSink final : public engine::FrameSink {
 }  // namespace
 
 // Many streams on a pool of two threads give exactly the frames each would give on its own threads.
+// A pool of streams of two different models (the built-in one and a model of half its codebook:
+// other sizes, another k-d layout), serviced together: each stream's frames equal that model's
+// stream run alone, bit for bit (each stream's weighter reads only its own model).
 TEST(Live, PoolOfStreamsEqualsSingleStreams) {
-  const auto model = models::load_model(kModel);
+  const auto full = models::load_model(kModel);
+  models::Model half = full;
+  {
+    auto& cb = half.codebook;
+    const int64_t n = cb.n_codewords() / 2;
+    cb.lsf_rad.resize(static_cast<size_t>(n * cb.lsf_order));
+    cb.pcs.resize(static_cast<size_t>(n * cb.n_pcs));
+    cb.segment_of.resize(static_cast<size_t>(n));
+    if (cb.has_energy()) cb.energy.resize(static_cast<size_t>(n));
+    cb.build_search_layout();
+  }
+  const models::Model* models_[2] = {&full, &half};
   const auto speech = test_speech(2.0);
   engine::LiveConfig own;
   own.lossless = true;
-  RecordingSink alone;
-  {
-    engine::LivePipeline pipe(model, own);
+  RecordingSink alone[2];
+  for (int m = 0; m < 2; ++m) {
+    engine::LivePipeline pipe(*models_[m], own);
     auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
-    pipe.start(16000, &alone);
+    pipe.start(16000, &alone[m]);
     src->start();
     while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
     pipe.finish();
+    ASSERT_EQ(alone[m].rows.size(), 120u);
   }
-  ASSERT_EQ(alone.rows.size(), 120u);
+  ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
 
   constexpr int kStreams = 6;
   engine::LiveConfig pooled = own;
@@ -360,7 +375,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   std::vector<std::unique_ptr<io::Source>> sources;
   engine::LivePool pool(2);
   for (int s = 0; s < kStreams; ++s) {
-    pipes.push_back(std::make_unique<engine::LivePipeline>(model, pooled));
+    pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
     pipes.back()->start(16000, &sinks[s]);
     pool.add(pipes.back().get());
     sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
@@ -372,7 +387,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   pool.stop();
   for (int s = 0; s < kStreams; ++s) {
     EXPECT_TRUE(pipes[s]->done());
-    EXPECT_EQ(sinks[s].rows, alone.rows) << "stream " << s;
+    EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
   }
 }
