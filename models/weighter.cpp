@@ -31,13 +31,14 @@ typedef float v8f __attribute__((vector_size(4 * kB)));
 typedef int32_t v8i __attribute__((vector_size(4 * kB)));
 static_assert(kB == 8, "the SIMD distance pass assumes 8 codewords per block");
 
-// Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|.
-// out: d[0 .. n_blocks * kB - 1], block_min[0 .. n_blocks - 1] (each block's smallest); returns the
-// smallest distance. Real-time safe. Built twice, for
-// x86-64-v3 (AVX2 + FMA) and for plain x86-64, and picked at load time by what the CPU supports.
+// Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|, term by term in
+// k order. The blocks: list[0 .. n_list - 1], or (list null) 0 .. n_list - 1. out: d[b * kB ..] and
+// block_min[b] (each block's smallest; NaN lanes never count) of each; returns the smallest
+// distance. Real-time safe. Built twice, for x86-64-v3 (AVX2 + FMA) and for plain x86-64, and
+// picked at load time by what the CPU supports.
 SF_SIMD_CLONES
-float blocked_distances(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h,
-                        float* d, float* block_min) noexcept {
+float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
+                       const float* h, float* d, float* block_min) noexcept {
   const v8i abs_mask = v8i{} + 0x7fffffff;
   v8f lane_min = v8f{} + FLT_MAX;
   auto finish_block = [&](int64_t b, v8f acc) {
@@ -53,13 +54,15 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
     const v8f diff = w[k] - l;
     return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & abs_mask);
   };
-  int64_t b = 0;
+  auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
+  int64_t s = 0;
   // Four blocks at a time: four independent accumulation chains hide the add latency.
-  for (; b + 4 <= n_blocks; b += 4) {
-    const float* p0 = blocked + b * order * kB;
-    const float* p1 = p0 + order * kB;
-    const float* p2 = p1 + order * kB;
-    const float* p3 = p2 + order * kB;
+  for (; s + 4 <= n_list; s += 4) {
+    const int64_t b0 = block(s), b1 = block(s + 1), b2 = block(s + 2), b3 = block(s + 3);
+    const float* p0 = blocked + b0 * order * kB;
+    const float* p1 = blocked + b1 * order * kB;
+    const float* p2 = blocked + b2 * order * kB;
+    const float* p3 = blocked + b3 * order * kB;
     v8f a0{}, a1{}, a2{}, a3{};
     for (int k = 0; k < order; ++k) {
       a0 += term(p0, k);
@@ -67,12 +70,13 @@ float blocked_distances(const float* blocked, int64_t n_blocks, int order, const
       a2 += term(p2, k);
       a3 += term(p3, k);
     }
-    finish_block(b, a0);
-    finish_block(b + 1, a1);
-    finish_block(b + 2, a2);
-    finish_block(b + 3, a3);
+    finish_block(b0, a0);
+    finish_block(b1, a1);
+    finish_block(b2, a2);
+    finish_block(b3, a3);
   }
-  for (; b < n_blocks; ++b) {
+  for (; s < n_list; ++s) {
+    const int64_t b = block(s);
     const float* p = blocked + b * order * kB;
     v8f acc{};
     for (int k = 0; k < order; ++k) acc += term(p, k);
@@ -133,57 +137,6 @@ int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, const f
     }
   }
   return n_keep;
-}
-
-// Eq. 5 in full for the listed blocks (same terms, same order as blocked_distances: the same bits).
-// Returns their smallest distance. Real-time safe; cloned like the above.
-SF_SIMD_CLONES
-float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
-                       const float* h, float* d, float* block_min) noexcept {
-  const v8i abs_mask = v8i{} + 0x7fffffff;
-  v8f lane_min = v8f{} + FLT_MAX;
-  auto term = [&](const float* p, int k) {
-    v8f l;
-    std::memcpy(&l, p + k * kB, sizeof l);
-    const v8f diff = w[k] - l;
-    return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & abs_mask);
-  };
-  auto finish_block = [&](int64_t b, v8f acc) {
-    std::memcpy(d + b * kB, &acc, sizeof acc);
-    lane_min = acc < lane_min ? acc : lane_min;
-    float bm = std::numeric_limits<float>::infinity();  // NaN lanes (a corrupt codeword) never count
-    for (int j = 0; j < kB; ++j) bm = acc[j] < bm ? acc[j] : bm;
-    block_min[b] = bm;
-  };
-  int64_t s = 0;
-  for (; s + 4 <= n_list; s += 4) {
-    const int64_t b0 = list[s], b1 = list[s + 1], b2 = list[s + 2], b3 = list[s + 3];
-    const float* p0 = blocked + b0 * order * kB;
-    const float* p1 = blocked + b1 * order * kB;
-    const float* p2 = blocked + b2 * order * kB;
-    const float* p3 = blocked + b3 * order * kB;
-    v8f a0{}, a1{}, a2{}, a3{};
-    for (int k = 0; k < order; ++k) {
-      a0 += term(p0, k);
-      a1 += term(p1, k);
-      a2 += term(p2, k);
-      a3 += term(p3, k);
-    }
-    finish_block(b0, a0);
-    finish_block(b1, a1);
-    finish_block(b2, a2);
-    finish_block(b3, a3);
-  }
-  for (; s < n_list; ++s) {
-    const int64_t b = list[s];
-    const float* p = blocked + b * order * kB;
-    v8f acc{};
-    for (int k = 0; k < order; ++k) acc += term(p, k);
-    finish_block(b, acc);
-  }
-  float m = FLT_MAX;
-  for (int j = 0; j < kB; ++j) m = std::min(m, lane_min[j]);
-  return m;
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
@@ -620,7 +573,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       cap = bound;
     } else {
       n_kept = n_blocks;
-      d_min = blocked_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, distance_.data(), block_min_.data());
+      d_min = listed_distances(cb.lsf_blocked.data(), nullptr, n_blocks, D, wf, hf, distance_.data(), block_min_.data());
     }
     searched_blocks_ += n_blocks;
     kept_blocks_ += n_kept;
