@@ -4,12 +4,16 @@
 // LSF vector L_i, plus (beyond the paper, in models that carry it) an energy term:
 //   d_i = sum_k h_k |w_k - L_ik| + beta * mean_k(h_k) * |e_t - e_i|,
 // e = (E - E_ref) / 10 with E the LPC frame's energy in dB (E_ref: the utterance's loudest frame
-// offline, max(P, loudest so far) live; e_i from the codeword's training utterance); Eq. 6 softmax weights v_i(gamma); gamma chosen from the grid gamma_min..gamma_max
+// offline, max(P, loudest so far) live; e_i from the codeword's training utterance); Eq. 6 softmax
+// weights v_i(gamma); gamma chosen from the grid gamma_min..gamma_max
 // (step gamma_step) minimising Eq. 5's distance between w and its reconstruction w^ (Eq. 7);
 // Eq. 8 PCs p^ = sum v_i F_i with that gamma.
 //
-// Design: the Eq. 5 pass runs over every codeword (all 5L when text-free) on a blocked layout, one
-// codeword per SIMD lane, and is the only part whose cost grows with the codebook. The softmax of
+// Design: the Eq. 5 pass runs over the codewords (all 5L when text-free) on a blocked layout, one
+// codeword per SIMD lane, and is the only part whose cost grows with the codebook. Up to 64
+// candidates it is bounded (exact; WeighterConfig::bounded_search): blocks whose bounding box lies
+// beyond a bound on the max_candidates-th nearest, taken from the previous frame's nearest, are
+// never read. The softmax of
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
 // same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
 // gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
@@ -17,7 +21,9 @@
 // max_candidates = 0 runs the softmax over the whole codebook, pruned only by the exact bound:
 // codewords with gamma * (d_i - d_min) > prune_nats weigh less than e^-prune_nats of the best one
 // (40 nats: < 1e-12 relative for a million codewords).
-// process() is real-time safe after prepare(): noexcept, no allocation, no locks.
+// process() is real-time safe after prepare(): noexcept, no allocation, no locks. Its output depends
+// only on its inputs (the bounded search's state from the previous call changes the work, never
+// the result), unless the experimental continuity term is on.
 #pragma once
 
 #include <cstdint>
