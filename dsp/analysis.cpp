@@ -182,6 +182,49 @@ void flat_lsf(int order, double* lsf_rad) noexcept {
 
 }  // namespace
 
+// The lags are what runs in parallel: kLags lags per pass, four to a 256-bit
+// value in memory order (value q holds lags k0+4q+3 .. k0+4q, whose terms f[i-k0-4q-3 .. i-k0-4q] are
+// adjacent). Built for AVX without FMA (a multiply and an add per term, as in the scalar loop: the
+// same bits) and plain x86-64 (where a value is two SSE registers), picked at load time.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+__attribute__((target_clones("avx", "default")))
+#endif
+void autocorrelation(const double* f, int n, int order, double* r) noexcept {
+  constexpr int kLags = 24;
+  typedef double v4d __attribute__((vector_size(32)));
+  for (int k0 = 0; k0 <= order; k0 += kLags) {
+    double acc[kLags] = {};
+    // All kLags lags are summed (those past the order are dropped).
+    const int i_all = std::min(k0 + kLags - 1, n);  // from here on every lag of the pass has a term
+    for (int j = 0; j < kLags; ++j)
+      for (int i = k0 + j; i < i_all; ++i) acc[j] += f[i] * f[i - k0 - j];
+    v4d q[kLags / 4];
+    for (int v = 0; v < kLags / 4; ++v) q[v] = v4d{acc[4 * v + 3], acc[4 * v + 2], acc[4 * v + 1], acc[4 * v]};
+    v4d q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3], q4 = q[4], q5 = q[5];
+    for (int i = i_all; i < n; ++i) {
+      const v4d fi = v4d{} + f[i];
+      const double* back = f + i - k0;
+      v4d b0, b1, b2, b3, b4, b5;
+      std::memcpy(&b0, back - 3, sizeof b0);
+      std::memcpy(&b1, back - 7, sizeof b1);
+      std::memcpy(&b2, back - 11, sizeof b2);
+      std::memcpy(&b3, back - 15, sizeof b3);
+      std::memcpy(&b4, back - 19, sizeof b4);
+      std::memcpy(&b5, back - 23, sizeof b5);
+      q0 += fi * b0;
+      q1 += fi * b1;
+      q2 += fi * b2;
+      q3 += fi * b3;
+      q4 += fi * b4;
+      q5 += fi * b5;
+    }
+    q[0] = q0, q[1] = q1, q[2] = q2, q[3] = q3, q[4] = q4, q[5] = q5;
+    for (int v = 0; v < kLags / 4; ++v)
+      for (int j = 0; j < 4; ++j) acc[4 * v + j] = q[v][3 - j];
+    for (int j = 0; j < kLags && k0 + j <= order; ++j) r[k0 + j] = acc[j];
+  }
+}
+
 int AnalysisConfig::window_samples() const {
   return static_cast<int>(std::lround(window_ms * sample_rate_hz / 1000.0));
 }
@@ -359,41 +402,10 @@ bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_
     prev = x;
   }
   *energy_db = 10.0 * std::log10(energy / window_power_ + 1e-12);  // >= -120 dB, finite
-  // Autocorrelation, kLags lags per pass over the frame (independent sums in flight); each lag's
-  // sum still runs over i ascending, as one lag at a time would.
-  constexpr int kLags = 8;
-  for (int k0 = 0; k0 <= order; k0 += kLags) {
-    const int n_lags = std::min(kLags, order + 1 - k0);
-    double acc[kLags] = {};
-    // All kLags lags are summed (those past the order, in the last pass, are dropped).
-    const int i_all = std::min(k0 + kLags - 1, n);  // from here on every lag of the pass has a term
-    for (int j = 0; j < kLags; ++j)
-      for (int i = k0 + j; i < i_all; ++i) acc[j] += frame_[i] * frame_[i - k0 - j];
-    {
-      // Lag pairs in SSE2 registers, in memory order: pair q holds lags (k0 + 2q + 1, k0 + 2q), whose
-      // terms frame[i - k0 - 2q - 1], frame[i - k0 - 2q] are adjacent. Per lane: a multiply and an add,
-      // as in the scalar loop.
-      typedef double v2d __attribute__((vector_size(16)));
-      v2d p0 = {acc[1], acc[0]}, p1 = {acc[3], acc[2]}, p2 = {acc[5], acc[4]}, p3 = {acc[7], acc[6]};
-      const double* f = frame_.data();
-      for (int i = i_all; i < n; ++i) {
-        const v2d fi = {f[i], f[i]};
-        v2d b0, b1, b2, b3;
-        std::memcpy(&b0, f + i - k0 - 1, sizeof b0);
-        std::memcpy(&b1, f + i - k0 - 3, sizeof b1);
-        std::memcpy(&b2, f + i - k0 - 5, sizeof b2);
-        std::memcpy(&b3, f + i - k0 - 7, sizeof b3);
-        p0 += fi * b0;
-        p1 += fi * b1;
-        p2 += fi * b2;
-        p3 += fi * b3;
-      }
-      acc[0] = p0[1], acc[1] = p0[0], acc[2] = p1[1], acc[3] = p1[0];
-      acc[4] = p2[1], acc[5] = p2[0], acc[6] = p3[1], acc[7] = p3[0];
-    }
-    for (int j = 0; j < n_lags; ++j) r_[k0 + j] = acc[j] * lag_window_[k0 + j];
-    if (k0 == 0 && lpc_energy_db) *lpc_energy_db = 10.0 * std::log10(acc[0] / n + 1e-10);  // >= -100 dB, finite
-  }
+  double r_raw[kMaxLpcOrder + 1];
+  autocorrelation(frame_.data(), n, order, r_raw);
+  for (int k = 0; k <= order; ++k) r_[k] = r_raw[k] * lag_window_[k];
+  if (lpc_energy_db) *lpc_energy_db = 10.0 * std::log10(r_raw[0] / n + 1e-10);  // >= -100 dB, finite
   bool ok = false;
   if (r_[0] > 1e-14 * n) {  // below this the frame is digital silence: LPC is undefined
     levinson_durbin(r_.data(), order, a_.data());

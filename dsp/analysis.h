@@ -35,6 +35,10 @@ struct AnalysisConfig {
   int64_t n_frames(int64_t n_samples) const;
 };
 
+// Autocorrelation r[k] = sum_{i=k}^{n-1} f[i] f[i-k] for k = 0..order (order <= kMaxLpcOrder, n >= 1),
+// each lag summed over i ascending: bit for bit the plain double loop (tested). Real-time safe.
+void autocorrelation(const double* f, int n, int order, double* r) noexcept;
+
 // Levinson-Durbin recursion (Makhoul 1975, eq. 38). in: r[0..order]; out: a[0..order], a[0] = 1,
 // A(z) = sum a_k z^-k. Returns the prediction error power (>= 0). Iteration-safe: a reflection
 // coefficient with |k| >= 1 stops the recursion and keeps the stable lower-order filter.

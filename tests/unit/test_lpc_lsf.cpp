@@ -234,3 +234,27 @@ TEST(Analyzer, SeededRootSearchEqualsGridSearchOnRealSpeech) {
   EXPECT_GT(frames, 500);
   EXPECT_GT(s.seeded, 0.8 * static_cast<double>(s.seeded + s.searched));  // 88 % when written
 }
+
+// The autocorrelation's parallel lags against the plain loop, one lag at a time: the same bits, for
+// every order up to the maximum and windows from shorter than a pass to the default's 480 samples.
+TEST(Analyzer, AutocorrelationEqualsPlainLoopBitForBit) {
+  std::mt19937 rng(17);
+  std::normal_distribution<double> g;
+  int compared = 0;
+  for (int n : {1, 5, 23, 24, 25, 47, 64, 480, 481}) {
+    std::vector<double> f(static_cast<size_t>(n));
+    for (double& v : f) v = g(rng) * std::pow(10.0, static_cast<int>(rng() % 7) - 3);
+    for (int order = 1; order <= dsp::kMaxLpcOrder; ++order) {
+      if (order >= n) continue;
+      std::vector<double> r(static_cast<size_t>(order + 1));
+      dsp::autocorrelation(f.data(), n, order, r.data());
+      for (int k = 0; k <= order; ++k) {
+        double want = 0.0;
+        for (int i = k; i < n; ++i) want += f[i] * f[i - k];
+        ASSERT_EQ(r[k], want) << "n " << n << " order " << order << " lag " << k;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 1000);
+}
