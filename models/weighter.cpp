@@ -646,9 +646,15 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     const int64_t m = std::min<int64_t>(kChunk, n_cand - c0);
     for (int64_t c = 0; c < m; ++c) {
       const double dd = cand_d_[c0 + c];
-      const float* li = L + static_cast<int64_t>(cand_[c0 + c]) * order;
       double* row = &chunk_lsf_[c * order];
-      for (int k = 0; k < order; ++k) row[k] = li[k];
+      if (subset) {
+        const float* li = L + static_cast<int64_t>(cand_[c0 + c]) * order;
+        for (int k = 0; k < order; ++k) row[k] = li[k];
+      } else {  // the same values from the blocked layout, whose candidate blocks the search just read
+        const int64_t pos = cb.search_pos[cand_[c0 + c]];
+        const float* li = cb.lsf_blocked.data() + (pos / kB) * D * kB + pos % kB;
+        for (int k = 0; k < order; ++k) row[k] = li[k * kB];
+      }
       double v = std::exp(-gammas_.front() * dd);
       const double r = step_is_first_ ? v : std::exp(-g_step * dd);
       for (int g = 0; g < n_g; ++g) {
