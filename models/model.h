@@ -55,7 +55,8 @@ struct Codebook {
   //   from any frame.
   // - Bounding boxes for the bounded search: of each block (box_lo / box_hi, transposed in groups of
   //   kBlock blocks, [(g * D + k) * kBlock + j] for block g * kBlock + j), and of each group of kBlock
-  //   blocks (group_lo / group_hi, [g * box_dims() + k], zero past D). Padding blocks' boxes hold
+  //   blocks (group_lo / group_hi, transposed the same way in eights of groups,
+  //   [((g / kBlock) * D + k) * kBlock + g % kBlock]). Padding blocks' and groups' boxes hold
   //   kPadLsfRad.
   static constexpr int kBlock = 8;
   static constexpr float kPadLsfRad = 1.0e4f;
@@ -65,11 +66,10 @@ struct Codebook {
   void build_search_layout();
   int64_t n_blocks() const { return (n_codewords() + kBlock - 1) / kBlock; }
   int64_t n_groups() const { return (n_blocks() + kBlock - 1) / kBlock; }
-  int box_dims() const { return (search_dims() + kBlock - 1) / kBlock * kBlock; }
   bool has_search_layout() const {
     return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * kBlock * search_dims()) &&
            search_order.size() == static_cast<size_t>(n_blocks() * kBlock) &&
-           group_lo.size() == static_cast<size_t>(n_groups() * box_dims());
+           group_lo.size() == static_cast<size_t>((n_groups() + kBlock - 1) / kBlock * search_dims() * kBlock);
   }
 };
 

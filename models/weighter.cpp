@@ -23,7 +23,6 @@ constexpr int kB = Codebook::kBlock;
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
-constexpr int kMaxBoxDims = (dsp::kMaxLpcOrder + 1 + Codebook::kBlock - 1) / Codebook::kBlock * Codebook::kBlock;
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
 // registers in the default one).
@@ -89,51 +88,50 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
 
 // The bounded search's lower bounds. For a box [lo, hi] holding codeword values L, every term
 // h_k max(lo_k - w_k, w_k - hi_k, 0) is <= h_k |w_k - L_k|, in float too (subtraction, product and
-// sum round monotonically), so a box's bound is <= the Eq. 5 distance of every codeword in it. Per
-// group of kBlock blocks: its box, then (unless that exceeds `keep_below`) its blocks' boxes, one per
+// sum round monotonically, and the terms are summed in Eq. 5's order), so a box's bound is <= the
+// Eq. 5 distance of every codeword in it. Eight groups of kBlock blocks at a time, one group per
+// lane: their boxes; then, for each group within `keep_below`, its blocks' boxes, one block per
 // lane. keep[] gets the blocks whose box bound is within keep_below; returns how many. Real-time
 // safe; cloned like the above.
 SF_SIMD_CLONES
-int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, const float* w_pad, const float* h_pad,
-                     float keep_below, int32_t* keep) noexcept {
-  const int D = cb.search_dims(), Dp = cb.box_dims();
+int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, float keep_below, int32_t* keep) noexcept {
+  const int D = cb.search_dims();
   const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
   const v8f zero{};
   int64_t n_keep = 0;
-  for (int64_t g = 0; g < n_groups; ++g) {
-    const float* glo = cb.group_lo.data() + g * Dp;
-    const float* ghi = cb.group_hi.data() + g * Dp;
+  for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
+    const float* glo = cb.group_lo.data() + sg * D * kB;
+    const float* ghi = cb.group_hi.data() + sg * D * kB;
     v8f acc{};
-    for (int k0 = 0; k0 < Dp; k0 += kB) {  // the group's box, one dimension per lane
-      v8f lo, hi, wv, hv;
-      std::memcpy(&lo, glo + k0, sizeof lo);
-      std::memcpy(&hi, ghi + k0, sizeof hi);
-      std::memcpy(&wv, w_pad + k0, sizeof wv);
-      std::memcpy(&hv, h_pad + k0, sizeof hv);
-      const v8f below = lo - wv, above = wv - hi;
-      v8f x = below > above ? below : above;
-      x = x > zero ? x : zero;
-      acc += hv * x;
-    }
-    float lb = 0.0f;
-    for (int j = 0; j < kB; ++j) lb += acc[j];
-    if (lb * (1.0f - 1e-4f) > keep_below) continue;  // a differently ordered sum: a rounding margin
-    const float* blo = cb.box_lo.data() + g * D * kB;
-    const float* bhi = cb.box_hi.data() + g * D * kB;
-    v8f a{};
-    for (int k = 0; k < D; ++k) {  // its blocks' boxes, one block per lane, in Eq. 5's order
+    for (int k = 0; k < D; ++k) {  // eight groups' boxes, one group per lane
       v8f lo, hi;
-      std::memcpy(&lo, blo + k * kB, sizeof lo);
-      std::memcpy(&hi, bhi + k * kB, sizeof hi);
+      std::memcpy(&lo, glo + k * kB, sizeof lo);
+      std::memcpy(&hi, ghi + k * kB, sizeof hi);
       const v8f below = lo - w[k], above = w[k] - hi;
       v8f x = below > above ? below : above;
       x = x > zero ? x : zero;
-      a += h[k] * x;
+      acc += h[k] * x;
     }
-    for (int j = 0; j < kB; ++j) {
-      const int64_t b = g * kB + j;
-      keep[n_keep] = static_cast<int32_t>(b);
-      n_keep += static_cast<int64_t>((a[j] <= keep_below) & (b < n_blocks));
+    for (int jg = 0; jg < kB; ++jg) {
+      const int64_t g = sg * kB + jg;
+      if (g >= n_groups || !(acc[jg] <= keep_below)) continue;
+      const float* blo = cb.box_lo.data() + g * D * kB;
+      const float* bhi = cb.box_hi.data() + g * D * kB;
+      v8f a{};
+      for (int k = 0; k < D; ++k) {  // its blocks' boxes, one block per lane
+        v8f lo, hi;
+        std::memcpy(&lo, blo + k * kB, sizeof lo);
+        std::memcpy(&hi, bhi + k * kB, sizeof hi);
+        const v8f below = lo - w[k], above = w[k] - hi;
+        v8f x = below > above ? below : above;
+        x = x > zero ? x : zero;
+        a += h[k] * x;
+      }
+      for (int j = 0; j < kB; ++j) {
+        const int64_t b = g * kB + j;
+        keep[n_keep] = static_cast<int32_t>(b);
+        n_keep += static_cast<int64_t>((a[j] <= keep_below) & (b < n_blocks));
+      }
     }
   }
   return n_keep;
@@ -188,7 +186,8 @@ std::vector<double> gamma_grid(const WeighterConfig& c) {
 
 void Codebook::build_search_layout() {
   const int64_t n = n_codewords(), nb = n_blocks(), ng = n_groups();
-  const int D = search_dims(), Dp = box_dims();
+  const int D = search_dims();
+  const int64_t n_supers = (ng + kBlock - 1) / kBlock;
   auto value = [&](int64_t i, int k) { return k < lsf_order ? lsf_rad[i * lsf_order + k] : energy[i]; };
   // The k-d order. Spread is weighed by typical Eq. 5 weights: the codewords' own (they are frames of
   // speech), the energy dimension at beta 0.25. The order changes only the speed, never a result.
@@ -249,8 +248,8 @@ void Codebook::build_search_layout() {
   lsf_blocked.assign(static_cast<size_t>(nb * kBlock * D), kPadLsfRad);
   box_lo.assign(static_cast<size_t>(ng * D * kBlock), kPadLsfRad);
   box_hi.assign(box_lo.size(), kPadLsfRad);
-  group_lo.assign(static_cast<size_t>(ng * Dp), 0.0f);
-  group_hi.assign(group_lo.size(), 0.0f);
+  group_lo.assign(static_cast<size_t>(n_supers * D * kBlock), kPadLsfRad);
+  group_hi.assign(group_lo.size(), kPadLsfRad);
   for (int64_t b = 0; b < nb; ++b) {
     const int64_t g = b / kBlock, jb = b % kBlock;
     for (int k = 0; k < D; ++k) {
@@ -263,8 +262,8 @@ void Codebook::build_search_layout() {
       }
       box_lo[static_cast<size_t>((g * D + k) * kBlock + jb)] = lo;
       box_hi[static_cast<size_t>((g * D + k) * kBlock + jb)] = hi;
-      float& glo = group_lo[static_cast<size_t>(g * Dp + k)];
-      float& ghi = group_hi[static_cast<size_t>(g * Dp + k)];
+      float& glo = group_lo[static_cast<size_t>(((g / kBlock) * D + k) * kBlock + g % kBlock)];
+      float& ghi = group_hi[static_cast<size_t>(((g / kBlock) * D + k) * kBlock + g % kBlock)];
       glo = jb == 0 ? lo : std::min(glo, lo);
       ghi = jb == 0 ? hi : std::max(ghi, hi);
     }
@@ -551,10 +550,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     if (bound < FLT_MAX) {
       // The bounded search: Eq. 5 in full only in blocks whose box could hold a codeword within the
       // bound (and so one of the max_candidates nearest); the rest are never read.
-      float wp[kMaxBoxDims] = {}, hp[kMaxBoxDims] = {};
-      std::copy(wf, wf + D, wp);
-      std::copy(hf, hf + D, hp);
-      n_kept = boxed_blocks(cb, wf, hf, wp, hp, bound * (1.0f + 2e-4f), keep_.data());
+      n_kept = boxed_blocks(cb, wf, hf, bound * (1.0f + 2e-4f), keep_.data());
       // The bound's probe blocks are done already: search the others, then list the probe with them.
       int64_t n_rest = 0;
       for (int64_t s = 0; s < n_kept; ++s) {
