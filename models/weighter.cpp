@@ -23,6 +23,7 @@ constexpr int kB = Codebook::kBlock;
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
+constexpr size_t kFewKeys = 256;  // selection: this few collected keys are partitioned directly
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
 // registers in the default one).
@@ -395,7 +396,9 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
   }
   collected_ += static_cast<int64_t>(n_keys);
   k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));  // fewer only if distances were not finite
-  if (static_cast<int64_t>(n_keys) > k && k > 0) {
+  if (static_cast<int64_t>(n_keys) > k && k > 0 && n_keys <= kFewKeys) {
+    std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
+  } else if (static_cast<int64_t>(n_keys) > k && k > 0) {
     // The k smallest keys: a histogram of the collected distances' bits (1024 bins spanning
     // [d_min, largest collected]) finds the bin holding the k-th; keys below it are in, keys above it
     // out, and only that bin's few are partially sorted.
