@@ -99,39 +99,30 @@ int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, float k
   const int D = cb.search_dims();
   const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
   const v8f zero{};
-  int64_t n_keep = 0;
-  for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
-    const float* glo = cb.group_lo.data() + sg * D * kB;
-    const float* ghi = cb.group_hi.data() + sg * D * kB;
+  auto box_bound = [&](const float* lo_k, const float* hi_k) {  // eight boxes, transposed: one per lane
     v8f acc{};
-    for (int k = 0; k < D; ++k) {  // eight groups' boxes, one group per lane
+    for (int k = 0; k < D; ++k) {
       v8f lo, hi;
-      std::memcpy(&lo, glo + k * kB, sizeof lo);
-      std::memcpy(&hi, ghi + k * kB, sizeof hi);
+      std::memcpy(&lo, lo_k + k * kB, sizeof lo);
+      std::memcpy(&hi, hi_k + k * kB, sizeof hi);
       const v8f below = lo - w[k], above = w[k] - hi;
       v8f x = below > above ? below : above;
       x = x > zero ? x : zero;
       acc += h[k] * x;
     }
+    return acc;
+  };
+  int64_t n_keep = 0;
+  for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
+    const v8f group_lb = box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB);
     for (int jg = 0; jg < kB; ++jg) {
       const int64_t g = sg * kB + jg;
-      if (g >= n_groups || !(acc[jg] <= keep_below)) continue;
-      const float* blo = cb.box_lo.data() + g * D * kB;
-      const float* bhi = cb.box_hi.data() + g * D * kB;
-      v8f a{};
-      for (int k = 0; k < D; ++k) {  // its blocks' boxes, one block per lane
-        v8f lo, hi;
-        std::memcpy(&lo, blo + k * kB, sizeof lo);
-        std::memcpy(&hi, bhi + k * kB, sizeof hi);
-        const v8f below = lo - w[k], above = w[k] - hi;
-        v8f x = below > above ? below : above;
-        x = x > zero ? x : zero;
-        a += h[k] * x;
-      }
+      if (g >= n_groups || !(group_lb[jg] <= keep_below)) continue;
+      const v8f block_lb = box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB);
       for (int j = 0; j < kB; ++j) {
         const int64_t b = g * kB + j;
         keep[n_keep] = static_cast<int32_t>(b);
-        n_keep += static_cast<int64_t>((a[j] <= keep_below) & (b < n_blocks));
+        n_keep += static_cast<int64_t>((block_lb[j] <= keep_below) & (b < n_blocks));
       }
     }
   }
