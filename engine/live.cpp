@@ -59,7 +59,7 @@ void idle_until(double wake_s) {
 }  // namespace
 
 LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
-    : model_(model), config_(config), ac_(model.analysis), frames_(config.frame_queue_frames, 1, 0) {
+    : model_(model), config_(config), ac_(model.analysis), frames_(config.external_threads ? 1 : config.frame_queue_frames, 1, 0) {
   if (model.pca.n_components > kMaxFramePcs || model.pca.n_dims > kMaxFrameDims)
     throw std::runtime_error("model has " + std::to_string(model.pca.n_components) + " PCs and " +
                              std::to_string(model.pca.n_dims) + " point coordinates; the live engine takes at most " +
@@ -176,6 +176,10 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
                                                    : std::numeric_limits<double>::quiet_NaN();
   frame_.has_controls = config_.controls.enabled;
   if (frame_.has_controls) mapper_.map(frame_.points, frame_.energy_db, frame_.controls);
+  if (config_.external_threads) {  // this thread is the sink's too: straight to it, no queue between
+    deliver(frame_);
+    return;
+  }
   if (config_.lossless) {
     while (!frames_.try_enqueue(*frame_token_, frame_)) {
       if (config_.external_threads) sink_step();  // this thread is also the consumer
@@ -408,6 +412,10 @@ void LivePool::add(LivePipeline* p) {
 }
 
 void LivePool::start() {
+  scratch_.clear();
+  for (int t = 0; t < n_threads_; ++t) scratch_.push_back(std::make_unique<models::WeighterScratch>());
+  for (size_t i = 0; i < pipes_.size(); ++i) pipes_[i]->weighter_.fit_scratch(*scratch_[i % static_cast<size_t>(n_threads_)]);
+  for (size_t i = 0; i < pipes_.size(); ++i) pipes_[i]->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());
   for (int t = 0; t < n_threads_; ++t)
     workers_.emplace_back([this, t] {
       for (;;) {
@@ -430,6 +438,8 @@ void LivePool::stop() {
   stopping_ = true;
   for (auto& w : workers_) w.join();
   workers_.clear();
+  for (auto* p : pipes_) p->weighter_.share_scratch(nullptr);
+  scratch_.clear();
 }
 
 }  // namespace speechface::engine

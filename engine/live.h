@@ -38,7 +38,7 @@ struct LiveConfig {
   models::WeighterConfig weighter;
   double triangle_ms = 100.0;         // causal triangle (delay = half of it, rounded to frames)
   size_t audio_queue_blocks = 512;    // ~8 s of 256-frame blocks at 16 kHz
-  size_t frame_queue_frames = 512;    // ~8.5 s of 60 Hz frames
+  size_t frame_queue_frames = 512;    // ~8.5 s of 60 Hz frames (none with external_threads)
   double speech_threshold_db = -45.0; // speech flag: frame energy (dBFS) above this
   double record_max_s = 0.0;          // > 0: keep up to this much 16 kHz input (see recorded())
   std::string lower_lip = "LL", upper_lip = "UL";
@@ -49,7 +49,8 @@ struct LiveConfig {
   // (and counted). Ignored when lossless.
   double sink_drain_timeout_s = 1.0;
   // true: start() makes no threads; the owner calls service() (a LivePool serving many streams on
-  // a few threads). The sink is then written from that thread and must not block.
+  // a few threads). The sink is then written from that thread, as each frame is made (no frame
+  // queue), and must not block.
   bool external_threads = false;
   // Avatar controls (ARKit blendshapes, VRM visemes) per frame; controls.enabled = false leaves them out.
   models::ControlsConfig controls;
@@ -190,7 +191,9 @@ class LivePipeline {
 // Many live streams on a few threads: each worker services its share of the pipelines (made with
 // external_threads) in turn; after a round with nothing to do it sleeps until the earliest time one
 // of its streams can next complete a frame (0.5 ms polls once that time has passed). Add pipelines
-// before start(); stop() ends every stream's input, drains them and joins the workers.
+// before start(); stop() ends every stream's input, drains them and joins the workers. Each worker's
+// streams share one weigher scratch (models::WeighterScratch), so that it stays in that core's
+// cache from stream to stream; stop() gives each its own back.
 class LivePool {
  public:
   explicit LivePool(int n_threads) : n_threads_(n_threads < 1 ? 1 : n_threads) {}
@@ -203,6 +206,7 @@ class LivePool {
   int n_threads_;
   std::vector<LivePipeline*> pipes_;
   std::vector<std::thread> workers_;
+  std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker
   std::atomic<bool> stopping_{false};
 };
 

@@ -11,8 +11,13 @@ constexpr double kIdlePollS = 0.0005;
 constexpr double kMaxIdleS = 0.005;  // bounds how late a new or closing stream is noticed
 }  // namespace
 
-StreamPool::StreamPool(int n_threads, size_t max_streams)
+StreamPool::StreamPool(int n_threads, size_t max_streams, const models::Model* model,
+                       const models::WeighterConfig& weighter)
     : n_threads_(n_threads < 1 ? 1 : n_threads), slots_(max_streams < 1 ? 1 : max_streams) {
+  for (int t = 0; t < n_threads_; ++t) {
+    scratch_.push_back(std::make_unique<models::WeighterScratch>());
+    if (model) scratch_.back()->fit(model->codebook, weighter);
+  }
   for (int t = 0; t < n_threads_; ++t) workers_.emplace_back([this, t] { work(t); });
 }
 
@@ -31,6 +36,7 @@ int StreamPool::add(LivePipeline* pipe) {
     int expected = kFree;
     if (!slots_[i].state.compare_exchange_strong(expected, kAdding)) continue;
     pipe->pooled_ = true;
+    pipe->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());  // or keeps its own
     slots_[i].pipe = pipe;
     slots_[i].state.store(kActive, std::memory_order_release);
     n_open_.fetch_add(1, std::memory_order_relaxed);
@@ -50,6 +56,7 @@ bool StreamPool::closed(int slot) const { return slots_[static_cast<size_t>(slot
 
 void StreamPool::release(int slot) {
   Slot& s = slots_[static_cast<size_t>(slot)];
+  s.pipe->weighter_.share_scratch(nullptr);  // its own again: it may outlive the pool
   s.pipe = nullptr;
   s.state.store(kFree, std::memory_order_release);
   n_open_.fetch_sub(1, std::memory_order_relaxed);

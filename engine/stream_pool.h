@@ -16,7 +16,11 @@ namespace speechface::engine {
 
 class StreamPool {
  public:
-  StreamPool(int n_threads, size_t max_streams);
+  // model, weighter: what the streams will weigh with (serve: one model for all). Each worker's
+  // streams then share one weigher scratch, fitted here (models::WeighterScratch); a stream that
+  // does not fit it keeps its own.
+  StreamPool(int n_threads, size_t max_streams, const models::Model* model = nullptr,
+             const models::WeighterConfig& weighter = {});
   ~StreamPool();  // stops the workers; every pipeline must have been taken out (release())
   StreamPool(const StreamPool&) = delete;
   StreamPool& operator=(const StreamPool&) = delete;
@@ -41,6 +45,7 @@ class StreamPool {
   void work(int worker);
   int n_threads_;
   std::vector<Slot> slots_;
+  std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker
   std::vector<std::thread> workers_;
   std::atomic<bool> stopping_{false};
   std::atomic<size_t> n_open_{0};

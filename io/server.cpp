@@ -545,7 +545,7 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
     }
   if (!d.files.count("index.html"))
     throw std::runtime_error("serve: the viewer's files are not at '" + d.web_dir + "' (index.html missing; see --web-dir)");
-  d.pool = std::make_unique<engine::StreamPool>(config.threads, config.max_streams);
+  d.pool = std::make_unique<engine::StreamPool>(config.threads, config.max_streams, &d.model, config.live.weighter);
   beast::error_code bec;
   const auto addr = net::ip::make_address(config.host, bec);
   if (bec) throw std::runtime_error("serve: --listen " + config.host + ": not an IP address");

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 #include "dsp/analysis.h"
 
@@ -23,6 +24,7 @@ constexpr int kB = Codebook::kBlock;
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
+constexpr size_t kHistBins = 1024;  // selection histogram bins
 constexpr size_t kFewKeys = 256;  // selection: this few collected keys are partitioned directly
 
 // One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
@@ -56,7 +58,8 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
   };
   auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
   int64_t s = 0;
-  // Four blocks at a time: four independent accumulation chains hide the add latency.
+  // Four blocks at a time: four independent accumulation chains hide the add latency (eight
+  // measured no faster).
   for (; s + 4 <= n_list; s += 4) {
     const int64_t b0 = block(s), b1 = block(s + 1), b2 = block(s + 2), b3 = block(s + 3);
     const float* p0 = blocked + b0 * order * kB;
@@ -262,6 +265,75 @@ void Codebook::build_search_layout() {
   }
 }
 
+// Every member at once, each with the size this codebook and config need, to f(vector, size).
+template <class Scratch, class F>
+void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const WeighterConfig& config, F f) {
+  const auto n = static_cast<size_t>(codebook.n_codewords());
+  const size_t n_padded = (n + kB - 1) / kB * kB, n_blocks = n_padded / kB;
+  const size_t n_gammas = gamma_grid(config).size(), order = static_cast<size_t>(codebook.lsf_order);
+  // Candidates: at most max_candidates (all n only in whole-codebook mode).
+  const size_t n_cand = config.max_candidates > 0 ? std::min(n, static_cast<size_t>(config.max_candidates)) : n;
+  const size_t k_max = static_cast<size_t>(std::max(config.max_candidates, 0));
+  f(s.distance, n_padded);
+  f(s.cand, n_cand);
+  f(s.cand_d, n_cand);
+  f(s.chunk_lsf, kChunk * order);
+  f(s.chunk_v, n_gammas * kChunk);
+  f(s.g_lsf_sum, n_gammas * order);
+  f(s.g_wsum, n_gammas);
+  f(s.heap, n_cand);  // a capacity: the subset search pushes up to n_cand pairs
+  f(s.block_min, n_blocks);
+  f(s.keys, n_padded + kB);
+  f(s.sel, n_blocks + 1);
+  f(s.edge, std::min<size_t>(n_padded + kB, kEdgeKeys));
+  f(s.hist, kHistBins);
+  f(s.probe, 2 * k_max);
+  f(s.probe_mark, n_blocks / 8 + 1);
+  f(s.bound_d, 2 * k_max * kB);
+  f(s.keep, n_blocks + kB);
+}
+
+void WeighterScratch::fit(const Codebook& codebook, const WeighterConfig& config) {
+  for_each(*this, codebook, config, [](auto& v, size_t n) {
+    using V = std::remove_reference_t<decltype(v)>;
+    if constexpr (std::is_same_v<V, std::vector<std::pair<float, int32_t>>>) {
+      v.reserve(n);
+    } else if (v.size() < n) {
+      v.assign(n, typename V::value_type{});
+    }
+  });
+}
+
+bool WeighterScratch::fits(const Codebook& codebook, const WeighterConfig& config) const {
+  bool ok = true;
+  for_each(*this, codebook, config, [&](const auto& v, size_t n) {
+    using V = std::remove_cv_t<std::remove_reference_t<decltype(v)>>;
+    if constexpr (std::is_same_v<V, std::vector<std::pair<float, int32_t>>>) ok &= v.capacity() >= n;
+    else ok &= v.size() >= n;
+  });
+  return ok;
+}
+
+bool Weighter::share_scratch(WeighterScratch* scratch) {
+  if (!codebook_) return false;
+  const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
+  if (!scratch) {
+    if (s_ != &own_scratch_) {
+      own_scratch_.fit(cb, config_);
+      s_ = &own_scratch_;
+    }
+    return true;
+  }
+  if (!scratch->fits(cb, config_)) return false;
+  s_ = scratch;
+  own_scratch_ = WeighterScratch{};
+  return true;
+}
+
+void Weighter::fit_scratch(WeighterScratch& scratch) const {
+  if (codebook_) scratch.fit(own_.lsf_order ? own_ : *codebook_, config_);
+}
+
 void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   if (codebook.n_codewords() == 0) throw std::invalid_argument("weighter: empty codebook");
   if (config.max_candidates < 0) throw std::invalid_argument("weighter: max_candidates must be >= 0");
@@ -274,32 +346,11 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
     own_ = codebook;
     own_.build_search_layout();
   }
-  const auto n = static_cast<size_t>(codebook.n_codewords());
-  const size_t n_padded = (n + kB - 1) / kB * kB;
-  distance_.assign(n_padded, 0.0f);
-  // Candidates: at most max_candidates (all n only in whole-codebook mode). Per-stream memory: a
-  // pool of hundreds of live streams keeps this small.
-  const size_t n_cand_max = config.max_candidates > 0 ? std::min(n, static_cast<size_t>(config.max_candidates)) : n;
-  cand_.assign(n_cand_max, 0);
-  cand_d_.assign(n_cand_max, 0.0);
-  chunk_lsf_.assign(static_cast<size_t>(kChunk * codebook.lsf_order), 0.0);
-  chunk_v_.assign(gammas_.size() * kChunk, 0.0);
-  g_lsf_sum_.assign(gammas_.size() * codebook.lsf_order, 0.0);
-  g_wsum_.assign(gammas_.size(), 0.0);
-  heap_.clear();
-  heap_.reserve(n_cand_max);
-  block_min_.assign(n_padded / kB, 0.0f);
-  hist_.assign(1024, 0u);
-  keys_.assign(n_padded + kB, 0u);
-  edge_.assign(std::min<size_t>(n_padded + kB, kEdgeKeys), 0u);
-  sel_.assign(n_padded / kB + 1, 0);
-  const size_t k_max = static_cast<size_t>(std::max(config.max_candidates, 0));
-  prev_.assign(k_max, 0);
-  bound_d_.assign(2 * k_max * kB, 0.0f);
-  probe_.assign(2 * k_max, 0);
-  probe_mark_.assign(n_padded / kB / 8 + 1, 0);
+  own_scratch_ = WeighterScratch{};
+  own_scratch_.fit(codebook, config);
+  s_ = &own_scratch_;
+  prev_.assign(static_cast<size_t>(std::max(config.max_candidates, 0)), 0);
   n_prev_ = 0;
-  keep_.assign(n_padded / kB + kB, 0);
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   prev_pcs_.assign(static_cast<size_t>(codebook.n_pcs), 0.0);
@@ -308,25 +359,25 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
 
 // The k nearest of the searched codewords by (distance, index): one pass keeping a max-heap of the
 // best k; a codeword enters only if it beats the worst kept one, so after the first k the pass is a
-// compare per codeword. Writes cand_ / cand_d_ (unordered); returns through res.n_candidates.
+// compare per codeword. Writes s_->cand / s_->cand_d (unordered); returns through res.n_candidates.
 int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept {
-  heap_.clear();
+  s_->heap.clear();
   for (int64_t s = 0; s < n_search; ++s) {
-    const std::pair<float, int32_t> e{distance_[s], subset ? subset[s] : static_cast<int32_t>(s)};
-    if (static_cast<int64_t>(heap_.size()) < k) {
-      heap_.push_back(e);
-      if (static_cast<int64_t>(heap_.size()) == k) std::make_heap(heap_.begin(), heap_.end());
-    } else if (e < heap_.front()) {
-      std::pop_heap(heap_.begin(), heap_.end());
-      heap_.back() = e;
-      std::push_heap(heap_.begin(), heap_.end());
+    const std::pair<float, int32_t> e{s_->distance[s], subset ? subset[s] : static_cast<int32_t>(s)};
+    if (static_cast<int64_t>(s_->heap.size()) < k) {
+      s_->heap.push_back(e);
+      if (static_cast<int64_t>(s_->heap.size()) == k) std::make_heap(s_->heap.begin(), s_->heap.end());
+    } else if (e < s_->heap.front()) {
+      std::pop_heap(s_->heap.begin(), s_->heap.end());
+      s_->heap.back() = e;
+      std::push_heap(s_->heap.begin(), s_->heap.end());
     }
   }
-  for (size_t c = 0; c < heap_.size(); ++c) {
-    cand_[c] = heap_[c].second;
-    cand_d_[c] = static_cast<double>(heap_[c].first) - d_min;
+  for (size_t c = 0; c < s_->heap.size(); ++c) {
+    s_->cand[c] = s_->heap[c].second;
+    s_->cand_d[c] = static_cast<double>(s_->heap[c].first) - d_min;
   }
-  return static_cast<int64_t>(heap_.size());
+  return static_cast<int64_t>(s_->heap.size());
 }
 
 // The k nearest of all codewords by (distance, index), from the blocked pass. T = the k-th smallest
@@ -344,20 +395,20 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
     // guarantee holds). Non-negative floats order as their bit patterns; bins are the top 16 bits
     // (8 of exponent, 7 of mantissa: 0.8 % wide) counted from d_min's, the last one open-ended.
-    std::fill(hist_.begin(), hist_.end(), 0u);
+    std::fill_n(s_->hist.begin(), kHistBins, 0u);
     uint32_t lo;
     std::memcpy(&lo, &d_min, 4);
     lo >>= 16;
-    const uint32_t last = static_cast<uint32_t>(hist_.size()) - 1;
+    const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
     for (int64_t b = 0; b < n_blocks; ++b) {
       uint32_t bits;
-      std::memcpy(&bits, &block_min_[block(b)], 4);
-      ++hist_[std::min((bits >> 16) - lo, last)];
+      std::memcpy(&bits, &s_->block_min[block(b)], 4);
+      ++s_->hist[std::min((bits >> 16) - lo, last)];
     }
     int64_t seen = 0;
     uint32_t bin = 0;
     for (; bin < last; ++bin) {
-      seen += hist_[bin];
+      seen += s_->hist[bin];
       if (seen >= k) break;
     }
     if (bin < last) {
@@ -372,64 +423,64 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
   // candidate is written, and the count advances only for those within T (and not padding).
   int64_t n_sel = 0;
   for (int64_t b = 0; b < n_blocks; ++b) {
-    sel_[n_sel] = static_cast<int32_t>(block(b));
-    n_sel += block_min_[block(b)] <= threshold;
+    s_->sel[n_sel] = static_cast<int32_t>(block(b));
+    n_sel += s_->block_min[block(b)] <= threshold;
   }
   size_t n_keys = 0;
   for (int64_t s = 0; s < n_sel; ++s) {
-    const int64_t i0 = static_cast<int64_t>(sel_[s]) * kB;
+    const int64_t i0 = static_cast<int64_t>(s_->sel[s]) * kB;
     for (int64_t i = i0; i < i0 + kB; ++i) {
       uint32_t bits;
-      std::memcpy(&bits, &distance_[i], 4);
-      keys_[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
-      n_keys += static_cast<size_t>((distance_[i] <= threshold) & (i < n));
+      std::memcpy(&bits, &s_->distance[i], 4);
+      s_->keys[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
+      n_keys += static_cast<size_t>((s_->distance[i] <= threshold) & (i < n));
     }
   }
   collected_ += static_cast<int64_t>(n_keys);
   k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));  // fewer only if distances were not finite
   if (static_cast<int64_t>(n_keys) > k && k > 0 && n_keys <= kFewKeys) {
-    std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
+    std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
   } else if (static_cast<int64_t>(n_keys) > k && k > 0) {
     // The k smallest keys: a histogram of the collected distances' bits (1024 bins spanning
     // [d_min, largest collected]) finds the bin holding the k-th; keys below it are in, keys above it
     // out, and only that bin's few are partially sorted.
     uint32_t lo_bits, hi_bits = 0;
     std::memcpy(&lo_bits, &d_min, 4);
-    for (size_t j = 0; j < n_keys; ++j) hi_bits = std::max(hi_bits, static_cast<uint32_t>(keys_[j] >> 32));
+    for (size_t j = 0; j < n_keys; ++j) hi_bits = std::max(hi_bits, static_cast<uint32_t>(s_->keys[j] >> 32));
     int shift = 0;
-    while (((hi_bits - lo_bits) >> shift) >= hist_.size()) ++shift;
-    std::fill(hist_.begin(), hist_.end(), 0u);
-    for (size_t j = 0; j < n_keys; ++j) ++hist_[(static_cast<uint32_t>(keys_[j] >> 32) - lo_bits) >> shift];
+    while (((hi_bits - lo_bits) >> shift) >= kHistBins) ++shift;
+    std::fill_n(s_->hist.begin(), kHistBins, 0u);
+    for (size_t j = 0; j < n_keys; ++j) ++s_->hist[(static_cast<uint32_t>(s_->keys[j] >> 32) - lo_bits) >> shift];
     int64_t below = 0;
     uint32_t bin = 0;
-    while (below + hist_[bin] < k) below += hist_[bin++];
-    if (hist_[bin] + kB <= edge_.size()) {
+    while (below + s_->hist[bin] < k) below += s_->hist[bin++];
+    if (s_->hist[bin] + kB <= s_->edge.size()) {
       // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
       size_t n_front = 0, n_edge = 0;
-      uint64_t* edge = edge_.data();
+      uint64_t* edge = s_->edge.data();
       for (size_t j = 0; j < n_keys; ++j) {
-        const uint64_t key = keys_[j];
+        const uint64_t key = s_->keys[j];
         const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
-        keys_[n_front] = key;
+        s_->keys[n_front] = key;
         n_front += kb < bin;
         edge[n_edge] = key;
         n_edge += kb == bin;
       }
       std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
-      std::copy(edge, edge + (k - below), keys_.begin() + below);
+      std::copy(edge, edge + (k - below), s_->keys.begin() + below);
     } else {  // an edge bin too crowded for the scratch (mass ties): partial sort of everything
-      std::nth_element(keys_.begin(), keys_.begin() + (k - 1), keys_.begin() + static_cast<int64_t>(n_keys));
+      std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
     }
   }
   // Up to kMaxBoundedCandidates, in (distance, index) order: the softmax's sums then run in an order
   // that does not depend on which blocks the bounded search skipped (bit-identical output either way).
-  if (k <= kMaxBoundedCandidates) std::sort(keys_.begin(), keys_.begin() + k);
+  if (k <= kMaxBoundedCandidates) std::sort(s_->keys.begin(), s_->keys.begin() + k);
   for (int64_t c = 0; c < k; ++c) {
-    const uint32_t bits = static_cast<uint32_t>(keys_[c] >> 32);
+    const uint32_t bits = static_cast<uint32_t>(s_->keys[c] >> 32);
     float dist;
     std::memcpy(&dist, &bits, 4);
-    cand_[c] = static_cast<int32_t>(keys_[c] & 0xffffffffu);
-    cand_d_[c] = static_cast<double>(dist) - d_min;
+    s_->cand[c] = static_cast<int32_t>(s_->keys[c] & 0xffffffffu);
+    s_->cand_d[c] = static_cast<double>(dist) - d_min;
   }
   return k;  // fewer than asked when distances were not finite
 }
@@ -449,7 +500,7 @@ bool Weighter::uses_energy() const {
 // smallest distance of any k distinct codewords bounds it. They are the codewords of every block that
 // holds one of the previous frame's nearest or its successor (the next codeword of its segment:
 // speech moves on); k-d neighbours are alike, so those blocks hold more near ones. Computed by the
-// search's own kernel (so the bound is one of its distances), and left marked and listed in probe_
+// search's own kernel (so the bound is one of its distances), and left marked and listed in s_->probe
 // for the search to reuse. Only after a frame that selected max_candidates.
 float Weighter::nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept {
   const int64_t k = config_.max_candidates, n = cb.n_codewords();
@@ -457,47 +508,47 @@ float Weighter::nearest_bound(const Codebook& cb, int D, const float* wf, const 
   if (n_prev_ < k) return FLT_MAX;
   auto add = [&](int32_t codeword) {
     const int32_t b = cb.search_pos[codeword] / kB;
-    uint8_t& byte = probe_mark_[static_cast<size_t>(b) >> 3];
+    uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
     const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
     if (byte & bit) return;
     byte |= bit;
-    probe_[n_probe_++] = b;
+    s_->probe[n_probe_++] = b;
   };
   for (int64_t c = 0; c < n_prev_; ++c) {
     add(prev_[c]);
     if (prev_[c] + 1 < n) add(prev_[c] + 1);
   }
-  probe_min_ = listed_distances(cb.lsf_blocked.data(), probe_.data(), n_probe_, D, wf, hf, distance_.data(), block_min_.data());
+  probe_min_ = listed_distances(cb.lsf_blocked.data(), s_->probe.data(), n_probe_, D, wf, hf, s_->distance.data(), s_->block_min.data());
   int64_t m = 0;
   for (int64_t s = 0; s < n_probe_; ++s) {
-    const int64_t b = probe_[s];
+    const int64_t b = s_->probe[s];
     for (int64_t pos = b * kB; pos < std::min(n, (b + 1) * kB); ++pos)
-      if (distance_[pos] < FLT_MAX) bound_d_[m++] = distance_[pos];  // not NaN
+      if (s_->distance[pos] < FLT_MAX) s_->bound_d[m++] = s_->distance[pos];  // not NaN
   }
   float bound = FLT_MAX;
   if (m >= k && m <= 8 * k) {
-    std::nth_element(bound_d_.begin(), bound_d_.begin() + (k - 1), bound_d_.begin() + m);
-    bound = bound_d_[k - 1];
+    std::nth_element(s_->bound_d.begin(), s_->bound_d.begin() + (k - 1), s_->bound_d.begin() + m);
+    bound = s_->bound_d[k - 1];
   } else if (m > 8 * k) {
     // Many: not the k-th itself but the largest value in the histogram bins (256 over [min, max])
     // that hold the k smallest. At least k values are <= it, so it is a bound, and a value of the set.
     float lo = FLT_MAX, hi = 0.0f;
     for (int64_t j = 0; j < m; ++j) {
-      lo = std::min(lo, bound_d_[j]);
-      hi = std::max(hi, bound_d_[j]);
+      lo = std::min(lo, s_->bound_d[j]);
+      hi = std::max(hi, s_->bound_d[j]);
     }
     const float scale = hi > lo ? 255.0f / (hi - lo) : 0.0f;
     uint32_t hist[256] = {};
-    for (int64_t j = 0; j < m; ++j) ++hist[std::min(255, static_cast<int>((bound_d_[j] - lo) * scale))];
+    for (int64_t j = 0; j < m; ++j) ++hist[std::min(255, static_cast<int>((s_->bound_d[j] - lo) * scale))];
     int bin = 0;
     for (int64_t seen = 0; bin < 255 && (seen += hist[bin]) < k; ++bin) {
     }
     bound = lo;
     for (int64_t j = 0; j < m; ++j)
-      if (std::min(255, static_cast<int>((bound_d_[j] - lo) * scale)) <= bin) bound = std::max(bound, bound_d_[j]);
+      if (std::min(255, static_cast<int>((s_->bound_d[j] - lo) * scale)) <= bin) bound = std::max(bound, s_->bound_d[j]);
   }
   if (bound >= FLT_MAX) {  // no bound: nothing listed for reuse
-    for (int64_t s = 0; s < n_probe_; ++s) probe_mark_[static_cast<size_t>(probe_[s]) >> 3] = 0;
+    for (int64_t s = 0; s < n_probe_; ++s) s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
     n_probe_ = 0;
   }
   return bound;
@@ -544,26 +595,26 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     if (bound < FLT_MAX) {
       // The bounded search: Eq. 5 in full only in blocks whose box could hold a codeword within the
       // bound (and so one of the max_candidates nearest); the rest are never read.
-      n_kept = boxed_blocks(cb, wf, hf, bound * (1.0f + 2e-4f), keep_.data());
+      n_kept = boxed_blocks(cb, wf, hf, bound * (1.0f + 2e-4f), s_->keep.data());
       // The bound's probe blocks are done already: search the others, then list the probe with them.
       int64_t n_rest = 0;
       for (int64_t s = 0; s < n_kept; ++s) {
-        const int32_t b = keep_[s];
-        keep_[n_rest] = b;
-        n_rest += !(probe_mark_[static_cast<size_t>(b) >> 3] & (1u << (b & 7)));
+        const int32_t b = s_->keep[s];
+        s_->keep[n_rest] = b;
+        n_rest += !(s_->probe_mark[static_cast<size_t>(b) >> 3] & (1u << (b & 7)));
       }
-      d_min = listed_distances(cb.lsf_blocked.data(), keep_.data(), n_rest, D, wf, hf, distance_.data(), block_min_.data());
+      d_min = listed_distances(cb.lsf_blocked.data(), s_->keep.data(), n_rest, D, wf, hf, s_->distance.data(), s_->block_min.data());
       d_min = std::min(d_min, probe_min_);
       for (int64_t s = 0; s < n_probe_; ++s) {
-        keep_[n_rest++] = probe_[s];
-        probe_mark_[static_cast<size_t>(probe_[s]) >> 3] = 0;
+        s_->keep[n_rest++] = s_->probe[s];
+        s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
       }
       n_kept = n_rest;
-      kept = keep_.data();
+      kept = s_->keep.data();
       cap = bound;
     } else {
       n_kept = n_blocks;
-      d_min = listed_distances(cb.lsf_blocked.data(), nullptr, n_blocks, D, wf, hf, distance_.data(), block_min_.data());
+      d_min = listed_distances(cb.lsf_blocked.data(), nullptr, n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
     }
     searched_blocks_ += n_blocks;
     kept_blocks_ += n_kept;
@@ -574,7 +625,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       float d = 0.0f;
       for (int k = 0; k < order; ++k) d += hf[k] * std::fabs(wf[k] - li[k]);
       if (energy) d += hf[order] * std::fabs(wf[order] - E[subset[s]]);
-      distance_[s] = d;
+      s_->distance[s] = d;
       d_min = std::min(d_min, d);
     }
   }
@@ -587,26 +638,26 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   n_prev_ = 0;
   if (select) {
     // Only the candidates selected for this frame (fewer than max_candidates when distances were
-    // not finite): the rest of cand_ still holds the previous frame's.
+    // not finite): the rest of s_->cand still holds the previous frame's.
     const int64_t n_sel = subset ? select_nearest(subset, n_search, d_min, config_.max_candidates)
                                  : select_nearest_blocked(kept, n_kept, n_search, cb.search_order.data(), d_min,
                                                           config_.max_candidates, cap);
     if (!subset) {  // the next frame's bound starts from these
-      std::copy(cand_.begin(), cand_.begin() + n_sel, prev_.begin());
+      std::copy(s_->cand.begin(), s_->cand.begin() + n_sel, prev_.begin());
       n_prev_ = n_sel;
     }
     for (int64_t c = 0; c < n_sel; ++c) {
-      if (cand_d_[c] > cutoff) continue;
-      cand_[n_cand] = cand_[c];
-      cand_d_[n_cand] = cand_d_[c];
+      if (s_->cand_d[c] > cutoff) continue;
+      s_->cand[n_cand] = s_->cand[c];
+      s_->cand_d[n_cand] = s_->cand_d[c];
       ++n_cand;
     }
   } else {
     for (int64_t s = 0; s < n_search; ++s) {
-      const double dd = static_cast<double>(distance_[s]) - d_min;
+      const double dd = static_cast<double>(s_->distance[s]) - d_min;
       if (dd > cutoff) continue;
-      cand_[n_cand] = subset ? subset[s] : cb.search_order[s];
-      cand_d_[n_cand] = dd;
+      s_->cand[n_cand] = subset ? subset[s] : cb.search_order[s];
+      s_->cand_d[n_cand] = dd;
       ++n_cand;
     }
   }
@@ -615,13 +666,13 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   if (config_.continuity_weight > 0.0 && have_prev_ && n_cand > 0) {  // experimental continuity term
     double lo = std::numeric_limits<double>::infinity();
     for (int64_t c = 0; c < n_cand; ++c) {
-      const float* fi = F + static_cast<int64_t>(cand_[c]) * n_pcs;
+      const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
       double dp = 0.0;
       for (int k = 0; k < n_pcs; ++k) dp += std::fabs(fi[k] - prev_pcs_[k]);
-      cand_d_[c] += config_.continuity_weight * dp;
-      lo = std::min(lo, cand_d_[c]);
+      s_->cand_d[c] += config_.continuity_weight * dp;
+      lo = std::min(lo, s_->cand_d[c]);
     }
-    for (int64_t c = 0; c < n_cand; ++c) cand_d_[c] -= lo;
+    for (int64_t c = 0; c < n_cand; ++c) s_->cand_d[c] -= lo;
   }
 
   // Eq. 6-7: gamma search on the grid, criterion = Eq. 5 distance between w and w^. For every gamma
@@ -630,36 +681,36 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   // (the exactness bound above); then sum_i v_i L_i and sum_i v_i for each gamma.
   const int n_g = static_cast<int>(gammas_.size());
   const double g_step = n_g > 1 ? gammas_[1] - gammas_[0] : 0.0;
-  std::fill(g_lsf_sum_.begin(), g_lsf_sum_.end(), 0.0);
-  std::fill(g_wsum_.begin(), g_wsum_.end(), 0.0);
+  std::fill_n(s_->g_lsf_sum.begin(), n_g * order, 0.0);
+  std::fill_n(s_->g_wsum.begin(), n_g, 0.0);
   for (int64_t c0 = 0; c0 < n_cand; c0 += kChunk) {
     const int64_t m = std::min<int64_t>(kChunk, n_cand - c0);
     for (int64_t c = 0; c < m; ++c) {
-      const double dd = cand_d_[c0 + c];
-      double* row = &chunk_lsf_[c * order];
+      const double dd = s_->cand_d[c0 + c];
+      double* row = &s_->chunk_lsf[c * order];
       if (subset) {
-        const float* li = L + static_cast<int64_t>(cand_[c0 + c]) * order;
+        const float* li = L + static_cast<int64_t>(s_->cand[c0 + c]) * order;
         for (int k = 0; k < order; ++k) row[k] = li[k];
       } else {  // the same values from the blocked layout, whose candidate blocks the search just read
-        const int64_t pos = cb.search_pos[cand_[c0 + c]];
+        const int64_t pos = cb.search_pos[s_->cand[c0 + c]];
         const float* li = cb.lsf_blocked.data() + (pos / kB) * D * kB + pos % kB;
         for (int k = 0; k < order; ++k) row[k] = li[k * kB];
       }
       double v = std::exp(-gammas_.front() * dd);
       const double r = step_is_first_ ? v : std::exp(-g_step * dd);
       for (int g = 0; g < n_g; ++g) {
-        chunk_v_[g * kChunk + c] = gammas_[g] * dd > prune ? 0.0 : v;  // Eq. 6 numerator, shifted by d_min
+        s_->chunk_v[g * kChunk + c] = gammas_[g] * dd > prune ? 0.0 : v;  // Eq. 6 numerator, shifted by d_min
         v *= r;
       }
     }
-    weighted_sums(chunk_v_.data(), n_g, kChunk, m, chunk_lsf_.data(), order, g_lsf_sum_.data(), g_wsum_.data());
+    weighted_sums(s_->chunk_v.data(), n_g, kChunk, m, s_->chunk_lsf.data(), order, s_->g_lsf_sum.data(), s_->g_wsum.data());
   }
   double best_err = std::numeric_limits<double>::infinity();
   double best_gamma = gammas_.front();
   int best_g = 0;
   for (int g = 0; g < n_g; ++g) {
     double err = 0.0;
-    for (int k = 0; k < order; ++k) err += h_[k] * std::fabs(lsf[k] - g_lsf_sum_[g * order + k] / g_wsum_[g]);  // Eq. 7 + Eq. 5
+    for (int k = 0; k < order; ++k) err += h_[k] * std::fabs(lsf[k] - s_->g_lsf_sum[g * order + k] / s_->g_wsum[g]);  // Eq. 7 + Eq. 5
     if (err < best_err) {
       best_err = err;
       best_gamma = gammas_[g];
@@ -671,13 +722,13 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
 
   // Eq. 8: p^ = sum_i v_i F_i / sum_i v_i at the chosen gamma (numerators kept from the search when
   // the candidates fit one chunk, else recomputed).
-  const double* v_best = &chunk_v_[static_cast<size_t>(best_g) * kChunk];
+  const double* v_best = &s_->chunk_v[static_cast<size_t>(best_g) * kChunk];
   for (int64_t c = 0; c < n_cand; ++c) {
-    const double v = n_cand <= kChunk ? v_best[c] : (best_gamma * cand_d_[c] > prune ? 0.0 : std::exp(-best_gamma * cand_d_[c]));
-    const float* fi = F + static_cast<int64_t>(cand_[c]) * n_pcs;
+    const double v = n_cand <= kChunk ? v_best[c] : (best_gamma * s_->cand_d[c] > prune ? 0.0 : std::exp(-best_gamma * s_->cand_d[c]));
+    const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
     for (int k = 0; k < n_pcs; ++k) pcs[k] += v * fi[k];
   }
-  for (int k = 0; k < n_pcs; ++k) pcs[k] /= g_wsum_[best_g];
+  for (int k = 0; k < n_pcs; ++k) pcs[k] /= s_->g_wsum[best_g];
   if (config_.continuity_weight > 0.0) {
     for (int k = 0; k < n_pcs; ++k) prev_pcs_[k] = pcs[k];
     have_prev_ = true;

@@ -58,8 +58,52 @@ struct WeighterResult {
   int64_t n_candidates = 0;   // codewords in the softmax
 };
 
+class Weighter;
+
+// The weighter's per-frame working memory: written and read within one process() call, and large
+// (about 300 KB at 16k codewords: distances, selection keys, softmax chunks). Weighters run one after
+// another on one thread can share one, so that a pool worker's streams find it in that core's
+// cache instead of each bringing its own from DRAM on every frame (a live pool of hundreds of
+// streams). fit() allocates (not real-time). Used by one thread at a time; it must outlive every
+// Weighter sharing it.
+class WeighterScratch {
+ public:
+  void fit(const Codebook& codebook, const WeighterConfig& config);  // grow to serve this pair too
+  bool fits(const Codebook& codebook, const WeighterConfig& config) const;
+
+ private:
+  friend class Weighter;
+  template <class Scratch, class F>
+  static void for_each(Scratch& s, const Codebook& codebook, const WeighterConfig& config, F f);
+  std::vector<float> distance;       // n_codewords (padded to the block size), search order
+  std::vector<int32_t> cand;         // candidate codeword indices
+  std::vector<double> cand_d;        // their distances - d_min
+  std::vector<double> chunk_lsf;     // a chunk of candidates' LSF vectors (chunk x order)
+  std::vector<double> chunk_v;       // their Eq. 6 numerators per gamma (gammas x chunk)
+  std::vector<double> g_lsf_sum, g_wsum;  // per gamma: sum v_i L_i (x order), sum v_i
+  std::vector<std::pair<float, int32_t>> heap;  // nearest (distance, index) of a subset search
+  std::vector<float> block_min;      // per block of kBlock codewords: smallest distance
+  std::vector<uint64_t> keys;        // collected (distance bits << 32 | index) for the final selection
+  std::vector<int32_t> sel;          // blocks whose minimum is within the selection threshold
+  std::vector<uint64_t> edge;        // keys of the bin holding the k-th (scratch, bounded)
+  std::vector<uint32_t> hist;        // selection histogram (1024 bins from d_min)
+  std::vector<int32_t> probe;        // the bounded search: the blocks its bound is computed from
+  std::vector<uint8_t> probe_mark;   // a bit per block: listed (cleared before process() returns)
+  std::vector<float> bound_d;        // their distances
+  std::vector<int32_t> keep;         // blocks searched in full
+};
+
 class Weighter {
  public:
+  Weighter() = default;
+  Weighter(const Weighter&) = delete;  // s_ may point at its own scratch
+  Weighter& operator=(const Weighter&) = delete;
+  // Share `scratch` (fitted to this weighter's codebook and config) instead of its own, which is
+  // freed; false (and nothing changes) if it does not fit. Not real-time (frees). After it,
+  // candidates() and distances() hold only until any Weighter sharing it processes a frame.
+  // nullptr: back to its own (allocates).
+  bool share_scratch(WeighterScratch* scratch);
+  void fit_scratch(WeighterScratch& scratch) const;  // grow `scratch` to serve this weighter too
   // The codebook must outlive the weighter; its search layout is used if built, else copied here.
   void prepare(const Codebook& codebook, const WeighterConfig& config);
   // Real-time safe. in: lsf[0..order-1] (rad); energy_norm: the frame's e_t (NaN, or a codebook
@@ -76,32 +120,22 @@ class Weighter {
   // After process(): the codewords in the softmax (unordered) and every searched codeword's Eq. 5
   // distance (float, in search order: the subset's, or Codebook::search_order; with the bounded
   // search only the blocks searched in full are current). For tests and benchmarks.
-  const int32_t* candidates() const { return cand_.data(); }
-  const float* distances() const { return distance_.data(); }
+  const int32_t* candidates() const { return s_->cand.data(); }
+  const float* distances() const { return s_->distance.data(); }
 
  private:
-  // Return how many were selected (k, or fewer when distances were not finite).
+  // The k nearest of a subset search (one pass keeping a max-heap).
   int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
-  // list: the blocks searched (null: all of the n codewords'); order: position -> codeword.
+  // The k nearest of the whole-codebook search (blocked pass; its listed blocks, or all if null).
   int64_t select_nearest_blocked(const int32_t* list, int64_t n_list, int64_t n, const int32_t* order, float d_min,
                                  int64_t k, float cap) noexcept;
   float nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept;
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;
+  WeighterScratch own_scratch_;
+  WeighterScratch* s_ = &own_scratch_;
   std::vector<double> gammas_;
-  std::vector<float> distance_;       // n_codewords (padded to the block size)
-  std::vector<int32_t> cand_;         // candidate codeword indices
-  std::vector<double> cand_d_;        // their distances - d_min
-  std::vector<double> chunk_lsf_;     // a chunk of candidates' LSF vectors (chunk x order)
-  std::vector<double> chunk_v_;       // their Eq. 6 numerators per gamma (gammas x chunk)
-  std::vector<double> g_lsf_sum_, g_wsum_;  // per gamma: sum v_i L_i (x order), sum v_i
-  std::vector<std::pair<float, int32_t>> heap_;  // nearest (distance, index): heap or collected pairs
-  std::vector<float> block_min_;      // per block of kBlock codewords: smallest distance
-  std::vector<uint64_t> keys_;        // collected (distance bits << 32 | index) for the final selection
-  std::vector<int32_t> sel_;          // blocks whose minimum is within the selection threshold
-  std::vector<uint64_t> edge_;        // keys of the bin holding the k-th (scratch, bounded)
-  std::vector<uint32_t> hist_;        // selection histogram over block minima (1024 bins from d_min)
   bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:
   int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
@@ -109,12 +143,8 @@ class Weighter {
  private:
   std::vector<int32_t> prev_;                // the previous frame's nearest (the bounded search)
   int64_t n_prev_ = 0;
-  std::vector<int32_t> probe_;               // the blocks that bound is computed from
   int64_t n_probe_ = 0;
   float probe_min_ = 0.0f;                   // their smallest distance
-  std::vector<uint8_t> probe_mark_;          // a bit per block: listed (cleared after each frame)
-  std::vector<float> bound_d_;               // their distances
-  std::vector<int32_t> keep_;                // blocks searched in full
   std::vector<double> h_, w_hat_;
   std::vector<double> prev_pcs_;  // continuity: the previous output
   bool have_prev_ = false;

@@ -424,6 +424,22 @@ double expect_bounded_equals_full(const models::Codebook& cb, const models::Weig
 }
 }  // namespace
 
+// Real speech of each speaker as the weighter sees it: LSF frames and their energy terms. False
+// without the shared data.
+bool speech_frames(const models::Model& model, std::vector<std::vector<double>>* queries, std::vector<double>* energy) {
+  for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
+    const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + utt + ".wav";
+    if (!io::file_exists(wav)) return false;
+    const auto f = dsp::analyze_signal(io::read_audio(wav, model.analysis.sample_rate_hz), model.analysis);
+    const double ref = models::loudest_db(f.lpc_energy_db);
+    for (int64_t t = 0; t < f.n_frames; ++t) {
+      queries->emplace_back(f.lsf(t), f.lsf(t) + f.order);
+      energy->push_back(models::energy_norm(f.lpc_energy_db[t], ref));
+    }
+  }
+  return true;
+}
+
 // Real data: the built-in model's codebook and real speech from each speaker, at K = 1, 20 (the
 // default) and 64 (the largest it runs at), with and without the energy term. The bound must also do its job: most blocks
 // skipped at the default.
@@ -431,18 +447,9 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> queries;
   std::vector<double> energy;
-  for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
-    const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + utt + ".wav";
-    if (!io::file_exists(wav)) {
-      if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
-      GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
-    }
-    const auto f = dsp::analyze_signal(io::read_audio(wav, model.analysis.sample_rate_hz), model.analysis);
-    const double ref = models::loudest_db(f.lpc_energy_db);
-    for (int64_t t = 0; t < f.n_frames; ++t) {
-      queries.emplace_back(f.lsf(t), f.lsf(t) + f.order);
-      energy.push_back(models::energy_norm(f.lpc_energy_db[t], ref));
-    }
+  if (!speech_frames(model, &queries, &energy)) {
+    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
+    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
   }
   ASSERT_GT(queries.size(), 500u);
   for (int k : {1, 20, 64}) {
@@ -492,4 +499,60 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
     cfg.max_candidates = sh.k;
     expect_bounded_equals_full(cb, cfg, queries, energy, "n " + std::to_string(sh.n) + " k " + std::to_string(sh.k));
   }
+}
+
+// Weighters sharing one scratch (a pool worker's streams) give, frame by frame, what each gives with
+// its own: interleaved real speech of three speakers on the built-in codebook at K = 20 (bounded),
+// K = 256 and over a subset, beside a smaller random codebook (other sizes, the whole-codebook
+// softmax) on the same scratch. A scratch fitted to a smaller codebook is refused, and back on its
+// own scratch a weighter goes on as before.
+TEST(Weighter, SharedScratchEqualsOwnScratch) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> queries;
+  std::vector<double> energy;
+  if (!speech_frames(model, &queries, &energy)) {
+    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
+    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
+  }
+  std::mt19937 rng(5);
+  const auto small = random_codebook(300, model.codebook.lsf_order, 4, rng);
+  std::vector<int32_t> subset;
+  for (int32_t i = 0; i < model.codebook.n_codewords(); i += 7) subset.push_back(i);
+  struct Lane { const models::Codebook* cb; int k; bool subset; };
+  const std::vector<Lane> lanes = {{&model.codebook, 20, false}, {&model.codebook, 20, false},
+                                   {&model.codebook, 256, false}, {&model.codebook, 20, true}, {&small, 0, false}};
+  const size_t n = lanes.size();
+  std::vector<models::Weighter> shared(n), own(n);
+  models::WeighterScratch scratch;
+  for (size_t l = 0; l < n; ++l) {
+    models::WeighterConfig cfg;
+    cfg.max_candidates = lanes[l].k;
+    shared[l].prepare(*lanes[l].cb, cfg);
+    own[l].prepare(*lanes[l].cb, cfg);
+    shared[l].fit_scratch(scratch);
+  }
+  for (size_t l = 0; l < n; ++l) ASSERT_TRUE(shared[l].share_scratch(&scratch)) << "lane " << l;
+  const int64_t n_q = static_cast<int64_t>(queries.size());
+  auto step = [&](models::Weighter& w, size_t l, int64_t t) {
+    const int64_t q = (t + static_cast<int64_t>(l) * 97) % n_q;  // each lane its own place in the speech
+    std::vector<double> pcs(static_cast<size_t>(lanes[l].cb->n_pcs));
+    const auto r = lanes[l].subset
+                       ? w.process(queries[q].data(), energy[q], subset.data(), static_cast<int64_t>(subset.size()), pcs.data())
+                       : w.process(queries[q].data(), energy[q], nullptr, 0, pcs.data());
+    return std::make_pair(r, pcs);
+  };
+  for (int64_t t = 0; t < 400; ++t)
+    for (size_t l = 0; l < n; ++l) {
+      const auto a = step(shared[l], l, t), b = step(own[l], l, t);
+      ASSERT_EQ(a.first.gamma, b.first.gamma) << "lane " << l << " frame " << t;
+      ASSERT_EQ(a.first.min_distance, b.first.min_distance) << "lane " << l << " frame " << t;
+      ASSERT_EQ(a.first.n_candidates, b.first.n_candidates) << "lane " << l << " frame " << t;
+      ASSERT_EQ(a.second, b.second) << "lane " << l << " frame " << t;
+    }
+  models::WeighterScratch too_small;
+  own[4].fit_scratch(too_small);
+  EXPECT_FALSE(shared[0].share_scratch(&too_small));  // 300 codewords' scratch for 16k: refused
+  for (size_t l = 0; l < n; ++l) ASSERT_TRUE(shared[l].share_scratch(nullptr));
+  for (int64_t t = 400; t < 500; ++t)
+    for (size_t l = 0; l < n; ++l) ASSERT_EQ(step(shared[l], l, t).second, step(own[l], l, t).second) << "lane " << l;
 }
