@@ -124,7 +124,8 @@ for r in off:
 md.append("")
 
 # ---- live scale
-live = kv_lines(os.path.join(out, "live.txt"))
+live_all = kv_lines(os.path.join(out, "live.txt"))
+live = [r for r in live_all if "ab" not in r]  # the sweep; ab= lines are section 4b's side by side
 md += ["## 4. Live scale (one process, 2 worker threads, one model shared read-only)", "",
        "A feeder thread plays real speech into every stream in real time (a 256-sample block per 16 ms per stream). Service",
        "latency: arrival of the block that completed a frame -> the sink took it (compute + queueing): p99 over every frame of",
@@ -156,6 +157,17 @@ md += ["", "Sustained with zero drops and p99 service latency (all frames) under
        ", ".join(f"K={k}: {v} streams" for k, v in sorted(sustained.items())) +
        ". With the worst single stream's p99 under 20 ms instead: " +
        ", ".join(f"K={k}: {v}" for k, v in sorted(sustained_worst.items())) + ".", "", "![live scale](live-scale.svg)", ""]
+ab = [r for r in live_all if "ab" in r]
+if ab:
+    rev = next((r["rev"] for r in ab if "rev" in r), "?")
+    md += ["### 4b. Before and after, side by side in this run", "",
+           f"bench_live of revision {rev} (baseline) and of this tree (current), run by run interleaved at the same points.", "",
+           "| softmax K | streams | build | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores | RSS MB |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in ab:
+        md.append(f"| {r['candidates']} | {r['streams']} | {r['ab']}{' (' + r['rev'] + ')' if 'rev' in r else ''} | {r['audio_drops']} | {r['frame_drops']} | "
+                  f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} | {r['rss_mb']} |")
+    md.append("")
 
 # ---- latency through JACK
 jack = [l for l in open(os.path.join(out, "jack.txt"))] if os.path.exists(os.path.join(out, "jack.txt")) else []

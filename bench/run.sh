@@ -28,12 +28,29 @@ if [ "$SMOKE" != 1 ]; then $B/bench_offline accuracy >> "$OUT/offline.txt"; fi
 echo "bench: live memory and scale" >&2
 : > "$OUT/live.txt"
 for n in 1 100; do $B/bench_live rss --streams $n >> "$OUT/live.txt"; done
-if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 500 600 800"; SECS=10; fi
+if [ "$SMOKE" = 1 ]; then SWEEP="10"; SECS=2; else SWEEP="1 50 100 200 300 400 500 600 700 800"; SECS=10; fi
 for k in 20 256; do
   for n in $SWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates $k >> "$OUT/live.txt"; done
 done
 if [ "$SMOKE" = 1 ]; then PSWEEP="10"; else PSWEEP="300 400 500"; fi  # independent sources, near the edge
 for n in $PSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 20 --phases 16 >> "$OUT/live.txt"; done
+# SYNTH_BASELINE_REV=<rev>: that revision's bench_live beside this one near the edge, run by run interleaved
+# (lines ab=baseline / ab=current; report.py section 4b).
+if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
+  LB="$OUT/baseline-live"; LBS="$OUT/baseline-live-src"
+  git worktree remove --force "$LBS" 2>/dev/null || rm -rf "$LBS"
+  git worktree add --detach "$LBS" "$SYNTH_BASELINE_REV" >/dev/null 2>&1
+  cmake -S "$LBS" -B "$LB" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSPEECHFACE_BENCH_DATA_DIR="$SPEECHFACE_DATA" >/dev/null
+  cmake --build "$LB" --target bench_live >/dev/null
+  REV=$(git rev-parse --short "$SYNTH_BASELINE_REV")
+  for point in "20 600" "20 800" "256 300" "256 500"; do
+    set -- $point
+    $LB/bench/bench_live scale --streams $2 --seconds $SECS --candidates $1 \
+      --model models/builtin/stem-pooled.sfm --audio "$SPEECHFACE_DATA/stem-e2va/audio/CXYFNE10.wav" | sed "s/^/ab=baseline rev=$REV /" >> "$OUT/live.txt"
+    $B/bench_live scale --streams $2 --seconds $SECS --candidates $1 | sed "s/^/ab=current /" >> "$OUT/live.txt"
+  done
+  git worktree remove --force "$LBS" >/dev/null 2>&1 || true
+fi
 
 echo "bench: capture-to-emit through JACK (dummy backend)" >&2
 : > "$OUT/jack.txt"
