@@ -8,10 +8,22 @@
 
 namespace speechface::engine {
 namespace {
-constexpr int64_t kRingSamples = 1 << 16;   // 4.1 s at 16 kHz: window + any backlog of one block
+constexpr int64_t kMinRingSamples = 1 << 12;  // the ring's least size (0.26 s at 16 kHz)
 constexpr size_t kClockEntries = 64;
-constexpr double kLatencyBinMs = 0.1;
-constexpr size_t kLatencyBins = 20000;      // up to 2 s
+// Latency histograms: 0.1 ms bins up to 100 ms, then 2 ms bins up to 2 s (the last bin: beyond).
+// 8 KB each, not 80: three per stream, hundreds of streams.
+constexpr double kFineBinMs = 0.1, kFineMs = 100.0, kCoarseBinMs = 2.0, kMaxBinnedMs = 2000.0;
+constexpr size_t kFineBins = 1000;
+constexpr size_t kLatencyBins = kFineBins + 950;  // the index of the last bin (beyond 2 s)
+size_t latency_bin(double ms) {
+  if (!(ms > 0.0)) return 0;
+  if (ms < kFineMs) return std::min(kFineBins - 1, static_cast<size_t>(ms / kFineBinMs));
+  if (ms >= kMaxBinnedMs) return kLatencyBins;
+  return std::min(kLatencyBins - 1, kFineBins + static_cast<size_t>((ms - kFineMs) / kCoarseBinMs));
+}
+double bin_centre_ms(size_t i) {
+  return i < kFineBins ? (i + 0.5) * kFineBinMs : kFineMs + (static_cast<double>(i - kFineBins) + 0.5) * kCoarseBinMs;
+}
 constexpr auto kIdleSleep = std::chrono::microseconds(500);
 constexpr double kIdleSleepS = 0.0005;
 constexpr double kMaxIdleSleepS = 0.02;     // bounds how late end of input is noticed
@@ -27,7 +39,7 @@ LatencyStats summarise(const std::vector<uint64_t>& hist, double max_ms) {
     uint64_t acc = 0;
     for (size_t i = 0; i < hist.size(); ++i) {
       acc += hist[i];
-      if (acc >= target) return (i + 0.5) * kLatencyBinMs;
+      if (acc >= target) return i < kLatencyBins ? bin_centre_ms(i) : max_ms;
     }
     return max_ms;
   };
@@ -45,7 +57,7 @@ std::vector<uint64_t> snapshot(const std::atomic<uint32_t>* hist) {
 
 void record(std::atomic<uint32_t>* hist, std::atomic<double>& max_ms, double ms) {
   if (ms > max_ms.load(std::memory_order_relaxed)) max_ms.store(ms, std::memory_order_relaxed);
-  hist[std::min(kLatencyBins, static_cast<size_t>(std::max(0.0, ms) / kLatencyBinMs))].fetch_add(1, std::memory_order_relaxed);
+  hist[latency_bin(ms)].fetch_add(1, std::memory_order_relaxed);
 }
 
 // Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
@@ -70,8 +82,6 @@ LivePipeline::LivePipeline(const models::Model& model, const LiveConfig& config)
   weighter_.prepare(model.codebook, config.weighter);
   energy_ref_db_ = model.energy_ref_db;
   smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz);
-  ring_.assign(kRingSamples, 0.0f);
-  ring_mask_ = kRingSamples - 1;
   window_buf_.resize(static_cast<size_t>(ac_.window_samples() + 1));
   lsf_.resize(ac_.lpc_order);
   pcs_.resize(model.pca.n_components);
@@ -126,6 +136,14 @@ void LivePipeline::start(double source_rate_hz, FrameSink* sink) {
   ratio_ = ac_.sample_rate_hz / source_rate_hz;
   if (source_rate_hz != ac_.sample_rate_hz)
     resampler_ = std::make_unique<StreamResampler>(source_rate_hz, ac_.sample_rate_hz, kMaxBlockFrames);
+  // The ring holds what a frame's window reads: the window, one frame hop, and one block's samples
+  // (each block's frames are analysed as it arrives), twice over and a power of two. Small, so that
+  // hundreds of pooled streams' rings stay in cache.
+  const double need = ac_.window_samples() + 2.0 + ac_.sample_rate_hz / ac_.frame_rate_hz + std::ceil(kMaxBlockFrames * ratio_) + 64.0;
+  int64_t ring = kMinRingSamples;
+  while (ring < 2.0 * need) ring *= 2;
+  ring_.assign(static_cast<size_t>(ring), 0.0f);
+  ring_mask_ = ring - 1;
   sink_ = sink;
   sink_->begin(layout_);
   started_ = true;
