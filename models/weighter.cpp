@@ -43,12 +43,20 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
                        const float* h, float* d, float* block_min) noexcept {
   const v8i abs_mask = v8i{} + 0x7fffffff;
   v8f lane_min = v8f{} + FLT_MAX;
+  const v8f inf = v8f{} + std::numeric_limits<float>::infinity();
   auto finish_block = [&](int64_t b, v8f acc) {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
-    float bm = std::numeric_limits<float>::infinity();  // NaN lanes (a corrupt codeword) never count
-    for (int j = 0; j < kB; ++j) bm = acc[j] < bm ? acc[j] : bm;
-    block_min[b] = bm;
+    // The block's smallest, NaN lanes (a corrupt codeword) never counting: NaN -> +inf, then a
+    // three-step shuffle tree.
+    v8f m = acc < inf ? acc : inf;
+    v8f t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6);
+    m = t < m ? t : m;
+    block_min[b] = m[0];
   };
   auto term = [&](const float* p, int k) {
     v8f l;
