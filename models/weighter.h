@@ -61,7 +61,7 @@ struct WeighterResult {
 class Weighter;
 
 // The weighter's per-frame working memory: written and read within one process() call, and large
-// (about 300 KB at 16k codewords: distances, selection keys, softmax chunks). Weighters run one after
+// (most of a live stream's memory: distances, selection keys, softmax chunks). Weighters run one after
 // another on one thread can share one, so that a pool worker's streams find it in that core's
 // cache instead of each bringing its own from DRAM on every frame (a live pool of hundreds of
 // streams). fit() allocates (not real-time). Used by one thread at a time; it must outlive every
