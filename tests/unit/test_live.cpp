@@ -189,6 +189,53 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   sf_model_free(m);
 }
 
+// A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
+// straight to the sink): nothing allocates in the real-time sections either.
+TEST(Live, PooledStreamsAllocateNothing) {
+  if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
+  const auto full = models::load_model(kModel);
+  models::Model half = full;
+  {
+    auto& cb = half.codebook;
+    const int64_t n = cb.n_codewords() / 2;
+    cb.lsf_rad.resize(static_cast<size_t>(n * cb.lsf_order));
+    cb.pcs.resize(static_cast<size_t>(n * cb.n_pcs));
+    cb.segment_of.resize(static_cast<size_t>(n));
+    if (cb.has_energy()) cb.energy.resize(static_cast<size_t>(n));
+    cb.build_search_layout();
+  }
+  engine::LiveConfig cfg;
+  cfg.external_threads = true;
+  cfg.lossless = true;
+  constexpr int kStreams = 4;
+  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
+  std::vector<CountingSink> sinks(kStreams);
+  std::vector<std::unique_ptr<io::Source>> sources;
+  engine::LivePool pool(2);
+  const auto speech = test_speech(2.0);
+  for (int s = 0; s < kStreams; ++s) {
+    pipes.push_back(std::make_unique<engine::LivePipeline>(s % 2 ? half : full, cfg));
+    pipes.back()->start(16000, &sinks[s]);
+    pool.add(pipes.back().get());
+    sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
+  }
+  g_rt_allocs = 0;
+  g_rt_sections = 0;
+  engine::g_rt_probe = &probe;
+  pool.start();
+  for (auto& src : sources) src->start();
+  for (auto& src : sources)
+    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  pool.stop();
+  engine::g_rt_probe = nullptr;
+  EXPECT_GT(g_rt_sections.load(), kStreams * 240u);  // ~125 blocks pushed + 120 frames analysed each
+  EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations in a pooled stream's callback / analysis / delivery";
+  for (int s = 0; s < kStreams; ++s) {
+    EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
+    EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
+  }
+}
+
 TEST(Live, SelfCheckTheAllocationCounterCanFail) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced";
   g_rt_allocs = 0;
