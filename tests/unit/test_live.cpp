@@ -189,21 +189,27 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   sf_model_free(m);
 }
 
+namespace {
+// The model with the first half of its codebook: other sizes, another k-d layout.
+models::Model half_model(const models::Model& full) {
+  models::Model half = full;
+  auto& cb = half.codebook;
+  const int64_t n = cb.n_codewords() / 2;
+  cb.lsf_rad.resize(static_cast<size_t>(n * cb.lsf_order));
+  cb.pcs.resize(static_cast<size_t>(n * cb.n_pcs));
+  cb.segment_of.resize(static_cast<size_t>(n));
+  if (cb.has_energy()) cb.energy.resize(static_cast<size_t>(n));
+  cb.build_search_layout();
+  return half;
+}
+}  // namespace
+
 // A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
 // straight to the sink): nothing allocates in the real-time sections either.
 TEST(Live, PooledStreamsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto full = models::load_model(kModel);
-  models::Model half = full;
-  {
-    auto& cb = half.codebook;
-    const int64_t n = cb.n_codewords() / 2;
-    cb.lsf_rad.resize(static_cast<size_t>(n * cb.lsf_order));
-    cb.pcs.resize(static_cast<size_t>(n * cb.n_pcs));
-    cb.segment_of.resize(static_cast<size_t>(n));
-    if (cb.has_energy()) cb.energy.resize(static_cast<size_t>(n));
-    cb.build_search_layout();
-  }
+  const models::Model half = half_model(full);
   engine::LiveConfig cfg;
   cfg.external_threads = true;
   cfg.lossless = true;
@@ -388,16 +394,7 @@ class RecordingSink final : public engine::FrameSink {
 // stream run alone, bit for bit (each stream's weighter reads only its own model).
 TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
-  models::Model half = full;
-  {
-    auto& cb = half.codebook;
-    const int64_t n = cb.n_codewords() / 2;
-    cb.lsf_rad.resize(static_cast<size_t>(n * cb.lsf_order));
-    cb.pcs.resize(static_cast<size_t>(n * cb.n_pcs));
-    cb.segment_of.resize(static_cast<size_t>(n));
-    if (cb.has_energy()) cb.energy.resize(static_cast<size_t>(n));
-    cb.build_search_layout();
-  }
+  const models::Model half = half_model(full);
   const models::Model* models_[2] = {&full, &half};
   const auto speech = test_speech(2.0);
   engine::LiveConfig own;

@@ -440,6 +440,13 @@ bool speech_frames(const models::Model& model, std::vector<std::vector<double>>*
   return true;
 }
 
+// Fills q and e from speech_frames, or ends the test: a failure under CI=true, else a skip.
+#define SPEECH_FRAMES_OR_SKIP(model, q, e)                                                          \
+  if (!speech_frames(model, &q, &e)) {                                                              \
+    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)"; \
+    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;                                    \
+  }
+
 // Real data: the built-in model's codebook and real speech from each speaker, at K = 1, 20 (the
 // default) and 64 (the largest it runs at), with and without the energy term. The bound must also do its job: most blocks
 // skipped at the default.
@@ -447,10 +454,7 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> queries;
   std::vector<double> energy;
-  if (!speech_frames(model, &queries, &energy)) {
-    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
-    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
-  }
+  SPEECH_FRAMES_OR_SKIP(model, queries, energy);
   ASSERT_GT(queries.size(), 500u);
   for (int k : {1, 20, 64}) {
     models::WeighterConfig cfg;
@@ -510,10 +514,7 @@ TEST(Weighter, SharedScratchEqualsOwnScratch) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> queries;
   std::vector<double> energy;
-  if (!speech_frames(model, &queries, &energy)) {
-    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
-    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
-  }
+  SPEECH_FRAMES_OR_SKIP(model, queries, energy);
   std::mt19937 rng(5);
   const auto small = random_codebook(300, model.codebook.lsf_order, 4, rng);
   std::vector<int32_t> subset;
