@@ -199,15 +199,12 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
     return;
   }
   if (config_.lossless) {
-    while (!frames_.try_enqueue(*frame_token_, frame_)) {
-      if (config_.external_threads) sink_step();  // this thread is also the consumer
-      else std::this_thread::sleep_for(kIdleSleep);
-    }
+    while (!frames_.try_enqueue(*frame_token_, frame_)) std::this_thread::sleep_for(kIdleSleep);  // the sink thread makes room
   } else if (!frames_.try_enqueue(*frame_token_, frame_)) {
     frames_dropped_.fetch_add(1, std::memory_order_relaxed);
     return;
   }
-  if (!config_.external_threads) frames_ready_.signal();  // a futex wake only if the sink sleeps; never waits
+  frames_ready_.signal();  // a futex wake only if the sink sleeps; never waits
 }
 
 // Real-time: fixed buffers only.
