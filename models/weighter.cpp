@@ -21,6 +21,9 @@ constexpr int kB = Codebook::kBlock;
 #else
 #define SF_SIMD_CLONES
 #endif
+// On a lambda inside a cloned function: a lambda not inlined is built once, for plain x86-64 (no FMA:
+// other bits than the clone's, and slower).
+#define SF_INLINE __attribute__((always_inline))
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
 constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
@@ -33,6 +36,44 @@ typedef float v8f __attribute__((vector_size(4 * kB)));
 typedef int32_t v8i __attribute__((vector_size(4 * kB)));
 static_assert(kB == 8, "the SIMD distance pass assumes 8 codewords per block");
 
+// Selection keys: (distance bits << 32 | codeword). Non-negative floats order as their bits, so integer
+// order is (distance, index) order.
+inline float key_distance(uint64_t key) noexcept {
+  const uint32_t bits = static_cast<uint32_t>(key >> 32);
+  float d;
+  std::memcpy(&d, &bits, 4);
+  return d;
+}
+// The k keys as candidates: codeword indices and distances - d_min.
+void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* cand, double* cand_d) noexcept {
+  for (int64_t c = 0; c < k; ++c) {
+    cand[c] = static_cast<int32_t>(keys[c] & 0xffffffffu);
+    cand_d[c] = static_cast<double>(key_distance(keys[c])) - d_min;
+  }
+}
+
+// Helpers of the cloned kernels below, inlined into each clone (so built for its target).
+// The smallest of eight lanes, NaN lanes (a corrupt codeword) never counting: NaN -> +inf, then a
+// three-step shuffle tree.
+SF_INLINE inline float lane_minimum(v8f m) {
+  const v8f inf = v8f{} + std::numeric_limits<float>::infinity();
+  m = m < inf ? m : inf;
+  v8f t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
+  m = t < m ? t : m;
+  t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5);
+  m = t < m ? t : m;
+  t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6);
+  m = t < m ? t : m;
+  return m[0];
+}
+// Eq. 5's k-th term for the eight codewords of a block (p: its blocked LSFs): h_k |w_k - L_ik|.
+SF_INLINE inline v8f eq5_term(const float* p, int k, const float* w, const float* h) {
+  v8f l;
+  std::memcpy(&l, p + k * kB, sizeof l);
+  const v8f diff = w[k] - l;
+  return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & (v8i{} + 0x7fffffff));
+}
+
 // Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|, term by term in
 // k order. The blocks: list[0 .. n_list - 1], or (list null) 0 .. n_list - 1. out: d[b * kB ..] and
 // block_min[b] (each block's smallest; NaN lanes never count) of each; returns the smallest
@@ -41,29 +82,13 @@ static_assert(kB == 8, "the SIMD distance pass assumes 8 codewords per block");
 SF_SIMD_CLONES
 float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
                        const float* h, float* d, float* block_min) noexcept {
-  const v8i abs_mask = v8i{} + 0x7fffffff;
   v8f lane_min = v8f{} + FLT_MAX;
-  const v8f inf = v8f{} + std::numeric_limits<float>::infinity();
-  auto finish_block = [&](int64_t b, v8f acc) {
+  auto finish_block = [&](int64_t b, v8f acc) SF_INLINE {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
-    // The block's smallest, NaN lanes (a corrupt codeword) never counting: NaN -> +inf, then a
-    // three-step shuffle tree.
-    v8f m = acc < inf ? acc : inf;
-    v8f t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
-    m = t < m ? t : m;
-    t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5);
-    m = t < m ? t : m;
-    t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6);
-    m = t < m ? t : m;
-    block_min[b] = m[0];
+    block_min[b] = lane_minimum(acc);
   };
-  auto term = [&](const float* p, int k) {
-    v8f l;
-    std::memcpy(&l, p + k * kB, sizeof l);
-    const v8f diff = w[k] - l;
-    return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & abs_mask);
-  };
+  auto term = [&](const float* p, int k) SF_INLINE { return eq5_term(p, k, w, h); };
   auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
   int64_t s = 0;
   // Four blocks at a time: four independent accumulation chains hide the add latency (eight
@@ -98,46 +123,233 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
   return m;
 }
 
-// The bounded search's lower bounds. For a box [lo, hi] holding codeword values L, every term
-// h_k max(lo_k - w_k, w_k - hi_k, 0) is <= h_k |w_k - L_k|, in float too (subtraction, product and
-// sum round monotonically, and the terms are summed in Eq. 5's order), so a box's bound is <= the
-// Eq. 5 distance of every codeword in it. Eight groups of kBlock blocks at a time, one group per
-// lane: their boxes; then, for each group within `keep_below`, its blocks' boxes, one block per
-// lane. keep[] gets the blocks whose box bound is within keep_below; returns how many. Real-time
+// The bounded search (up to kMaxBoundedCandidates): the k nearest codewords by (distance, index),
+// exactly, computing Eq. 5 in full for few of them. Lower bounds:
+// - For a box [lo, hi] holding codeword values L, every term h_k max(lo_k - w_k, w_k - hi_k, 0) is
+//   <= h_k |w_k - L_k|, so a box's bound is <= the Eq. 5 distance of every codeword in it (within
+//   float rounding, which the slack kBoundSlack covers).
+// - Eq. 5's sum over its first m terms, plus the box bound of the rest, bounds each codeword too, and
+//   the sum goes on from there in Eq. 5's order: a distance finished in stages has the full pass's
+//   bits.
+// The search keeps the k best (distance, index) keys found so far in a max-heap; the k-th of them
+// bounds what is still wanted. First the probe's blocks (those holding the previous frame's nearest
+// and their successors: speech moves on, and k-d neighbours are alike) in full, then the groups of
+// kBlock blocks nearest first (bucketed by their box bound), each group's blocks by their boxes, and
+// each block's distance in three stages, dropped at the first stage whose bound exceeds the k-th.
+// Nothing within the k-th is dropped, so the heap ends with the k a full sort would give.
+constexpr float kBoundSlack = 1.0f + 2e-4f;
+constexpr int kGroupBuckets = 64;
+
+struct BoundedSearch {
+  const int32_t* probe;      // blocks searched first, in full (marked in probe_mark)
+  int64_t n_probe;
+  const uint8_t* probe_mark;  // a bit per block
+  uint64_t* heap;             // (distance bits << 32 | codeword) keys; room for the probe's 8 per block
+  float* group_lb;            // per group (padded to kBlock), and first the probe's block minima
+  int32_t* group_order;       // 2 x n_groups
+  float* distance;            // per position: the distances finished in full
+};
+
+// Returns the number of keys (<= k; fewer only when fewer distances are finite), sorted ascending in
+// s.heap. *n_started: blocks whose Eq. 5 pass began; *n_offered: keys offered to the heap. Real-time
 // safe; cloned like the above.
 SF_SIMD_CLONES
-int64_t boxed_blocks(const Codebook& cb, const float* w, const float* h, float keep_below, int32_t* keep) noexcept {
+int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
+                        int64_t* n_started, int64_t* n_offered) noexcept {
   const int D = cb.search_dims();
+  const int m1 = 2 * D / 5, m2 = 2 * D / 3;  // the stages: terms [0, m1), [m1, m2), [m2, D)
   const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
+  const float* blocked = cb.lsf_blocked.data();
+  const int32_t* order = cb.search_order.data();
   const v8f zero{};
-  auto box_bound = [&](const float* lo_k, const float* hi_k) {  // eight boxes, transposed: one per lane
-    v8f acc{};
-    for (int k = 0; k < D; ++k) {
-      v8f lo, hi;
-      std::memcpy(&lo, lo_k + k * kB, sizeof lo);
-      std::memcpy(&hi, hi_k + k * kB, sizeof hi);
-      const v8f below = lo - w[k], above = w[k] - hi;
-      v8f x = below > above ? below : above;
-      x = x > zero ? x : zero;
-      acc += h[k] * x;
-    }
-    return acc;
+  int64_t n_heap = 0, started = 0, offered = 0;
+  auto kth = [&]() SF_INLINE {
+    return n_heap < k ? std::numeric_limits<float>::infinity() : key_distance(s.heap[0]);
   };
-  int64_t n_keep = 0;
-  for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
-    const v8f group_lb = box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB);
-    for (int jg = 0; jg < kB; ++jg) {
-      const int64_t g = sg * kB + jg;
-      if (g >= n_groups || !(group_lb[jg] <= keep_below)) continue;
-      const v8f block_lb = box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB);
-      for (int j = 0; j < kB; ++j) {
-        const int64_t b = g * kB + j;
-        keep[n_keep] = static_cast<int32_t>(b);
-        n_keep += static_cast<int64_t>((block_lb[j] <= keep_below) & (b < n_blocks));
+  // A finished block: its distances stored, and those within the k-th offered to the heap.
+  auto offer = [&](int64_t b, v8f d) SF_INLINE {
+    std::memcpy(s.distance + b * kB, &d, sizeof d);
+    if (!(lane_minimum(d) <= kth())) return;
+    for (int j = 0; j < kB; ++j) {
+      const int32_t cw = order[b * kB + j];
+      if (!(d[j] <= kth()) || cw < 0) continue;  // NaN and padding never enter
+      uint32_t bits;
+      std::memcpy(&bits, &d[j], 4);
+      const uint64_t key = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
+      ++offered;
+      if (n_heap < k) {
+        s.heap[n_heap++] = key;
+        std::push_heap(s.heap, s.heap + n_heap);
+      } else if (key < s.heap[0]) {
+        std::pop_heap(s.heap, s.heap + n_heap);
+        s.heap[n_heap - 1] = key;
+        std::push_heap(s.heap, s.heap + n_heap);
       }
     }
+  };
+  auto term = [&](const float* p, int kk) SF_INLINE { return eq5_term(p, kk, w, h); };
+  // Eq. 5 terms [k0, k1) added to acc[j] for blocks list[j], four at a time (independent chains).
+  auto advance = [&](const int32_t* list, int n, v8f* acc, int k0, int k1) SF_INLINE {
+    int j = 0;
+    for (; j + 4 <= n; j += 4) {
+      const float* p0 = blocked + static_cast<int64_t>(list[j]) * D * kB;
+      const float* p1 = blocked + static_cast<int64_t>(list[j + 1]) * D * kB;
+      const float* p2 = blocked + static_cast<int64_t>(list[j + 2]) * D * kB;
+      const float* p3 = blocked + static_cast<int64_t>(list[j + 3]) * D * kB;
+      v8f a0 = acc[j], a1 = acc[j + 1], a2 = acc[j + 2], a3 = acc[j + 3];
+      for (int kk = k0; kk < k1; ++kk) {
+        a0 += term(p0, kk);
+        a1 += term(p1, kk);
+        a2 += term(p2, kk);
+        a3 += term(p3, kk);
+      }
+      acc[j] = a0, acc[j + 1] = a1, acc[j + 2] = a2, acc[j + 3] = a3;
+    }
+    for (; j < n; ++j) {
+      const float* p = blocked + static_cast<int64_t>(list[j]) * D * kB;
+      v8f a = acc[j];
+      for (int kk = k0; kk < k1; ++kk) a += term(p, kk);
+      acc[j] = a;
+    }
+  };
+  // Eight boxes, transposed (one per lane): their bounds over terms [0, m1), [m1, m2), [m2, D).
+  auto box_bound = [&](const float* lo_k, const float* hi_k, v8f* part) SF_INLINE {
+    auto terms = [&](int k0, int k1) SF_INLINE {
+      v8f acc{};
+      for (int kk = k0; kk < k1; ++kk) {
+        v8f lo, hi;
+        std::memcpy(&lo, lo_k + kk * kB, sizeof lo);
+        std::memcpy(&hi, hi_k + kk * kB, sizeof hi);
+        const v8f below = lo - w[kk], above = w[kk] - hi;
+        v8f x = below > above ? below : above;
+        x = x > zero ? x : zero;
+        acc += h[kk] * x;
+      }
+      return acc;
+    };
+    part[0] = terms(0, m1);
+    part[1] = terms(m1, m2);
+    part[2] = terms(m2, D);
+  };
+
+  // The probe, in full. T = the k-th smallest of its blocks' minima (when it has k blocks) bounds the
+  // k-th nearest (k distinct codewords lie within it); its keys within T are collected (branch-free)
+  // and the k smallest of them made the heap.
+  {
+    constexpr int kStep = 2 * kB;
+    v8f acc[kStep];
+    float* block_min = s.group_lb;  // free until the group bounds below
+    for (int64_t s0 = 0; s0 < s.n_probe; s0 += kStep) {
+      const int n = static_cast<int>(std::min<int64_t>(kStep, s.n_probe - s0));
+      for (int j = 0; j < n; ++j) acc[j] = zero;
+      advance(s.probe + s0, n, acc, 0, D);
+      for (int j = 0; j < n; ++j) {
+        const int64_t b = s.probe[s0 + j];
+        std::memcpy(s.distance + b * kB, &acc[j], sizeof acc[j]);
+        float m = std::numeric_limits<float>::infinity();
+        for (int l = 0; l < kB; ++l) m = (order[b * kB + l] >= 0 && acc[j][l] < m) ? acc[j][l] : m;  // not padding or NaN
+        block_min[s0 + j] = m;
+      }
+    }
+    float t = std::numeric_limits<float>::infinity();
+    if (s.n_probe >= k) {
+      std::nth_element(block_min, block_min + (k - 1), block_min + s.n_probe);
+      t = block_min[k - 1];
+    }
+    for (int64_t j = 0; j < s.n_probe; ++j) {
+      const int64_t b = s.probe[j];
+      for (int l = 0; l < kB; ++l) {
+        const int32_t cw = order[b * kB + l];
+        const float d = s.distance[b * kB + l];
+        uint32_t bits;
+        std::memcpy(&bits, &d, 4);
+        s.heap[n_heap] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
+        n_heap += (d <= t) & (cw >= 0);  // not NaN, not padding
+      }
+    }
+    started += s.n_probe;
+    offered += n_heap;
+    if (n_heap > k) {
+      std::nth_element(s.heap, s.heap + (k - 1), s.heap + n_heap);
+      n_heap = k;
+    }
+    std::make_heap(s.heap, s.heap + n_heap);
   }
-  return n_keep;
+  // Every group's box bound; those within the k-th so far, bucketed nearest first.
+  v8f part[3];
+  for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
+    box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB, part);
+    const v8f lb = part[0] + part[1] + part[2];
+    std::memcpy(s.group_lb + sg * kB, &lb, sizeof lb);
+  }
+  int32_t* in = s.group_order + n_groups;
+  int64_t n_in = 0;
+  float lo = std::numeric_limits<float>::infinity(), hi = 0.0f;
+  {
+    const float thr = kth() * kBoundSlack;
+    for (int64_t g = 0; g < n_groups; ++g) {
+      const float lb = s.group_lb[g];
+      in[n_in] = static_cast<int32_t>(g);
+      const bool keep = lb <= thr;
+      n_in += keep;
+      if (keep) lo = std::min(lo, lb), hi = std::max(hi, lb);
+    }
+  }
+  uint32_t count[kGroupBuckets + 1] = {};
+  const float scale = hi > lo ? (kGroupBuckets - 1) / (hi - lo) : 0.0f;
+  auto bucket = [&](int32_t g) SF_INLINE { return std::min(kGroupBuckets - 1, static_cast<int>((s.group_lb[g] - lo) * scale)); };
+  for (int64_t i = 0; i < n_in; ++i) ++count[bucket(in[i]) + 1];
+  for (int i = 1; i <= kGroupBuckets; ++i) count[i] += count[i - 1];
+  for (int64_t i = 0; i < n_in; ++i) s.group_order[count[bucket(in[i])]++] = in[i];
+
+  // The groups in that order; in each, the blocks within the k-th by their boxes. Their distances
+  // run in stages, a batch of blocks at a time (enough for independent chains).
+  constexpr int kBatch = 4 * kB;
+  int32_t list[kBatch + kB];
+  v8f acc[kBatch + kB];
+  float tail1[kBatch + kB], tail2[kBatch + kB];
+  int n = 0;
+  auto run_batch = [&]() SF_INLINE {
+    const float thr = kth() * kBoundSlack;
+    started += n;
+    advance(list, n, acc, 0, m1);
+    int m = 0;
+    for (int j = 0; j < n; ++j) {
+      list[m] = list[j], acc[m] = acc[j], tail2[m] = tail2[j];
+      m += lane_minimum(acc[j]) + tail1[j] <= thr;
+    }
+    advance(list, m, acc, m1, m2);
+    n = 0;
+    for (int j = 0; j < m; ++j) {
+      list[n] = list[j], acc[n] = acc[j];
+      n += lane_minimum(acc[j]) + tail2[j] <= thr;
+    }
+    advance(list, n, acc, m2, D);
+    for (int j = 0; j < n; ++j) offer(list[j], acc[j]);
+    n = 0;
+  };
+  for (int64_t i = 0; i < n_in; ++i) {
+    const int64_t g = s.group_order[i];
+    const float thr = kth() * kBoundSlack;
+    if (!(s.group_lb[g] <= thr)) continue;
+    box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB, part);
+    const v8f t2 = part[2], t1 = part[1] + part[2], lb = part[0] + t1;
+    const unsigned probed = s.probe_mark[static_cast<size_t>(g)];  // the group's eight blocks' bits
+    for (int j = 0; j < kB; ++j) {  // branch-free: which blocks pass is data, not a pattern
+      const int64_t b = g * kB + j;
+      list[n] = static_cast<int32_t>(b);
+      tail1[n] = t1[j];
+      tail2[n] = t2[j];
+      acc[n] = zero;
+      n += (lb[j] <= thr) & !((probed >> j) & 1u) & (b < n_blocks);
+    }
+    if (n >= kBatch) run_batch();
+  }
+  run_batch();
+  std::sort_heap(s.heap, s.heap + n_heap);
+  *n_started = started;
+  *n_offered = offered;
+  return n_heap;
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
@@ -277,7 +489,7 @@ void Codebook::build_search_layout() {
 template <class Scratch, class F>
 void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const WeighterConfig& config, F f) {
   const auto n = static_cast<size_t>(codebook.n_codewords());
-  const size_t n_padded = (n + kB - 1) / kB * kB, n_blocks = n_padded / kB;
+  const size_t n_padded = (n + kB - 1) / kB * kB, n_blocks = n_padded / kB, n_groups = (n_blocks + kB - 1) / kB;
   const size_t n_gammas = gamma_grid(config).size(), order = static_cast<size_t>(codebook.lsf_order);
   // Candidates: at most max_candidates (all n only in whole-codebook mode).
   const size_t n_cand = config.max_candidates > 0 ? std::min(n, static_cast<size_t>(config.max_candidates)) : n;
@@ -297,8 +509,8 @@ void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const Weigh
   f(s.hist, kHistBins);
   f(s.probe, 2 * k_max);
   f(s.probe_mark, n_blocks / 8 + 1);
-  f(s.bound_d, 2 * k_max * kB);
-  f(s.keep, n_blocks + kB);
+  f(s.group_lb, std::max((n_groups + kB - 1) / kB * kB, 2 * k_max));  // also the probe's block minima
+  f(s.group_order, 2 * n_groups);
 }
 
 void WeighterScratch::fit(const Codebook& codebook, const WeighterConfig& config) {
@@ -394,10 +606,8 @@ int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float 
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, int64_t n, const int32_t* order,
-                                         float d_min, int64_t k, float cap) noexcept {
-  const int64_t n_blocks = list ? n_list : (n + kB - 1) / kB;
-  auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
+int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept {
+  const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
@@ -410,7 +620,7 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
     const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
     for (int64_t b = 0; b < n_blocks; ++b) {
       uint32_t bits;
-      std::memcpy(&bits, &s_->block_min[block(b)], 4);
+      std::memcpy(&bits, &s_->block_min[b], 4);
       ++s_->hist[std::min((bits >> 16) - lo, last)];
     }
     int64_t seen = 0;
@@ -424,15 +634,14 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
       std::memcpy(&threshold, &edge, 4);
     }
   }
-  threshold = std::min(threshold, cap);  // the bounded search: nothing beyond its bound is needed
   // Collected as 64-bit keys (distance bits, index): non-negative floats order as their bits, so
   // integer order is (distance, index) order.
   // Branch-free (which blocks and codewords pass is data, not a pattern a predictor learns): every
   // candidate is written, and the count advances only for those within T (and not padding).
   int64_t n_sel = 0;
   for (int64_t b = 0; b < n_blocks; ++b) {
-    s_->sel[n_sel] = static_cast<int32_t>(block(b));
-    n_sel += s_->block_min[block(b)] <= threshold;
+    s_->sel[n_sel] = static_cast<int32_t>(b);
+    n_sel += s_->block_min[b] <= threshold;
   }
   size_t n_keys = 0;
   for (int64_t s = 0; s < n_sel; ++s) {
@@ -480,16 +689,10 @@ int64_t Weighter::select_nearest_blocked(const int32_t* list, int64_t n_list, in
       std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
     }
   }
-  // Up to kMaxBoundedCandidates, in (distance, index) order: the softmax's sums then run in an order
-  // that does not depend on which blocks the bounded search skipped (bit-identical output either way).
+  // Up to kMaxBoundedCandidates, in (distance, index) order, as the bounded search gives them: the
+  // softmax's sums then run in the same order either way (bit-identical output).
   if (k <= kMaxBoundedCandidates) std::sort(s_->keys.begin(), s_->keys.begin() + k);
-  for (int64_t c = 0; c < k; ++c) {
-    const uint32_t bits = static_cast<uint32_t>(s_->keys[c] >> 32);
-    float dist;
-    std::memcpy(&dist, &bits, 4);
-    s_->cand[c] = static_cast<int32_t>(s_->keys[c] & 0xffffffffu);
-    s_->cand_d[c] = static_cast<double>(dist) - d_min;
-  }
+  keys_to_candidates(s_->keys.data(), k, d_min, s_->cand.data(), s_->cand_d.data());
   return k;  // fewer than asked when distances were not finite
 }
 
@@ -504,62 +707,26 @@ bool Weighter::uses_energy() const {
   return cb.has_energy() && config_.energy_weight > 0.0;
 }
 
-// An upper bound on the max_candidates-th smallest Eq. 5 distance (FLT_MAX: none yet): the k-th
-// smallest distance of any k distinct codewords bounds it. They are the codewords of every block that
-// holds one of the previous frame's nearest or its successor (the next codeword of its segment:
-// speech moves on); k-d neighbours are alike, so those blocks hold more near ones. Computed by the
-// search's own kernel (so the bound is one of its distances), and left marked and listed in s_->probe
-// for the search to reuse. Only after a frame that selected max_candidates.
-float Weighter::nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept {
-  const int64_t k = config_.max_candidates, n = cb.n_codewords();
-  n_probe_ = 0;
-  if (n_prev_ < k) return FLT_MAX;
+// The bounded search's probe: every block holding one of the previous frame's nearest or its
+// successor (the next codeword of its segment: speech moves on), listed in s_->probe and marked in
+// s_->probe_mark (cleared by the caller). None before a frame that selected max_candidates.
+int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
+  const int64_t n = cb.n_codewords();
+  int64_t n_probe = 0;
+  if (n_prev_ < config_.max_candidates) return 0;
   auto add = [&](int32_t codeword) {
     const int32_t b = cb.search_pos[codeword] / kB;
     uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
     const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
     if (byte & bit) return;
     byte |= bit;
-    s_->probe[n_probe_++] = b;
+    s_->probe[n_probe++] = b;
   };
   for (int64_t c = 0; c < n_prev_; ++c) {
     add(prev_[c]);
     if (prev_[c] + 1 < n) add(prev_[c] + 1);
   }
-  probe_min_ = listed_distances(cb.lsf_blocked.data(), s_->probe.data(), n_probe_, D, wf, hf, s_->distance.data(), s_->block_min.data());
-  int64_t m = 0;
-  for (int64_t s = 0; s < n_probe_; ++s) {
-    const int64_t b = s_->probe[s];
-    for (int64_t pos = b * kB; pos < std::min(n, (b + 1) * kB); ++pos)
-      if (s_->distance[pos] < FLT_MAX) s_->bound_d[m++] = s_->distance[pos];  // not NaN
-  }
-  float bound = FLT_MAX;
-  if (m >= k && m <= 8 * k) {
-    std::nth_element(s_->bound_d.begin(), s_->bound_d.begin() + (k - 1), s_->bound_d.begin() + m);
-    bound = s_->bound_d[k - 1];
-  } else if (m > 8 * k) {
-    // Many: not the k-th itself but the largest value in the histogram bins (256 over [min, max])
-    // that hold the k smallest. At least k values are <= it, so it is a bound, and a value of the set.
-    float lo = FLT_MAX, hi = 0.0f;
-    for (int64_t j = 0; j < m; ++j) {
-      lo = std::min(lo, s_->bound_d[j]);
-      hi = std::max(hi, s_->bound_d[j]);
-    }
-    const float scale = hi > lo ? 255.0f / (hi - lo) : 0.0f;
-    uint32_t hist[256] = {};
-    for (int64_t j = 0; j < m; ++j) ++hist[std::min(255, static_cast<int>((s_->bound_d[j] - lo) * scale))];
-    int bin = 0;
-    for (int64_t seen = 0; bin < 255 && (seen += hist[bin]) < k; ++bin) {
-    }
-    bound = lo;
-    for (int64_t j = 0; j < m; ++j)
-      if (std::min(255, static_cast<int>((s_->bound_d[j] - lo) * scale)) <= bin) bound = std::max(bound, s_->bound_d[j]);
-  }
-  if (bound >= FLT_MAX) {  // no bound: nothing listed for reuse
-    for (int64_t s = 0; s < n_probe_; ++s) s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
-    n_probe_ = 0;
-  }
-  return bound;
+  return n_probe;
 }
 
 WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
@@ -591,35 +758,23 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   // Eq. 5: d_i = sum_k h_k |w_k - L_ik| (+ the energy term)
   float d_min = FLT_MAX;
   const bool select = config_.max_candidates > 0 && n_search > config_.max_candidates;
-  float cap = std::numeric_limits<float>::infinity();  // selection threshold cap: the bounded search's bound
-  const int32_t* kept = nullptr;                        // the blocks searched in full (null: all)
+  int64_t n_bounded = -1;  // the bounded search's selection (sorted), when it ran
   int64_t n_kept = 0;
   if (!subset) {
     const int64_t n_blocks = cb.n_blocks();
-    // Bounded only for small K: at K = 256 its bound and selection cost more than they save
+    // Bounded only for small K: at K = 256 its bound and heap cost more than they save
     // (bench_kernels BM_Weighter*).
     const bool bounded = select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates;
-    const float bound = bounded ? nearest_bound(cb, D, wf, hf) : FLT_MAX;
-    if (bound < FLT_MAX) {
-      // The bounded search: Eq. 5 in full only in blocks whose box could hold a codeword within the
-      // bound (and so one of the max_candidates nearest); the rest are never read.
-      n_kept = boxed_blocks(cb, wf, hf, bound * (1.0f + 2e-4f), s_->keep.data());
-      // The bound's probe blocks are done already: search the others, then list the probe with them.
-      int64_t n_rest = 0;
-      for (int64_t s = 0; s < n_kept; ++s) {
-        const int32_t b = s_->keep[s];
-        s_->keep[n_rest] = b;
-        n_rest += !(s_->probe_mark[static_cast<size_t>(b) >> 3] & (1u << (b & 7)));
-      }
-      d_min = listed_distances(cb.lsf_blocked.data(), s_->keep.data(), n_rest, D, wf, hf, s_->distance.data(), s_->block_min.data());
-      d_min = std::min(d_min, probe_min_);
-      for (int64_t s = 0; s < n_probe_; ++s) {
-        s_->keep[n_rest++] = s_->probe[s];
-        s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
-      }
-      n_kept = n_rest;
-      kept = s_->keep.data();
-      cap = bound;
+    if (bounded) {
+      const int64_t n_probe = probe_blocks(cb);
+      const BoundedSearch search{s_->probe.data(), n_probe, s_->probe_mark.data(), s_->keys.data(),
+                                 s_->group_lb.data(), s_->group_order.data(), s_->distance.data()};
+      int64_t offered = 0;
+      n_bounded = bounded_nearest(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
+      for (int64_t s = 0; s < n_probe; ++s) s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
+      collected_ += offered;
+      if (n_bounded > 0) d_min = std::min(key_distance(s_->keys[0]), FLT_MAX);
+      keys_to_candidates(s_->keys.data(), n_bounded, d_min, s_->cand.data(), s_->cand_d.data());
     } else {
       n_kept = n_blocks;
       d_min = listed_distances(cb.lsf_blocked.data(), nullptr, n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
@@ -647,9 +802,9 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   if (select) {
     // Only the candidates selected for this frame (fewer than max_candidates when distances were
     // not finite): the rest of s_->cand still holds the previous frame's.
-    const int64_t n_sel = subset ? select_nearest(subset, n_search, d_min, config_.max_candidates)
-                                 : select_nearest_blocked(kept, n_kept, n_search, cb.search_order.data(), d_min,
-                                                          config_.max_candidates, cap);
+    const int64_t n_sel = subset           ? select_nearest(subset, n_search, d_min, config_.max_candidates)
+                          : n_bounded >= 0 ? n_bounded
+                                           : select_nearest_blocked(n_search, cb.search_order.data(), d_min, config_.max_candidates);
     if (!subset) {  // the next frame's bound starts from these
       std::copy(s_->cand.begin(), s_->cand.begin() + n_sel, prev_.begin());
       n_prev_ = n_sel;

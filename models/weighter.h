@@ -11,9 +11,10 @@
 //
 // Design: the Eq. 5 pass runs over the codewords (all 5L when text-free) on a blocked layout, one
 // codeword per SIMD lane, and is the only part whose cost grows with the codebook. Up to 64
-// candidates it is bounded (exact; WeighterConfig::bounded_search): blocks whose bounding box lies
-// beyond a bound on the max_candidates-th nearest, taken from the previous frame's nearest, are
-// never read. The softmax of
+// candidates it is bounded (exact; WeighterConfig::bounded_search): a best-first search that keeps
+// the max_candidates nearest so far, starting from the blocks of the previous frame's nearest, and
+// never reads a block whose bounding box (or whose partial Eq. 5 sums, plus the box over the rest)
+// lies beyond the max_candidates-th of them. The softmax of
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
 // same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
 // gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
@@ -43,10 +44,10 @@ struct WeighterConfig {
   // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
   // output (causal: no look-ahead). Makes process() depend on the previous call.
   double continuity_weight = 0.0;
-  // Exact speed-up of the text-free search when max_candidates (up to 64) selects: Eq. 5 in full only in the
-  // blocks of the k-d ordered codebook whose bounding box could hold a codeword within a bound on
-  // the max_candidates-th nearest (from the previous frame's nearest). Same candidates, same output;
-  // false: every distance in full (distances() then holds them all).
+  // Exact speed-up of the text-free search when max_candidates (up to 64) selects: Eq. 5 only in the
+  // blocks of the k-d ordered codebook whose bounding box could hold a codeword within the
+  // max_candidates-th nearest found so far (starting from the previous frame's nearest). Same
+  // candidates, same output; false: every distance in full (distances() then holds them all).
   bool bounded_search = true;
   double energy_weight = 0.25;  // beta of the energy term (0: the paper's Eq. 5; 0.25: docs/ACCURACY.md); needs codebook energy
 };
@@ -89,8 +90,8 @@ class WeighterScratch {
   std::vector<uint32_t> hist;        // selection histogram (1024 bins from d_min)
   std::vector<int32_t> probe;        // the bounded search: the blocks its bound is computed from
   std::vector<uint8_t> probe_mark;   // a bit per block: listed (cleared before process() returns)
-  std::vector<float> bound_d;        // their distances
-  std::vector<int32_t> keep;         // blocks searched in full
+  std::vector<float> group_lb;       // the bounded search: each group's box bound
+  std::vector<int32_t> group_order;  // the groups it searches, nearest first (and a bucketing scratch)
 };
 
 class Weighter {
@@ -126,10 +127,9 @@ class Weighter {
  private:
   // The k nearest of a subset search (one pass keeping a max-heap).
   int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
-  // The k nearest of the whole-codebook search (blocked pass; its listed blocks, or all if null).
-  int64_t select_nearest_blocked(const int32_t* list, int64_t n_list, int64_t n, const int32_t* order, float d_min,
-                                 int64_t k, float cap) noexcept;
-  float nearest_bound(const Codebook& cb, int D, const float* wf, const float* hf) noexcept;
+  // The k nearest of the whole-codebook search (after the blocked pass over every block).
+  int64_t select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept;
+  int64_t probe_blocks(const Codebook& cb) noexcept;  // the bounded search's first blocks
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;
@@ -138,13 +138,11 @@ class Weighter {
   std::vector<double> gammas_;
   bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:
-  int64_t collected_ = 0;  // pairs collected for the final selection (diagnostics)
-  int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them searched in full
+  int64_t collected_ = 0;  // pairs collected for the final selection (or offered to the bounded search's heap)
+  int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them whose Eq. 5 pass began
  private:
   std::vector<int32_t> prev_;                // the previous frame's nearest (the bounded search)
   int64_t n_prev_ = 0;
-  int64_t n_probe_ = 0;
-  float probe_min_ = 0.0f;                   // their smallest distance
   std::vector<double> h_, w_hat_;
   std::vector<double> prev_pcs_;  // continuity: the previous output
   bool have_prev_ = false;

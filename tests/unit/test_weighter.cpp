@@ -396,7 +396,7 @@ TEST(Weighter, EnergyTermMatchesReferenceInBothPaths) {
 namespace {
 // The bounded search against the full one, frame by frame over a sequence of queries (the bound
 // comes from the previous frame): the same candidates, gamma, distances and PCs, bit for bit.
-// Returns the share of blocks the bounded search computed in full.
+// Returns the share of blocks whose Eq. 5 pass the bounded search began.
 double expect_bounded_equals_full(const models::Codebook& cb, const models::WeighterConfig& cfg,
                                   const std::vector<std::vector<double>>& queries, const std::vector<double>& energy,
                                   const std::string& what) {
@@ -460,7 +460,7 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
     models::WeighterConfig cfg;
     cfg.max_candidates = k;
     const double kept = expect_bounded_equals_full(model.codebook, cfg, queries, energy, "K " + std::to_string(k));
-    std::printf("K %d: %.1f %% of %lld blocks searched in full over %zu frames\n", k, 100.0 * kept,
+    std::printf("K %d: %.1f %% of %lld blocks searched over %zu frames\n", k, 100.0 * kept,
                 static_cast<long long>(model.codebook.n_blocks()), queries.size());
     if (k == 20) EXPECT_LT(kept, 0.5) << "the bound skipped too little";
     cfg.energy_weight = 0.0;
