@@ -4,8 +4,96 @@
 #include <charconv>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 
 namespace speechface::engine {
+
+namespace {
+constexpr double kPow10[] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10};
+
+// round(|v| * 10^p) as printf would round it (to nearest on the exact decimal value), or -1 when that is
+// not certain from the double product, or out of the exact-integer range. Below 2^52 the half-way
+// points are doubles, so the correctly rounded product never crosses one; it can land on one (the
+// exact value either side, or on it: printf's tie), and that, with a margin of a few ulps, is refused.
+int64_t scaled_digits(double v, int p) {
+  const double x = std::fabs(v) * kPow10[p];
+  if (!(x < 4.0e15)) return -1;
+  const double fl = std::floor(x), frac = x - fl;
+  if (std::fabs(frac - 0.5) <= 8.0 * std::numeric_limits<double>::epsilon() * (x + 1.0)) return -1;
+  return static_cast<int64_t>(fl) + (frac > 0.5);
+}
+
+// q / 10^p with p decimals ("%.<p>f" of a value whose scaled digits are q); trailing zeros of the
+// fraction (and then its point) dropped when `strip` ("%g").
+void append_fixed(std::string& s, bool negative, int64_t q, int p, bool strip) {
+  char buf[40];
+  char* end = buf + sizeof buf;
+  char* c = end;
+  int digits = 0;
+  for (; digits < p; ++digits) {
+    *--c = static_cast<char>('0' + q % 10);
+    q /= 10;
+  }
+  if (p > 0) {
+    char* frac_end = end;
+    if (strip)
+      while (frac_end > c && frac_end[-1] == '0') --frac_end;
+    if (frac_end > c) {
+      *--c = '.';
+    } else {
+      end = c;  // no fraction left: no point either
+    }
+    if (frac_end > c) end = frac_end;
+  }
+  do {
+    *--c = static_cast<char>('0' + q % 10);
+    q /= 10;
+  } while (q > 0);
+  if (negative) *--c = '-';
+  s.append(c, end);
+}
+
+// "%.<p>f" (p <= 10) and "%.<P>g" (1 <= P <= 10) without the general formatter, where the digits are
+// certain (scaled_digits); false: the caller formats it another way.
+bool append_fast(std::string& s, double v, int precision, bool general) {
+  const bool negative = std::signbit(v);
+  if (!general) {
+    if (precision > 10) return false;
+    const int64_t q = scaled_digits(v, precision);
+    if (q < 0) return false;
+    append_fixed(s, negative, q, precision, false);
+    return true;
+  }
+  // %g: X = the decimal exponent after rounding to P significant digits; fixed notation with P - 1 - X
+  // decimals when -4 <= X < P (else exponent notation: not here), trailing zeros dropped.
+  const int P = precision == 0 ? 1 : precision;
+  if (P > 10) return false;
+  if (v == 0.0) {
+    s += negative ? "-0" : "0";
+    return true;
+  }
+  const double a = std::fabs(v);
+  if (!(a >= 1e-4) || !(a < kPow10[P])) return false;
+  int X = static_cast<int>(std::floor(std::log10(a)));
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const int p = P - 1 - X;
+    if (X < -4 || X >= P || p > 10) return false;
+    const int64_t q = scaled_digits(v, p);
+    if (q < 0) return false;
+    if (q >= static_cast<int64_t>(kPow10[P])) {  // rounded up to the next power of ten
+      ++X;
+      continue;
+    }
+    if (q < static_cast<int64_t>(kPow10[P - 1])) {  // log10 overestimated the exponent
+      --X;
+      continue;
+    }
+    append_fixed(s, negative, q, p, true);
+    return true;
+  }
+  return false;
+}
+}  // namespace
 
 void append_number(std::string& s, double v, const char* fmt) {
   if (!std::isfinite(v)) {
@@ -13,8 +101,9 @@ void append_number(std::string& s, double v, const char* fmt) {
     return;
   }
   char buf[64];
-  // "%.<p>f" and "%.<p>g" by std::to_chars (specified as printf's output for the same precision, and
-  // several times faster); anything else by snprintf.
+  // "%.<p>f" and "%.<p>g": printf's output for the same precision, by exact integer digits where they
+  // are certain, else by std::to_chars (specified as printf's output, and several times faster than
+  // it); anything else by snprintf.
   const size_t len = std::strlen(fmt);
   if (len >= 4 && len <= 5 && fmt[0] == '%' && fmt[1] == '.' && (fmt[len - 1] == 'f' || fmt[len - 1] == 'g')) {
     int precision = 0;
@@ -24,8 +113,10 @@ void append_number(std::string& s, double v, const char* fmt) {
       precision = precision * 10 + (fmt[i] - '0');
     }
     if (digits) {
-      const auto r = std::to_chars(buf, buf + sizeof buf, v,
-                                   fmt[len - 1] == 'f' ? std::chars_format::fixed : std::chars_format::general, precision);
+      const bool general = fmt[len - 1] == 'g';
+      if (append_fast(s, v, precision, general)) return;
+      const auto r = std::to_chars(buf, buf + sizeof buf, v, general ? std::chars_format::general : std::chars_format::fixed,
+                                   precision);
       if (r.ec == std::errc()) {
         s.append(buf, r.ptr);
         return;
