@@ -52,6 +52,18 @@ void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* c
   }
 }
 
+// The max-heap heap[0, n) with its top replaced by a smaller key: one sift down (keys are distinct).
+inline void replace_top(uint64_t* heap, int64_t n, uint64_t key) noexcept {
+  int64_t i = 0;
+  for (int64_t c = 1; c < n; c = 2 * i + 1) {
+    c += c + 1 < n && heap[c + 1] > heap[c];
+    if (heap[c] < key) break;
+    heap[i] = heap[c];
+    i = c;
+  }
+  heap[i] = key;
+}
+
 // Helpers of the cloned kernels below, inlined into each clone (so built for its target).
 // The smallest of eight lanes, NaN lanes (a corrupt codeword) never counting: NaN -> +inf, then a
 // three-step shuffle tree.
@@ -181,9 +193,7 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
         s.heap[n_heap++] = key;
         std::push_heap(s.heap, s.heap + n_heap);
       } else if (key < s.heap[0]) {
-        std::pop_heap(s.heap, s.heap + n_heap);
-        s.heap[n_heap - 1] = key;
-        std::push_heap(s.heap, s.heap + n_heap);
+        replace_top(s.heap, n_heap, key);
       }
     }
   };
@@ -220,9 +230,9 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
         v8f lo, hi;
         std::memcpy(&lo, lo_k + kk * kB, sizeof lo);
         std::memcpy(&hi, hi_k + kk * kB, sizeof hi);
-        const v8f below = lo - w[kk], above = w[kk] - hi;
-        v8f x = below > above ? below : above;
-        x = x > zero ? x : zero;
+        const v8f wk = v8f{} + w[kk];
+        // max(lo - w, w - hi, 0) as max(lo, w) - min(hi, w): the same value, one operation fewer.
+        const v8f x = (lo > wk ? lo : wk) - (hi < wk ? hi : wk);
         acc += h[kk] * x;
       }
       return acc;
@@ -269,11 +279,11 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
     }
     started += s.n_probe;
     offered += n_heap;
-    if (n_heap > k) {
-      std::nth_element(s.heap, s.heap + (k - 1), s.heap + n_heap);
-      n_heap = k;
-    }
+    const int64_t n_keys = n_heap;
+    n_heap = std::min(n_heap, k);
     std::make_heap(s.heap, s.heap + n_heap);
+    for (int64_t j = n_heap; j < n_keys; ++j)
+      if (s.heap[j] < s.heap[0]) replace_top(s.heap, n_heap, s.heap[j]);
   }
   // Every group's box bound; those within the k-th so far, bucketed nearest first.
   v8f part[3];
