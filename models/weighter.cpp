@@ -185,8 +185,9 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
     for (int j = 0; j < kB; ++j) {
       const int32_t cw = order[b * kB + j];
       if (!(d[j] <= kth()) || cw < 0) continue;  // NaN and padding never enter
+      const float dj = d[j];  // (no address of a vector's element in clang)
       uint32_t bits;
-      std::memcpy(&bits, &d[j], 4);
+      std::memcpy(&bits, &dj, 4);
       const uint64_t key = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
       ++offered;
       if (n_heap < k) {
