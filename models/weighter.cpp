@@ -308,7 +308,10 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
   }
   uint32_t count[kGroupBuckets + 1] = {};
   const float scale = hi > lo ? (kGroupBuckets - 1) / (hi - lo) : 0.0f;
-  auto bucket = [&](int32_t g) SF_INLINE { return std::min(kGroupBuckets - 1, static_cast<int>((s.group_lb[g] - lo) * scale)); };
+  auto bucket = [&](int32_t g) SF_INLINE {
+    const float f = (s.group_lb[g] - lo) * scale;  // >= 0; NaN (infinite bounds): the last bucket
+    return f < kGroupBuckets - 1 ? static_cast<int>(f) : kGroupBuckets - 1;
+  };
   for (int64_t i = 0; i < n_in; ++i) ++count[bucket(in[i]) + 1];
   for (int i = 1; i <= kGroupBuckets; ++i) count[i] += count[i - 1];
   for (int64_t i = 0; i < n_in; ++i) s.group_order[count[bucket(in[i])]++] = in[i];
