@@ -474,9 +474,12 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
 TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
   std::mt19937 rng(31);
   const int order = 20, n_pcs = 5;
-  struct Shape { int n, k, repeats; bool nan; };
-  for (const Shape sh : {Shape{1003, 20, 1, false}, Shape{4000, 64, 4, false}, Shape{65, 64, 1, false},
-                         Shape{2049, 1, 1, false}, Shape{3000, 20, 3, true}, Shape{640, 20, 640, false}}) {
+  // corrupt: the values of n_corrupt codewords in every 97: NaN, or huge (whole groups of them, whose
+  // box bounds overflow to +inf).
+  struct Shape { int n, k, repeats; float corrupt; int n_corrupt; };
+  for (const Shape sh : {Shape{1003, 20, 1, 0.0f, 0}, Shape{4000, 64, 4, 0.0f, 0}, Shape{65, 64, 1, 0.0f, 0},
+                         Shape{2049, 1, 1, 0.0f, 0}, Shape{3000, 20, 3, NAN, 1}, Shape{3000, 20, 3, 3e38f, 70},
+                         Shape{640, 20, 640, 0.0f, 0}}) {
     const auto base = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
     models::Codebook cb;
     cb.lsf_order = order;
@@ -484,8 +487,8 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
     std::uniform_real_distribution<double> ue(-5.0, 0.0);
     for (int i = 0; i < sh.n; ++i) {
       const int src = i / sh.repeats;
-      const bool corrupt = sh.nan && i % 97 == 5;
-      for (int k = 0; k < order; ++k) cb.lsf_rad.push_back(corrupt ? NAN : base.lsf_rad[src * order + k]);
+      const bool corrupt = (i + 92) % 97 < sh.n_corrupt;
+      for (int k = 0; k < order; ++k) cb.lsf_rad.push_back(corrupt ? sh.corrupt : base.lsf_rad[src * order + k]);
       cb.pcs.insert(cb.pcs.end(), base.pcs.begin() + src * n_pcs, base.pcs.begin() + (src + 1) * n_pcs);
       cb.segment_of.push_back(i / 5);
       cb.energy.push_back(static_cast<float>(ue(rng)));
