@@ -84,11 +84,11 @@ class WeighterScratch {
   std::vector<double> g_lsf_sum, g_wsum;  // per gamma: sum v_i L_i (x order), sum v_i
   std::vector<std::pair<float, int32_t>> heap;  // nearest (distance, index) of a subset search
   std::vector<float> block_min;      // per block of kBlock codewords: smallest distance
-  std::vector<uint64_t> keys;        // collected (distance bits << 32 | index) for the final selection
+  std::vector<uint64_t> keys;        // (distance bits << 32 | index): collected for the final selection, or the bounded search's heap
   std::vector<int32_t> sel;          // blocks whose minimum is within the selection threshold
   std::vector<uint64_t> edge;        // keys of the bin holding the k-th (scratch, bounded)
   std::vector<uint32_t> hist;        // selection histogram (1024 bins from d_min)
-  std::vector<int32_t> probe;        // the bounded search: the blocks its bound is computed from
+  std::vector<int32_t> probe;        // the bounded search: the blocks it searches first
   std::vector<uint8_t> probe_mark;   // a bit per block: listed (cleared before process() returns)
   std::vector<float> group_lb;       // the bounded search: each group's box bound
   std::vector<int32_t> group_order;  // the groups it searches, nearest first (and a bucketing scratch)
