@@ -87,13 +87,12 @@ SF_INLINE inline v8f eq5_term(const float* p, int k, const float* w, const float
 }
 
 // Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|, term by term in
-// k order. The blocks: list[0 .. n_list - 1], or (list null) 0 .. n_list - 1. out: d[b * kB ..] and
-// block_min[b] (each block's smallest; NaN lanes never count) of each; returns the smallest
-// distance. Real-time safe. Built twice, for x86-64-v3 (AVX2 + FMA) and for plain x86-64, and
-// picked at load time by what the CPU supports.
+// k order, for all n_blocks blocks (the full pass). out: d[b * kB ..] and block_min[b] (each block's
+// smallest; NaN lanes never count); returns the smallest distance. Real-time safe. Built twice, for
+// x86-64-v3 (AVX2 + FMA) and for plain x86-64, and picked at load time by what the CPU supports.
 SF_SIMD_CLONES
-float listed_distances(const float* blocked, const int32_t* list, int64_t n_list, int order, const float* w,
-                       const float* h, float* d, float* block_min) noexcept {
+float all_distances(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h, float* d,
+                    float* block_min) noexcept {
   v8f lane_min = v8f{} + FLT_MAX;
   auto finish_block = [&](int64_t b, v8f acc) SF_INLINE {
     std::memcpy(d + b * kB, &acc, sizeof acc);
@@ -101,16 +100,14 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
     block_min[b] = lane_minimum(acc);
   };
   auto term = [&](const float* p, int k) SF_INLINE { return eq5_term(p, k, w, h); };
-  auto block = [&](int64_t s) { return list ? static_cast<int64_t>(list[s]) : s; };
-  int64_t s = 0;
+  int64_t b = 0;
   // Four blocks at a time: four independent accumulation chains hide the add latency (eight
   // measured no faster).
-  for (; s + 4 <= n_list; s += 4) {
-    const int64_t b0 = block(s), b1 = block(s + 1), b2 = block(s + 2), b3 = block(s + 3);
-    const float* p0 = blocked + b0 * order * kB;
-    const float* p1 = blocked + b1 * order * kB;
-    const float* p2 = blocked + b2 * order * kB;
-    const float* p3 = blocked + b3 * order * kB;
+  for (; b + 4 <= n_blocks; b += 4) {
+    const float* p0 = blocked + b * order * kB;
+    const float* p1 = p0 + order * kB;
+    const float* p2 = p1 + order * kB;
+    const float* p3 = p2 + order * kB;
     v8f a0{}, a1{}, a2{}, a3{};
     for (int k = 0; k < order; ++k) {
       a0 += term(p0, k);
@@ -118,13 +115,12 @@ float listed_distances(const float* blocked, const int32_t* list, int64_t n_list
       a2 += term(p2, k);
       a3 += term(p3, k);
     }
-    finish_block(b0, a0);
-    finish_block(b1, a1);
-    finish_block(b2, a2);
-    finish_block(b3, a3);
+    finish_block(b, a0);
+    finish_block(b + 1, a1);
+    finish_block(b + 2, a2);
+    finish_block(b + 3, a3);
   }
-  for (; s < n_list; ++s) {
-    const int64_t b = block(s);
+  for (; b < n_blocks; ++b) {
     const float* p = blocked + b * order * kB;
     v8f acc{};
     for (int k = 0; k < order; ++k) acc += term(p, k);
@@ -791,7 +787,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       keys_to_candidates(s_->keys.data(), n_bounded, d_min, s_->cand.data(), s_->cand_d.data());
     } else {
       n_kept = n_blocks;
-      d_min = listed_distances(cb.lsf_blocked.data(), nullptr, n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
+      d_min = all_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
     }
     searched_blocks_ += n_blocks;
     kept_blocks_ += n_kept;
