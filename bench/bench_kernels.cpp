@@ -19,6 +19,7 @@
 
 #include "dsp/analysis.h"
 #include "dsp/smoother.h"
+#include "engine/frame.h"
 #include "io/files.h"
 #include "models/weighter.h"
 
@@ -317,6 +318,30 @@ void BM_PointRebuild(benchmark::State& st) {  // 14 PCs -> 7 points x 3 (the STE
   }
 }
 BENCHMARK(BM_PointRebuild);
+
+// One frame's JSON message (what `serve` sends each stream 60 times a second): 14 PCs, 7 points x 3,
+// every control.
+void BM_JsonFrame(benchmark::State& st) {
+  engine::FrameLayout layout;
+  for (const char* p : {"UL", "LL", "LC", "JW", "T1", "T2", "T3"})
+    for (const char* axis : {"_x", "_y", "_z"}) layout.point_columns.push_back(std::string(p) + axis);
+  layout.n_pcs = 14;
+  layout.controls = true;
+  for (int c = 0; c < models::kNumControls; ++c) (models::is_viseme(c) ? layout.visemes : layout.blendshapes).push_back(c);
+  engine::FaceFrame f;
+  f.n_pcs = 14;
+  f.n_dims = 21;
+  f.has_controls = true;
+  for (int k = 0; k < 14; ++k) f.pcs[k] = 0.37 * k - 2.1;
+  for (int d = 0; d < 21; ++d) f.points[d] = 3.1 * d - 17.3;
+  for (int c = 0; c < models::kNumControls; ++c) f.controls[c] = 0.013f * c;
+  for (auto _ : st) {
+    ++f.index;
+    f.pose_time_s = f.index / 60.0;
+    benchmark::DoNotOptimize(engine::json_frame(f, layout));
+  }
+}
+BENCHMARK(BM_JsonFrame);
 }  // namespace
 
 int main(int argc, char** argv) {

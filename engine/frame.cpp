@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <string_view>
 
 namespace speechface::engine {
 
@@ -159,12 +160,17 @@ std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* p
   return s;
 }
 
-std::string FrameLayout::name(int c, const std::string& set) const {
-  if (c < 0 || c >= models::kNumControls) return "";
-  if (!rename[c].empty()) return rename[c];
+namespace {
+// FrameLayout::name without building a string.
+std::string_view control_name(const FrameLayout& layout, int c, const std::string& set) {
+  if (c < 0 || c >= models::kNumControls) return {};
+  if (!layout.rename[c].empty()) return layout.rename[c];
   if (models::is_viseme(c)) return set == "vrm0" ? models::vrm0_name(c) : models::vrm1_name(c);
   return models::arkit_name(c);
 }
+}  // namespace
+
+std::string FrameLayout::name(int c, const std::string& set) const { return std::string(control_name(*this, c, set)); }
 
 std::string csv_controls_header(const FrameLayout& layout) {
   std::string s;
@@ -177,52 +183,82 @@ std::string csv_controls_header(const FrameLayout& layout) {
 std::string csv_controls(const FrameLayout& layout, const float* v) {
   std::string s;
   if (!layout.controls) return s;
-  for (int c : layout.blendshapes) s += "," + format_number(v[c], "%.4f");
-  for (int c : layout.visemes) s += "," + format_number(v[c], "%.4f");
+  for (const auto* ids : {&layout.blendshapes, &layout.visemes})
+    for (int c : *ids) {
+      s += ',';
+      append_number(s, v[c], "%.4f");
+    }
   return s;
 }
 
 namespace {
-// JSON string body for names (ours are plain; a rig's rename may hold anything).
-std::string json_escape(const std::string& in) {
-  std::string s;
+// A JSON string body (ours are plain; a rig's rename may hold anything), appended.
+void append_escaped(std::string& s, std::string_view in) {
   for (char ch : in) {
     const unsigned char u = static_cast<unsigned char>(ch);
-    if (ch == '"' || ch == '\\') s += '\\', s += ch;
-    else if (u < 0x20) {
+    if (ch == '"' || ch == '\\') {
+      s += '\\';
+      s += ch;
+    } else if (u < 0x20) {
       char b[8];
       std::snprintf(b, sizeof b, "\\u%04x", u);
       s += b;
-    } else s += ch;
+    } else {
+      s += ch;
+    }
   }
-  return s;
 }
 }  // namespace
 
+// One buffer, appended in place (a server formats one per stream per 60 Hz frame).
 std::string json_frame(const FaceFrame& f, const FrameLayout& layout) {
   const auto& cols = layout.point_columns;
-  std::string s = "{\"frame\":" + std::to_string(f.index) + ",\"pose_time_s\":" + format_number(f.pose_time_s, "%.6f") +
-                  ",\"capture_time_s\":" + format_number(f.capture_time_s, "%.6f") +
-                  ",\"pose_capture_time_s\":" + format_number(f.pose_capture_time_s, "%.6f") +
-                  ",\"emit_time_s\":" + format_number(f.emit_time_s, "%.6f") + ",\"speech\":" + (f.speech ? "true" : "false") +
-                  ",\"energy_db\":" + format_number(f.energy_db, "%.2f");
-  s += ",\"aperture_mm\":" + (std::isfinite(f.aperture_mm) ? format_number(f.aperture_mm, "%.4f") : std::string("null"));
+  std::string s;
+  s.reserve(static_cast<size_t>(256 + 16 * f.n_pcs + 24 * f.n_dims + (f.has_controls ? 32 * models::kNumControls : 0)));
+  auto number = [&](const char* key, double v, const char* fmt) {
+    s += key;
+    append_number(s, v, fmt);
+  };
+  s += "{\"frame\":";
+  char index[24];
+  s.append(index, static_cast<size_t>(std::to_chars(index, index + sizeof index, f.index).ptr - index));
+  number(",\"pose_time_s\":", f.pose_time_s, "%.6f");
+  number(",\"capture_time_s\":", f.capture_time_s, "%.6f");
+  number(",\"pose_capture_time_s\":", f.pose_capture_time_s, "%.6f");
+  number(",\"emit_time_s\":", f.emit_time_s, "%.6f");
+  s += f.speech ? ",\"speech\":true" : ",\"speech\":false";
+  number(",\"energy_db\":", f.energy_db, "%.2f");
+  if (std::isfinite(f.aperture_mm)) number(",\"aperture_mm\":", f.aperture_mm, "%.4f");
+  else s += ",\"aperture_mm\":null";
   s += ",\"pcs\":[";
-  for (int k = 0; k < f.n_pcs; ++k) s += (k ? "," : "") + format_number(f.pcs[k]);
+  for (int k = 0; k < f.n_pcs; ++k) {
+    if (k) s += ',';
+    append_number(s, f.pcs[k]);
+  }
   s += "],\"points\":{";
-  for (int d = 0; d < f.n_dims; ++d) s += (d ? ",\"" : "\"") + cols[d] + "\":" + format_number(f.points[d], "%.4f");
-  s += "}";
+  for (int d = 0; d < f.n_dims; ++d) {
+    s += d ? ",\"" : "\"";
+    s += cols[d];
+    s += "\":";
+    append_number(s, f.points[d], "%.4f");
+  }
+  s += '}';
   if (layout.controls && f.has_controls) {
     auto group = [&](const char* key, const std::vector<int>& ids) {
-      s += std::string(",\"") + key + "\":{";
-      for (size_t i = 0; i < ids.size(); ++i)
-        s += (i ? ",\"" : "\"") + json_escape(layout.name(ids[i], layout.name_set)) + "\":" + format_number(f.controls[ids[i]], "%.4f");
-      s += "}";
+      s += key;
+      for (size_t i = 0; i < ids.size(); ++i) {
+        s += i ? ",\"" : "\"";
+        append_escaped(s, control_name(layout, ids[i], layout.name_set));
+        s += "\":";
+        append_number(s, f.controls[ids[i]], "%.4f");
+      }
+      s += '}';
     };
-    group("blendshapes", layout.blendshapes);
-    group("visemes", layout.visemes);
+    group(",\"blendshapes\":{", layout.blendshapes);
+    group(",\"visemes\":{", layout.visemes);
   }
-  return s + "}";
+  s += '}';
+  return s;
 }
 
 

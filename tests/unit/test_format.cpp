@@ -50,3 +50,82 @@ TEST(Format, AppendNumberEqualsSnprintf) {
   EXPECT_EQ(engine::format_number(1.5, "%8.3f"), "   1.500");  // not the fast path: snprintf
   EXPECT_GT(compared, 100000);
 }
+
+// A frame's JSON (the server's and the JSONL sink's message) against one built independently, value
+// by value with snprintf: the same bytes for random frames, a model without lips (aperture null),
+// frames without controls, VRM0 and VRM1 viseme names, and a rig's renames that need escaping.
+namespace {
+std::string reference_json(const engine::FaceFrame& f, const engine::FrameLayout& l) {
+  auto num = [](const char* fmt, double v) {
+    char b[64];
+    std::snprintf(b, sizeof b, fmt, v);
+    return std::isfinite(v) ? std::string(b) : std::string("nan");
+  };
+  auto esc = [](const std::string& in) {
+    std::string o;
+    for (unsigned char u : in) {
+      if (u == '"' || u == '\\') o += std::string("\\") + static_cast<char>(u);
+      else if (u < 0x20) {
+        char b[8];
+        std::snprintf(b, sizeof b, "\\u%04x", u);
+        o += b;
+      } else o += static_cast<char>(u);
+    }
+    return o;
+  };
+  std::string s = "{\"frame\":" + std::to_string(f.index);
+  s += ",\"pose_time_s\":" + num("%.6f", f.pose_time_s) + ",\"capture_time_s\":" + num("%.6f", f.capture_time_s);
+  s += ",\"pose_capture_time_s\":" + num("%.6f", f.pose_capture_time_s) + ",\"emit_time_s\":" + num("%.6f", f.emit_time_s);
+  s += std::string(",\"speech\":") + (f.speech ? "true" : "false") + ",\"energy_db\":" + num("%.2f", f.energy_db);
+  s += ",\"aperture_mm\":" + (std::isnan(f.aperture_mm) ? std::string("null") : num("%.4f", f.aperture_mm)) + ",\"pcs\":[";
+  for (int k = 0; k < f.n_pcs; ++k) s += (k ? "," : "") + num("%.6g", f.pcs[k]);
+  s += "],\"points\":{";
+  for (int d = 0; d < f.n_dims; ++d) s += (d ? ",\"" : "\"") + l.point_columns[d] + "\":" + num("%.4f", f.points[d]);
+  s += "}";
+  if (l.controls && f.has_controls) {
+    s += ",\"blendshapes\":{";
+    for (size_t i = 0; i < l.blendshapes.size(); ++i)
+      s += (i ? ",\"" : "\"") + esc(l.name(l.blendshapes[i], l.name_set)) + "\":" + num("%.4f", f.controls[l.blendshapes[i]]);
+    s += "},\"visemes\":{";
+    for (size_t i = 0; i < l.visemes.size(); ++i)
+      s += (i ? ",\"" : "\"") + esc(l.name(l.visemes[i], l.name_set)) + "\":" + num("%.4f", f.controls[l.visemes[i]]);
+    s += "}";
+  }
+  return s + "}";
+}
+}  // namespace
+
+TEST(Format, JsonFrameEqualsIndependentReference) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-300.0, 300.0), c01(0.0, 1.0);
+  engine::FrameLayout layout;
+  layout.point_columns = {"UL_x", "UL_y", "UL_z", "LL_x", "LL_y", "LL_z", "T1_z"};
+  layout.n_pcs = 14;
+  for (int c = 0; c < models::kNumControls; ++c) (models::is_viseme(c) ? layout.visemes : layout.blendshapes).push_back(c);
+  int compared = 0;
+  for (int variant = 0; variant < 4; ++variant) {
+    layout.controls = variant != 1;
+    layout.name_set = variant == 2 ? "vrm0" : "";
+    if (variant == 3) {
+      layout.rename[models::kJawOpen] = "Jaw \"open\"\\\x01";
+      layout.rename[layout.visemes.front()] = "v\x1f";
+    }
+    for (int i = 0; i < 500; ++i) {
+      engine::FaceFrame f;
+      f.index = static_cast<int64_t>(rng()) * (i % 3 == 0 ? 1000003 : 1);
+      f.pose_time_s = std::fabs(u(rng)) * 100, f.capture_time_s = u(rng), f.pose_capture_time_s = u(rng), f.emit_time_s = u(rng);
+      f.speech = i % 2;
+      f.energy_db = -std::fabs(u(rng)) / 3;
+      f.aperture_mm = i % 5 == 0 ? NAN : u(rng) / 10;
+      f.n_pcs = layout.n_pcs;
+      f.n_dims = static_cast<int>(layout.point_columns.size());
+      for (int k = 0; k < f.n_pcs; ++k) f.pcs[k] = u(rng) * std::pow(10.0, i % 7 - 4);
+      for (int d = 0; d < f.n_dims; ++d) f.points[d] = u(rng) / 7;
+      f.has_controls = i % 4 != 1;
+      for (int c = 0; c < models::kNumControls; ++c) f.controls[c] = static_cast<float>(c01(rng));
+      ASSERT_EQ(engine::json_frame(f, layout), reference_json(f, layout)) << "variant " << variant << " frame " << i;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 2000);
+}
