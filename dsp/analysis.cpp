@@ -37,20 +37,41 @@ inline double chebyshev(const double* c, int n_terms, double x) noexcept {
   return x * b1 - b2 + c[0];
 }
 
-// Clenshaw at several points at once (independent chains in flight; each point's arithmetic is
-// chebyshev()'s).
-inline void chebyshev_many(const double* c, int n_terms, const double* x, double* f, int count) noexcept {
+// One Chebyshev series at several points: f[j] = sum_m c[m] T_m(x[j]), j < count.
+struct SeriesAt {
+  const double* c;
+  int n_terms;
+  const double* x;
+  double* f;
+  int count;
+};
+
+// Clenshaw for one or two series (P's and Q's points in one pass); each point's arithmetic is
+// chebyshev()'s.
+inline void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
   constexpr int kMax = 2 * (kMaxLpcOrder + 2);
-  double b1[kMax], b2[kMax];
-  for (int j = 0; j < count; ++j) b1[j] = b2[j] = 0.0;
-  for (int m = n_terms - 1; m >= 1; --m) {
-    for (int j = 0; j < count; ++j) {
-      const double b0 = 2.0 * x[j] * b1[j] - b2[j] + c[m];
-      b2[j] = b1[j];
-      b1[j] = b0;
+  double b1[2][kMax], b2[2][kMax];
+  int top = 0;
+  for (int q = 0; q < n_series; ++q) {
+    top = std::max(top, s[q].n_terms);
+    for (int j = 0; j < s[q].count; ++j) b1[q][j] = b2[q][j] = 0.0;
+  }
+  for (int m = top - 1; m >= 1; --m) {
+    for (int q = 0; q < n_series; ++q) {
+      if (m >= s[q].n_terms) continue;
+      const double cm = s[q].c[m];
+      const double* x = s[q].x;
+      double* p1 = b1[q];
+      double* p2 = b2[q];
+      for (int j = 0; j < s[q].count; ++j) {
+        const double b0 = 2.0 * x[j] * p1[j] - p2[j] + cm;
+        p2[j] = p1[j];
+        p1[j] = b0;
+      }
     }
   }
-  for (int j = 0; j < count; ++j) f[j] = x[j] * b1[j] - b2[j] + c[0];
+  for (int q = 0; q < n_series; ++q)
+    for (int j = 0; j < s[q].count; ++j) s[q].f[j] = s[q].x[j] * b1[q][j] - b2[q][j] + s[q].c[0];
 }
 
 // A bracket [a, b] of one root, f(a) and f(b) of opposite signs (neither zero).
@@ -58,58 +79,98 @@ struct Bracket {
   double a, fa, b, fb;
 };
 
+// One series' brackets to refine, and where its roots go (x_out[j] for br[j]).
+struct RootJob {
+  const double* c;
+  int n_terms;
+  Bracket* br;
+  int n;
+  double* x_out;
+};
+
 // The Illinois variant of regula falsi (superlinear, keeps the bracket) on each bracket, to
-// |b - a| < 1e-14 or an exact zero, capped at kRefineSteps. All brackets step together (their
-// evaluations are independent), each exactly as it would alone. out: the roots in x.
-void refine_roots(const double* c, int n_terms, Bracket* br, int n, double* x_out) noexcept {
-  constexpr int kMax = kMaxLpcOrder + 2;
-  int side[kMax], live[kMax];
-  double xm[kMax], fm[kMax];
-  int n_live = 0;
-  for (int j = 0; j < n; ++j) {
-    side[j] = 0;
-    live[n_live++] = j;
+// |b - a| < 1e-14 or an exact zero, capped at kRefineSteps. All brackets of one or two series step
+// together, four to a vector, branch-free (which end moves is data: the branches mispredicted): a
+// bracket that has closed keeps its state while the others go on, so each is refined exactly as it
+// would be alone. Built for AVX2 without FMA (a multiply and an add, as in chebyshev(): the same bits)
+// and plain x86-64, picked at load time; the vectors are AVX2's width (faster than a scalar loop with
+// AVX2, slower without it, where they are emulated).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
+  typedef double v4d __attribute__((vector_size(32)));
+  typedef int64_t v4l __attribute__((vector_size(32)));
+  constexpr int kMaxGroups = (2 * (kMaxLpcOrder + 2) + 3) / 4;
+  constexpr int kMaxTerms = kMaxLpcOrder / 2 + 2;
+  // Lane l = 4 g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
+  v4d a[kMaxGroups], fa[kMaxGroups], b[kMaxGroups], fb[kMaxGroups], root[kMaxGroups];
+  v4d coef[kMaxTerms][kMaxGroups];  // each lane's series; zero above its degree (adds nothing)
+  v4l live[kMaxGroups], side[kMaxGroups];
+  int job_of[4 * kMaxGroups], index[4 * kMaxGroups];
+  int n_lanes = 0, n_terms = 0;
+  for (int q = 0; q < n_jobs; ++q) {
+    n_terms = std::max(n_terms, jobs[q].n_terms);
+    for (int j = 0; j < jobs[q].n; ++j) job_of[n_lanes] = q, index[n_lanes++] = j;
   }
-  for (int it = 0; it < kRefineSteps && n_live > 0; ++it) {
-    int still = 0;
-    for (int t = 0; t < n_live; ++t) {
-      const int j = live[t];
-      if (std::fabs(br[j].b - br[j].a) > 1e-14) {
-        live[still++] = j;
-      } else {
-        x_out[j] = 0.5 * (br[j].a + br[j].b);
-      }
+  if (n_lanes == 0) return;
+  const int n_groups = (n_lanes + 3) / 4;
+  for (int g = 0; g < n_groups; ++g) {
+    for (int i = 0; i < 4; ++i) {
+      const int l = 4 * g + i;
+      const bool used = l < n_lanes;
+      const RootJob& jb = jobs[used ? job_of[l] : 0];
+      const Bracket& br = jb.br[used ? index[l] : 0];
+      a[g][i] = br.a, fa[g][i] = br.fa, b[g][i] = br.b, fb[g][i] = br.fb, root[g][i] = 0.0;
+      live[g][i] = used ? -1 : 0;
+      side[g][i] = 0;
+      for (int m = 0; m < n_terms; ++m) coef[m][g][i] = used && m < jb.n_terms ? jb.c[m] : 0.0;
     }
-    n_live = still;
-    for (int t = 0; t < n_live; ++t) {
-      const Bracket& q = br[live[t]];
-      xm[t] = (q.a * q.fb - q.b * q.fa) / (q.fb - q.fa);
-    }
-    chebyshev_many(c, n_terms, xm, fm, n_live);
-    still = 0;
-    for (int t = 0; t < n_live; ++t) {
-      const int j = live[t];
-      Bracket& q = br[j];
-      if (fm[t] == 0.0) {
-        x_out[j] = xm[t];
-        continue;
-      }
-      if ((fm[t] < 0.0) == (q.fb < 0.0)) {  // root in [a, m]
-        q.b = xm[t];
-        q.fb = fm[t];
-        if (side[j] == -1) q.fa *= 0.5;  // Illinois: halve the stale end
-        side[j] = -1;
-      } else {  // root in [m, b]
-        q.a = xm[t];
-        q.fa = fm[t];
-        if (side[j] == 1) q.fb *= 0.5;
-        side[j] = 1;
-      }
-      live[still++] = j;
-    }
-    n_live = still;
   }
-  for (int t = 0; t < n_live; ++t) x_out[live[t]] = 0.5 * (br[live[t]].a + br[live[t]].b);
+  const v4l abs_mask = v4l{} + 0x7fffffffffffffffLL;
+  v4d xm[kMaxGroups];
+  for (int it = 0; it < kRefineSteps; ++it) {
+    v4l any = v4l{};
+    for (int g = 0; g < n_groups; ++g) {
+      const v4d width = reinterpret_cast<v4d>(reinterpret_cast<v4l>(b[g] - a[g]) & abs_mask);
+      const v4l open = live[g] & (width > 1e-14);
+      root[g] = (live[g] & ~open) ? 0.5 * (a[g] + b[g]) : root[g];  // closed now
+      live[g] = open;
+      any |= open;
+      xm[g] = (a[g] * fb[g] - b[g] * fa[g]) / (fb[g] - fa[g]);
+    }
+    bool more = false;
+    for (int i = 0; i < 4; ++i) more |= any[i] != 0;
+    if (!more) break;
+    // Clenshaw (chebyshev()'s arithmetic) at every lane's xm.
+    v4d b1[kMaxGroups], b2[kMaxGroups];
+    for (int g = 0; g < n_groups; ++g) b1[g] = b2[g] = v4d{};
+    for (int m = n_terms - 1; m >= 1; --m) {
+      for (int g = 0; g < n_groups; ++g) {
+        const v4d b0 = 2.0 * xm[g] * b1[g] - b2[g] + coef[m][g];
+        b2[g] = b1[g];
+        b1[g] = b0;
+      }
+    }
+    for (int g = 0; g < n_groups; ++g) {
+      const v4d fm = xm[g] * b1[g] - b2[g] + coef[0][g];
+      const v4l zero = live[g] & (fm == 0.0);
+      root[g] = zero ? xm[g] : root[g];  // an exact zero: done
+      const v4l step = live[g] & ~zero;
+      // Root in [a, m] (left) or [m, b]; Illinois halves the end that stays twice running.
+      const v4l left = ~((fm < 0.0) ^ (fb[g] < 0.0));
+      const v4d new_fa = left ? ((side[g] == -1) ? 0.5 * fa[g] : fa[g]) : fm;
+      const v4d new_fb = left ? fm : ((side[g] == 1) ? 0.5 * fb[g] : fb[g]);
+      a[g] = (step & ~left) ? xm[g] : a[g];
+      b[g] = (step & left) ? xm[g] : b[g];
+      fa[g] = step ? new_fa : fa[g];
+      fb[g] = step ? new_fb : fb[g];
+      side[g] = step ? (left ? v4l{} - 1 : v4l{} + 1) : side[g];
+      live[g] = step;
+    }
+  }
+  for (int g = 0; g < n_groups; ++g) root[g] = live[g] ? 0.5 * (a[g] + b[g]) : root[g];  // capped
+  for (int l = 0; l < n_lanes; ++l) jobs[job_of[l]].x_out[index[l]] = root[l / 4][l % 4];
 }
 
 // Roots in x of a Chebyshev series on the descending grid (every `stride`-th point), each bracket
@@ -137,7 +198,8 @@ int chebyshev_roots(const double* c, int n_terms, double* x_out, int max_roots, 
     f_prev = f;
   }
   double refined[kMax];
-  refine_roots(c, n_terms, br, n_br, refined);
+  const RootJob job{c, n_terms, br, n_br, refined};
+  refine_roots(&job, 1);
   for (int j = 0; j < n; ++j)
     if (is_exact[j]) x_out[j] = exact[j];
   for (int j = 0; j < n_br; ++j) x_out[slot[j]] = refined[j];
@@ -147,33 +209,61 @@ int chebyshev_roots(const double* c, int n_terms, double* x_out, int max_roots, 
 // The m roots of a degree-m Chebyshev series near the previous frame's (prev: m roots, descending
 // x): interval j runs between the midpoints to prev[j]'s neighbours (the ends: +-1) and is split at
 // prev[j]. A degree-m series has at most m roots, so a sign change in each of the m intervals finds
-// every root, one per interval, each then refined as on the grid. Returns false (search the grid)
-// when an interval shows none.
-bool seeded_roots(const double* c, int m, const double* prev, double* x_out) noexcept {
+// every root, one per interval, each then refined as on the grid. Two series (P and Q) at once:
+// s[q] = {c, m, prev, x_out}; ok[q] false (search the grid) when an interval of series q shows none.
+struct SeededSeries {
+  const double* c;
+  int m;
+  const double* prev;
+  double* x_out;
+};
+void seeded_roots(const SeededSeries* s, int n_series, bool* ok) noexcept {
   constexpr int kMax = kMaxLpcOrder + 2;
-  double x[2 * kMax], f[2 * kMax];  // the interval ends x[2j] (j = 0..m) and the splits x[2j+1]
-  for (int j = 0; j <= m; ++j) {
-    x[2 * j] = j == 0 ? 1.0 : j == m ? -1.0 : 0.5 * (prev[j - 1] + prev[j]);
-    if (j < m) x[2 * j + 1] = prev[j];
-  }
-  chebyshev_many(c, m + 1, x, f, 2 * m + 1);
-  Bracket br[kMax];
-  int slot[kMax], n_br = 0;
-  for (int j = 0; j < m; ++j) {
-    const double f_hi = f[2 * j], f_mid = f[2 * j + 1], f_lo = f[2 * j + 2];
-    if (f_hi == 0.0 || f_lo == 0.0 || (f_hi < 0.0) == (f_lo < 0.0)) return false;
-    if (f_mid == 0.0) {
-      x_out[j] = x[2 * j + 1];
-      continue;
+  double x[2][2 * kMax], f[2][2 * kMax];  // the interval ends x[2j] (j = 0..m) and the splits x[2j+1]
+  SeriesAt at[2];
+  for (int q = 0; q < n_series; ++q) {
+    const int m = s[q].m;
+    const double* prev = s[q].prev;
+    for (int j = 0; j <= m; ++j) {
+      x[q][2 * j] = j == 0 ? 1.0 : j == m ? -1.0 : 0.5 * (prev[j - 1] + prev[j]);
+      if (j < m) x[q][2 * j + 1] = prev[j];
     }
-    slot[n_br] = j;
-    br[n_br++] = (f_mid < 0.0) != (f_hi < 0.0) ? Bracket{x[2 * j], f_hi, x[2 * j + 1], f_mid}
-                                               : Bracket{x[2 * j + 1], f_mid, x[2 * j + 2], f_lo};
+    at[q] = {s[q].c, m + 1, x[q], f[q], 2 * m + 1};
   }
-  double refined[kMax];
-  refine_roots(c, m + 1, br, n_br, refined);
-  for (int j = 0; j < n_br; ++j) x_out[slot[j]] = refined[j];
-  return true;
+  chebyshev_many(at, n_series);
+  Bracket br[2][kMax];
+  int slot[2][kMax];
+  double refined[2][kMax];
+  RootJob jobs[2];
+  int n_jobs = 0;
+  for (int q = 0; q < n_series; ++q) {
+    ok[q] = false;
+    int n_br = 0;
+    bool found = true;
+    for (int j = 0; j < s[q].m; ++j) {
+      const double f_hi = f[q][2 * j], f_mid = f[q][2 * j + 1], f_lo = f[q][2 * j + 2];
+      if (f_hi == 0.0 || f_lo == 0.0 || (f_hi < 0.0) == (f_lo < 0.0)) {
+        found = false;
+        break;
+      }
+      if (f_mid == 0.0) {
+        s[q].x_out[j] = x[q][2 * j + 1];
+        continue;
+      }
+      slot[q][n_br] = j;
+      br[q][n_br++] = (f_mid < 0.0) != (f_hi < 0.0) ? Bracket{x[q][2 * j], f_hi, x[q][2 * j + 1], f_mid}
+                                                    : Bracket{x[q][2 * j + 1], f_mid, x[q][2 * j + 2], f_lo};
+    }
+    if (!found) continue;
+    ok[q] = true;
+    jobs[n_jobs++] = {s[q].c, s[q].m + 1, br[q], n_br, refined[q]};
+  }
+  refine_roots(jobs, n_jobs);
+  for (int q = 0, k = 0; q < n_series; ++q) {
+    if (!ok[q]) continue;
+    for (int j = 0; j < jobs[k].n; ++j) s[q].x_out[slot[q][j]] = refined[q][j];
+    ++k;
+  }
 }
 
 void flat_lsf(int order, double* lsf_rad) noexcept {
@@ -303,13 +393,17 @@ bool lpc_to_lsf(const double* a, int order, double* lsf_rad, LsfSeed* seed) noex
   // P and Q each on its own: a seed that misses sends only its own series to the grid.
   double xp[kMaxLpcOrder / 2 + 2], xq[kMaxLpcOrder / 2 + 2];
   const bool seeds = seed && seed->valid && seed->n_p == mp && seed->n_q == mq;
-  auto roots_of = [&](const double* c, int m, const double* prev, double* x) {
-    if (seeds && seeded_roots(c, m, prev, x)) return 1;
+  bool seeded[2] = {false, false};
+  if (seeds) {
+    const SeededSeries both[2] = {{cp, mp, seed->x_p, xp}, {cq, mq, seed->x_q, xq}};
+    seeded_roots(both, 2, seeded);
+  }
+  auto search = [&](const double* c, int m, double* x) {
     if (chebyshev_roots(c, m + 1, x, m, kCoarseStride) == m) return 0;
     return chebyshev_roots(c, m + 1, x, m, 1) == m ? 0 : -1;
   };
-  const int by_p = roots_of(cp, mp, seed ? seed->x_p : nullptr, xp);
-  const int by_q = by_p < 0 ? -1 : roots_of(cq, mq, seed ? seed->x_q : nullptr, xq);
+  const int by_p = seeded[0] ? 1 : search(cp, mp, xp);
+  const int by_q = by_p < 0 ? -1 : seeded[1] ? 1 : search(cq, mq, xq);
   const bool found = by_p >= 0 && by_q >= 0;
   if (seed) ++(by_p == 1 && by_q == 1 ? seed->seeded : seed->searched);
   if (seed) seed->valid = found;

@@ -56,10 +56,11 @@ dsp::Features analyze_stream(MonoReader& reader, const dsp::AnalysisConfig& conf
   int64_t base = 0, total = 0, t = 0;  // pending[j] is sample base + j; total samples decoded
   auto analyze_frame = [&](int64_t frame) {
     const int64_t start = config.window_start(frame) - 1;  // one extra sample for pre-emphasis
-    for (int i = 0; i <= n_win; ++i) {
-      const int64_t s = start + i;
-      buf[i] = (s >= 0 && s < total) ? pending[static_cast<size_t>(s - base)] : 0.0f;
-    }
+    // Samples [start, start + n_win] from pending; zeros before the first and past the last.
+    const int64_t lo = std::clamp<int64_t>(-start, 0, n_win + 1), hi = std::clamp<int64_t>(total - start, lo, n_win + 1);
+    std::fill(buf.begin(), buf.begin() + lo, 0.0f);
+    std::copy(pending.begin() + (start + lo - base), pending.begin() + (start + hi - base), buf.begin() + lo);
+    std::fill(buf.begin() + hi, buf.end(), 0.0f);
     double lsf[dsp::kMaxLpcOrder], e, le;
     if (!analyzer.analyze(buf.data(), lsf, &e, &le)) ++f.n_fallback;
     f.lsf_rad.insert(f.lsf_rad.end(), lsf, lsf + f.order);

@@ -130,6 +130,20 @@ size_t MonoReader::read(std::vector<float>& mono) {
   }
   got_ += n;
   mono.resize(static_cast<size_t>(n));
+  if (channels == 1) {  // the loop below with one channel (acc / 1 is v; 0.0 + -0 is +0), branch-free
+    int64_t n_nonfinite = 0, n_clipped = 0;
+    for (sf_count_t i = 0; i < n; ++i) {
+      float v = chunk_[static_cast<size_t>(i)];
+      const bool finite = std::isfinite(v);
+      n_nonfinite += !finite;
+      v = finite ? v : 0.0f;
+      n_clipped += std::fabs(v) >= 0.9999f;
+      mono[static_cast<size_t>(i)] = std::clamp(v, -kMaxSample, kMaxSample) + 0.0f;  // -0 -> +0, as 0.0 + v
+    }
+    info_.n_nonfinite += n_nonfinite;
+    info_.n_clipped += n_clipped;
+    return static_cast<size_t>(n);
+  }
   for (sf_count_t i = 0; i < n; ++i) {
     double acc = 0.0;
     for (int c = 0; c < channels; ++c) {
