@@ -182,11 +182,26 @@ int chebyshev_roots(const double* c, int n_terms, double* x_out, int max_roots, 
   int slot[kMax], n = 0, n_br = 0;
   double exact[kMax];
   bool is_exact[kMax] = {};
+  // The grid's values kChunk points at a time (independent evaluations, vectorised).
+  constexpr int kChunk = 32;
+  double gx[kChunk], gf[kChunk];
+  int chunk_start = 0, chunk_end = 0;  // the grid indices held: [start, end), every stride-th
+  auto value_at = [&](int i) {
+    if (i >= chunk_end) {
+      int count = 0;
+      for (int k = i; k <= kLsfGridPoints && count < kChunk; k += stride) gx[count++] = grid[k];
+      const SeriesAt at{c, n_terms, gx, gf, count};
+      chebyshev_many(&at, 1);
+      chunk_start = i;
+      chunk_end = i + count * stride;
+    }
+    return gf[(i - chunk_start) / stride];
+  };
   double x_prev = grid[0];
-  double f_prev = chebyshev(c, n_terms, x_prev);
+  double f_prev = value_at(0);
   for (int i = stride; i <= kLsfGridPoints && n < max_roots; i += stride) {
     const double x = grid[i];
-    const double f = chebyshev(c, n_terms, x);
+    const double f = value_at(i);
     if (f_prev == 0.0) {  // exact root on a grid point
       is_exact[n] = true;
       exact[n++] = x_prev;
