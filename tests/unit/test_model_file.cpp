@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <thread>
+#include <sys/stat.h>
 #include <fstream>
 #include <iterator>
 
@@ -170,6 +172,22 @@ TEST(ModelFile, WrongVersionAndWrongFileAreNamed) {
   spit(p, std::vector<char>{'R', 'I', 'F', 'F', 0, 0, 0, 0, 'W', 'A', 'V', 'E'});
   EXPECT_NE(error_of(p).find("magic"), std::string::npos);
   EXPECT_NE(error_of("/nonexistent/x.sfm").find("cannot open"), std::string::npos);
+}
+
+// A model read from a pipe (a shell's <(...)) is the file's model; a directory is named as one.
+TEST(ModelFile, PipeLoadsTheSameModelAndADirectoryIsNamed) {
+  const std::string fifo = ::testing::TempDir() + "/model.fifo";
+  const std::string serialized = serialize_model(speechface::models::builtin_model());
+  const std::vector<char> bytes(serialized.begin(), serialized.end());
+  ASSERT_GT(bytes.size(), size_t{1} << 17);  // more than the pipe reader's first 64 KiB buffer, twice
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::thread writer([&] { spit(fifo, bytes); });
+  const Model from_pipe = load_model(fifo);
+  writer.join();
+  std::remove(fifo.c_str());
+  EXPECT_EQ(serialize_model(from_pipe), serialized);
+  EXPECT_NE(error_of(::testing::TempDir()).find("is a directory"), std::string::npos) << error_of(::testing::TempDir());
 }
 
 TEST(ModelFile, FailedWriteLeavesNoFile) {
