@@ -1,6 +1,8 @@
 // A microphone for tests: a JACK client that plays a WAV (at the server's rate) into its output
 // port "out". It waits until something connects to the port, plays `lead_s` of silence, the file,
-// then one second of silence, and exits.
+// then one second of silence, and exits. Its last line counts the xruns the server reported while it
+// ran ("jack_player: played N samples (L lead), X xruns"): a test can tell a period the server
+// reported late (this client, --no-realtime on a loaded machine) from audio lost downstream.
 //   jack_player FILE.wav CLIENT_NAME [lead_s]
 #include <jack/jack.h>
 #include <sndfile.h>
@@ -16,6 +18,12 @@ jack_port_t* g_port = nullptr;
 std::vector<float> g_samples;
 std::atomic<size_t> g_pos{0};
 std::atomic<bool> g_playing{false};
+std::atomic<int> g_xruns{0};
+
+int on_xrun(void*) {
+  g_xruns.fetch_add(1);
+  return 0;
+}
 
 int process(jack_nframes_t n, void*) {
   auto* out = static_cast<float*>(jack_port_get_buffer(g_port, n));
@@ -58,6 +66,7 @@ int main(int argc, char** argv) {
   g_samples.resize(g_samples.size() + rate, 0.0f);
   g_port = jack_port_register(client, "out", JACK_DEFAULT_AUDIO_TYPE, JackPortIsOutput | JackPortIsPhysical | JackPortIsTerminal, 0);
   jack_set_process_callback(client, process, nullptr);
+  jack_set_xrun_callback(client, on_xrun, nullptr);
   if (!g_port || jack_activate(client) != 0) {
     std::fprintf(stderr, "jack_player: cannot register/activate\n");
     return 1;
@@ -69,7 +78,7 @@ int main(int argc, char** argv) {
   }
   g_playing = true;
   while (g_pos.load() < g_samples.size()) usleep(10000);
-  std::fprintf(stderr, "jack_player: played %zu samples (%zu lead)\n", g_samples.size(), lead);
+  std::fprintf(stderr, "jack_player: played %zu samples (%zu lead), %d xruns\n", g_samples.size(), lead, g_xruns.load());
   jack_deactivate(client);
   jack_client_close(client);
   return 0;

@@ -16,6 +16,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <iostream>
+#include <limits>
 #include <sstream>
 #include <thread>
 
@@ -122,60 +124,80 @@ class Jack : public ::testing::Test {
           << "sox (scripts/setup.sh)";
     }
     const std::string client = "sfplay_" + backend;
-    const pid_t player = spawn({JACK_PLAYER, wav, client, "0.3"}, dir + "/player.log");
-    bool registered = false;
-    for (int i = 0; i < 100 && !registered; ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      registered = std::system(("jack_lsp -s " + server_ + " | grep -q " + client + ":out").c_str()) == 0;
-    }
-    ASSERT_TRUE(registered) << slurp(dir + "/player.log");
     const std::string live_csv = dir + "/live.csv", rec = dir + "/rec.wav", off_csv = dir + "/off.csv";
-    const pid_t live = spawn({SPEECHFACE_CLI, "live", "--model", kModel, "--backend", backend, "--device", client,
-                              "--duration", "5.5", "--out", live_csv, "--record", rec},
-                             dir + "/live.log");
-    const int rc = wait_exit(live, 30);
-    ASSERT_EQ(rc, 0) << slurp(dir + "/live.log");
-    EXPECT_EQ(wait_exit(player, 10), 0) << slurp(dir + "/player.log");
-    const std::string log = slurp(dir + "/live.log");
-    EXPECT_NE(log.find("latency budget"), std::string::npos) << log;
-    EXPECT_NE(log.find("at " + std::to_string(rate_hz) + " Hz"), std::string::npos) << log;
-    if (rate_hz != 16000) EXPECT_NE(log.find("+ resampler 5."), std::string::npos) << "the resampler's delay is in the budget\n" << log;
-    EXPECT_NE(log.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << log;
-    EXPECT_NE(log.find(backend == "portaudio" ? "capture stamps adc" : "capture stamps callback"), std::string::npos) << log;
-
-    // The analysed audio is the played file, shifted by the start offset.
-    const auto played = io::read_audio(wav16, 16000), got = io::read_audio(rec, 16000);
-    auto first_loud = [](const std::vector<float>& x) {
-      for (size_t i = 0; i < x.size(); ++i)
-        if (std::fabs(x[i]) > 0.01f) return static_cast<long>(i);
-      return -1L;
-    };
-    ASSERT_GE(first_loud(got), 0) << "nothing captured";
-    long offset = first_loud(got) - first_loud(played);
-    if (rate_hz != 16000) {  // the best whole-sample lag near the first loud sample (the start is fractional at 16 kHz)
-      double best = -2;
-      const long guess = offset;
-      for (long lag = guess - 8; lag <= guess + 8; ++lag) {
-        if (lag < 0) continue;
-        double sxy = 0, sxx = 0, syy = 0;
-        for (size_t i = 0; i < played.size() && i + lag < got.size(); ++i) {
-          sxy += static_cast<double>(played[i]) * got[i + lag];
-          sxx += static_cast<double>(played[i]) * played[i];
-          syy += static_cast<double>(got[i + lag]) * got[i + lag];
-        }
-        const double r = sxy / std::sqrt(sxx * syy + 1e-30);
-        if (r > best) best = r, offset = lag;
+    // The capture, and again (twice at most) only when the analysed audio is not the utterance and the
+    // server reported xruns while the player ran: a --no-realtime client on a loaded machine misses
+    // periods, which is not the engine's loss (its own drop counters are checked every time).
+    for (int attempt = 1;; ++attempt) {
+      const pid_t player = spawn({JACK_PLAYER, wav, client, "0.3"}, dir + "/player.log");
+      bool registered = false;
+      for (int i = 0; i < 100 && !registered; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        registered = std::system(("jack_lsp -s " + server_ + " | grep -q " + client + ":out").c_str()) == 0;
       }
-      // Resampled twice (sox up, the stream resampler down) and started at a fraction of a 16 kHz sample
-      // (the device's start phase), so not exact; a missing block or a wrong rate falls far below.
-      EXPECT_GT(best, 0.99) << rate_hz << " Hz: the analysed audio should be the utterance";
-    }
-    ASSERT_GE(offset, 0);
-    ASSERT_GE(got.size(), played.size() + offset) << "capture ended before the utterance did";
-    if (rate_hz == 16000) {
-      double max_err = 0;
-      for (size_t i = 0; i < played.size(); ++i) max_err = std::max(max_err, static_cast<double>(std::fabs(got[i + offset] - played[i])));
-      EXPECT_LT(max_err, 1e-4) << "offset " << offset;
+      ASSERT_TRUE(registered) << slurp(dir + "/player.log");
+      const pid_t live = spawn({SPEECHFACE_CLI, "live", "--model", kModel, "--backend", backend, "--device", client,
+                                "--duration", "5.5", "--out", live_csv, "--record", rec},
+                               dir + "/live.log");
+      const int rc = wait_exit(live, 30);
+      ASSERT_EQ(rc, 0) << slurp(dir + "/live.log");
+      EXPECT_EQ(wait_exit(player, 10), 0) << slurp(dir + "/player.log");
+      const std::string log = slurp(dir + "/live.log"), player_log = slurp(dir + "/player.log");
+      EXPECT_NE(log.find("latency budget"), std::string::npos) << log;
+      EXPECT_NE(log.find("at " + std::to_string(rate_hz) + " Hz"), std::string::npos) << log;
+      if (rate_hz != 16000) EXPECT_NE(log.find("+ resampler 5."), std::string::npos) << "the resampler's delay is in the budget\n" << log;
+      EXPECT_NE(log.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << log;
+      EXPECT_NE(log.find(backend == "portaudio" ? "capture stamps adc" : "capture stamps callback"), std::string::npos) << log;
+      const auto xruns_at = player_log.find(" xruns");
+      const auto count_at = player_log.rfind(", ", xruns_at);
+      ASSERT_NE(xruns_at, std::string::npos) << "the player's last line counts xruns\n" << player_log;
+      const int xruns = std::atoi(player_log.c_str() + count_at + 2);
+
+      // The analysed audio is the played file, shifted by the start offset.
+      const auto played = io::read_audio(wav16, 16000), got = io::read_audio(rec, 16000);
+      auto first_loud = [](const std::vector<float>& x) {
+        for (size_t i = 0; i < x.size(); ++i)
+          if (std::fabs(x[i]) > 0.01f) return static_cast<long>(i);
+        return -1L;
+      };
+      ASSERT_GE(first_loud(got), 0) << "nothing captured";
+      long offset = first_loud(got) - first_loud(played);
+      double best = -2;
+      if (rate_hz != 16000) {  // the best whole-sample lag near the first loud sample (the start is fractional at 16 kHz)
+        const long guess = offset;
+        for (long lag = guess - 8; lag <= guess + 8; ++lag) {
+          if (lag < 0) continue;
+          double sxy = 0, sxx = 0, syy = 0;
+          for (size_t i = 0; i < played.size() && i + lag < got.size(); ++i) {
+            sxy += static_cast<double>(played[i]) * got[i + lag];
+            sxx += static_cast<double>(played[i]) * played[i];
+            syy += static_cast<double>(got[i + lag]) * got[i + lag];
+          }
+          const double r = sxy / std::sqrt(sxx * syy + 1e-30);
+          if (r > best) best = r, offset = lag;
+        }
+      }
+      const bool complete = offset >= 0 && got.size() >= played.size() + offset;
+      double max_err = std::numeric_limits<double>::infinity();
+      if (rate_hz == 16000 && complete) {
+        max_err = 0;
+        for (size_t i = 0; i < played.size(); ++i) max_err = std::max(max_err, static_cast<double>(std::fabs(got[i + offset] - played[i])));
+      }
+      const bool same_audio = complete && (rate_hz == 16000 ? max_err < 1e-4 : best > 0.99);
+      if (!same_audio && xruns > 0 && attempt < 3) {
+        std::cerr << "[ RETRY    ] " << backend << " at " << rate_hz << " Hz: the analysed audio is not the utterance (r " << best
+                  << ", max error " << max_err << ") and JACK reported " << xruns << " xruns while the player ran; capturing again\n";
+        continue;
+      }
+      if (rate_hz != 16000) {
+        // Resampled twice (sox up, the stream resampler down) and started at a fraction of a 16 kHz
+        // sample (the device's start phase), so not exact; a missing block or a wrong rate falls far below.
+        EXPECT_GT(best, 0.99) << rate_hz << " Hz: the analysed audio should be the utterance (" << xruns << " xruns reported, attempt " << attempt << ")";
+      }
+      ASSERT_GE(offset, 0);
+      ASSERT_GE(got.size(), played.size() + offset) << "capture ended before the utterance did";
+      if (rate_hz == 16000) EXPECT_LT(max_err, 1e-4) << "offset " << offset << " (" << xruns << " xruns reported, attempt " << attempt << ")";
+      break;
     }
 
     // The live frames equal offline synthesis (causal triangle) of the same audio.
