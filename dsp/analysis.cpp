@@ -247,13 +247,12 @@ void seeded_roots(const SeededSeries* s, int n_series, bool* ok) noexcept {
   }
   chebyshev_many(at, n_series);
   Bracket br[2][kMax];
-  int slot[2][kMax];
+  int slot[2][kMax], n_br[2] = {0, 0};
   double refined[2][kMax];
   RootJob jobs[2];
   int n_jobs = 0;
   for (int q = 0; q < n_series; ++q) {
     ok[q] = false;
-    int n_br = 0;
     bool found = true;
     for (int j = 0; j < s[q].m; ++j) {
       const double f_hi = f[q][2 * j], f_mid = f[q][2 * j + 1], f_lo = f[q][2 * j + 2];
@@ -265,20 +264,18 @@ void seeded_roots(const SeededSeries* s, int n_series, bool* ok) noexcept {
         s[q].x_out[j] = x[q][2 * j + 1];
         continue;
       }
-      slot[q][n_br] = j;
-      br[q][n_br++] = (f_mid < 0.0) != (f_hi < 0.0) ? Bracket{x[q][2 * j], f_hi, x[q][2 * j + 1], f_mid}
+      slot[q][n_br[q]] = j;
+      br[q][n_br[q]++] = (f_mid < 0.0) != (f_hi < 0.0) ? Bracket{x[q][2 * j], f_hi, x[q][2 * j + 1], f_mid}
                                                     : Bracket{x[q][2 * j + 1], f_mid, x[q][2 * j + 2], f_lo};
     }
     if (!found) continue;
     ok[q] = true;
-    jobs[n_jobs++] = {s[q].c, s[q].m + 1, br[q], n_br, refined[q]};
+    jobs[n_jobs++] = {s[q].c, s[q].m + 1, br[q], n_br[q], refined[q]};
   }
   refine_roots(jobs, n_jobs);
-  for (int q = 0, k = 0; q < n_series; ++q) {
-    if (!ok[q]) continue;
-    for (int j = 0; j < jobs[k].n; ++j) s[q].x_out[slot[q][j]] = refined[q][j];
-    ++k;
-  }
+  for (int q = 0; q < n_series; ++q)
+    if (ok[q])
+      for (int j = 0; j < n_br[q]; ++j) s[q].x_out[slot[q][j]] = refined[q][j];
 }
 
 void flat_lsf(int order, double* lsf_rad) noexcept {

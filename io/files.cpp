@@ -130,36 +130,28 @@ size_t MonoReader::read(std::vector<float>& mono) {
   }
   got_ += n;
   mono.resize(static_cast<size_t>(n));
-  if (channels == 1) {  // the loop below with one channel (acc / 1 is v; 0.0 + -0 is +0), branch-free
-    int64_t n_nonfinite = 0, n_clipped = 0;
+  // One sample, cleaned and counted (branch-free): NaN/Inf -> 0; float files may exceed full scale,
+  // and values past +-kMaxSample are not audio (found by fuzz_audio: 1e30 samples overflowed the
+  // resampler to Inf), so they are clamped.
+  int64_t n_nonfinite = 0, n_clipped = 0;
+  auto clean = [&](float v) {
+    const bool finite = std::isfinite(v);
+    n_nonfinite += !finite;
+    v = finite ? v : 0.0f;
+    n_clipped += std::fabs(v) >= 0.9999f;
+    return std::clamp(v, -kMaxSample, kMaxSample);
+  };
+  if (channels == 1) {  // the mixdown below with one channel: acc / 1 is v, and 0.0 + -0 is +0
+    for (sf_count_t i = 0; i < n; ++i) mono[static_cast<size_t>(i)] = clean(chunk_[static_cast<size_t>(i)]) + 0.0f;
+  } else {
     for (sf_count_t i = 0; i < n; ++i) {
-      float v = chunk_[static_cast<size_t>(i)];
-      const bool finite = std::isfinite(v);
-      n_nonfinite += !finite;
-      v = finite ? v : 0.0f;
-      n_clipped += std::fabs(v) >= 0.9999f;
-      mono[static_cast<size_t>(i)] = std::clamp(v, -kMaxSample, kMaxSample) + 0.0f;  // -0 -> +0, as 0.0 + v
+      double acc = 0.0;
+      for (int c = 0; c < channels; ++c) acc += clean(chunk_[static_cast<size_t>(i) * channels + c]);
+      mono[static_cast<size_t>(i)] = static_cast<float>(acc / channels);
     }
-    info_.n_nonfinite += n_nonfinite;
-    info_.n_clipped += n_clipped;
-    return static_cast<size_t>(n);
   }
-  for (sf_count_t i = 0; i < n; ++i) {
-    double acc = 0.0;
-    for (int c = 0; c < channels; ++c) {
-      float v = chunk_[static_cast<size_t>(i) * channels + c];
-      if (!std::isfinite(v)) {
-        ++info_.n_nonfinite;
-        v = 0.0f;
-      }
-      if (std::fabs(v) >= 0.9999f) ++info_.n_clipped;
-      // Float files may exceed full scale; values past +-kMaxSample are not audio (found by
-      // fuzz_audio: 1e30 samples overflowed the resampler to Inf). Clamp them.
-      v = std::clamp(v, -kMaxSample, kMaxSample);
-      acc += v;
-    }
-    mono[static_cast<size_t>(i)] = static_cast<float>(acc / channels);
-  }
+  info_.n_nonfinite += n_nonfinite;
+  info_.n_clipped += n_clipped;
   return static_cast<size_t>(n);
 }
 
