@@ -65,7 +65,13 @@ kj = os.path.join(out, "kernels.json")
 bench = {}
 if os.path.exists(kj):
     for b in json.load(open(kj))["benchmarks"]:
-        bench[b["name"]] = b
+        if b.get("run_type") == "aggregate":  # repetitions (bench/run.sh): their median
+            if b.get("aggregate_name") == "median": bench[b["run_name"]] = b
+        else:
+            bench[b["name"]] = b
+reps = max([b.get("repetitions", 1) for b in bench.values()] or [1])
+timing = (f"Each figure is the median of {reps} repetitions, run in random order across the benchmarks." if reps > 1
+          else "One run of each.")
 def ns(b):
     f = {"ns": 1, "us": 1e3, "ms": 1e6, "s": 1e9}[b["time_unit"]]
     return b["real_time"] * f
@@ -78,7 +84,7 @@ md += ["## 1. Weighter against the floor", "",
        "K=20 full: every distance (`bounded_search = false`). K=256: the blocked SIMD pass over every codeword +",
        "exact selection of the 256 nearest + Eq. 6-8 (the bounded search runs only up to K = 64). Whole softmax: Eq. 6-8 over",
        "every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`, a double-precision transcription of",
-       "Eq. 5-8. Codebooks are real LSF frames of STEM-E2VA (jittered repeats past the frames there are).", "",
+       "Eq. 5-8. Codebooks are real LSF frames of STEM-E2VA (jittered repeats past the frames there are).", timing, "",
        "| codewords | order | bytes | floor us | K=256 floor us | default (K=20) us | blocks searched | K=20 full us | K=256 us | whole softmax us | plain us | default / K=256 floor | default / K=20 full | K=256 / K=256 floor |",
        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 sizes, floor_pts, opt_pts, whole_pts, default_floor_pts, def_pts = [], {}, {}, {}, {}, {}
@@ -105,7 +111,7 @@ svg_plot(os.path.join(dest, "weighter-vs-floor.svg"), "Weighter per frame vs the
           ("whole softmax", [(k, v) for k, v in whole_pts.items() if v == v])], logx=True, logy=True)
 md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
 
-md += ["## 2. Kernels per frame (order 20, 30 ms window, 14 PCs, 7 points)", "", "| kernel | ns per frame |", "|---|---|"]
+md += ["## 2. Kernels per frame (order 20, 30 ms window, 14 PCs, 7 points)", "", timing, "", "| kernel | ns per frame |", "|---|---|"]
 for name, label in [("BM_LpcAutocorrLevinson", "autocorrelation + Levinson-Durbin (LPC)"), ("BM_LpcToLsf", "LPC -> LSF"),
                     ("BM_AnalyzeFrame", "whole analysis (pre-emphasis, window, LPC, LSF, energy)"),
                     ("BM_WeighterDefault/16384/20", "weighter, 16k codewords, default K = 20 (bounded search, gamma search)"),

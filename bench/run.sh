@@ -17,7 +17,12 @@ echo "bench: machine" >&2
 
 echo "bench: kernels (Google Benchmark)" >&2
 if [ "$SMOKE" = 1 ]; then KARGS=(--benchmark_min_time=0.01 --benchmark_filter='/(1024|16384)/20|Lpc|Analyze|Causal|Rebuild');
-else KARGS=(--benchmark_min_time=0.5); fi
+else
+  # Five repetitions of each, in random order across benchmarks (a kernel and its floor then share the
+  # machine's slow and fast spells), reported as their median.
+  KARGS=(--benchmark_min_time=0.2 --benchmark_repetitions=5 --benchmark_enable_random_interleaving=true
+         --benchmark_report_aggregates_only=true)
+fi
 $B/bench_kernels "${KARGS[@]}" --benchmark_out="$OUT/kernels.json" --benchmark_out_format=json >/dev/null
 
 echo "bench: offline throughput, training, accuracy against latency" >&2
