@@ -42,6 +42,11 @@ pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 # Warnings for our own targets.
 function(speechface_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra)
+  # -Wpsabi notes that a 32-byte vector passed by value has another ABI without AVX: the kernels'
+  # vector helpers are internal and inlined into each clone, so no call crosses that boundary.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-psabi)
+  endif()
 endfunction()
 
 add_subdirectory(dsp)

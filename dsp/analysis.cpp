@@ -94,7 +94,9 @@ struct RootJob {
 // bracket that has closed keeps its state while the others go on, so each is refined exactly as it
 // would be alone. Built for AVX2 without FMA (a multiply and an add, as in chebyshev(): the same bits)
 // and plain x86-64, picked at load time; the vectors are AVX2's width (faster than a scalar loop with
-// AVX2, slower without it, where they are emulated).
+// AVX2, slower without it, where they are emulated). Selects are bit operations on comparison masks:
+// a vector ?: on a 64-bit mask tests it against zero, a compare SSE2 lacks (emulated, it slowed the
+// plain x86-64 build).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
 __attribute__((target_clones("avx2", "default")))
 #endif
@@ -106,7 +108,8 @@ void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
   // Lane l = 4 g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
   v4d a[kMaxGroups], fa[kMaxGroups], b[kMaxGroups], fb[kMaxGroups], root[kMaxGroups];
   v4d coef[kMaxTerms][kMaxGroups];  // each lane's series; zero above its degree (adds nothing)
-  v4l live[kMaxGroups], side[kMaxGroups];
+  v4l live[kMaxGroups];
+  v4d side[kMaxGroups];
   int job_of[4 * kMaxGroups], index[4 * kMaxGroups];
   int n_lanes = 0, n_terms = 0;
   for (int q = 0; q < n_jobs; ++q) {
@@ -123,18 +126,23 @@ void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
       const Bracket& br = jb.br[used ? index[l] : 0];
       a[g][i] = br.a, fa[g][i] = br.fa, b[g][i] = br.b, fb[g][i] = br.fb, root[g][i] = 0.0;
       live[g][i] = used ? -1 : 0;
-      side[g][i] = 0;
+      side[g][i] = 0.0;
       for (int m = 0; m < n_terms; ++m) coef[m][g][i] = used && m < jb.n_terms ? jb.c[m] : 0.0;
     }
   }
   const v4l abs_mask = v4l{} + 0x7fffffffffffffffLL;
+  // m ? x : y lane by lane for a comparison's mask m (all ones or zero) as bit operations: the
+  // vector ?: tests m != 0, a 64-bit compare that SSE2 lacks.
+  auto sel = [](v4l m, v4d x, v4d y) {
+    return reinterpret_cast<v4d>((m & reinterpret_cast<v4l>(x)) | (~m & reinterpret_cast<v4l>(y)));
+  };
   v4d xm[kMaxGroups];
   for (int it = 0; it < kRefineSteps; ++it) {
     v4l any = v4l{};
     for (int g = 0; g < n_groups; ++g) {
       const v4d width = reinterpret_cast<v4d>(reinterpret_cast<v4l>(b[g] - a[g]) & abs_mask);
       const v4l open = live[g] & (width > 1e-14);
-      root[g] = (live[g] & ~open) ? 0.5 * (a[g] + b[g]) : root[g];  // closed now
+      root[g] = sel(live[g] & ~open, 0.5 * (a[g] + b[g]), root[g]);  // closed now
       live[g] = open;
       any |= open;
       xm[g] = (a[g] * fb[g] - b[g] * fa[g]) / (fb[g] - fa[g]);
@@ -155,21 +163,22 @@ void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
     for (int g = 0; g < n_groups; ++g) {
       const v4d fm = xm[g] * b1[g] - b2[g] + coef[0][g];
       const v4l zero = live[g] & (fm == 0.0);
-      root[g] = zero ? xm[g] : root[g];  // an exact zero: done
+      root[g] = sel(zero, xm[g], root[g]);  // an exact zero: done
       const v4l step = live[g] & ~zero;
-      // Root in [a, m] (left) or [m, b]; Illinois halves the end that stays twice running.
+      // Root in [a, m] (left) or [m, b]; Illinois halves the end that stays twice running (side:
+      // -1 after a left step, +1 after a right one).
       const v4l left = ~((fm < 0.0) ^ (fb[g] < 0.0));
-      const v4d new_fa = left ? ((side[g] == -1) ? 0.5 * fa[g] : fa[g]) : fm;
-      const v4d new_fb = left ? fm : ((side[g] == 1) ? 0.5 * fb[g] : fb[g]);
-      a[g] = (step & ~left) ? xm[g] : a[g];
-      b[g] = (step & left) ? xm[g] : b[g];
-      fa[g] = step ? new_fa : fa[g];
-      fb[g] = step ? new_fb : fb[g];
-      side[g] = step ? (left ? v4l{} - 1 : v4l{} + 1) : side[g];
+      const v4d new_fa = sel(left, sel(side[g] == -1.0, 0.5 * fa[g], fa[g]), fm);
+      const v4d new_fb = sel(left, fm, sel(side[g] == 1.0, 0.5 * fb[g], fb[g]));
+      a[g] = sel(step & ~left, xm[g], a[g]);
+      b[g] = sel(step & left, xm[g], b[g]);
+      fa[g] = sel(step, new_fa, fa[g]);
+      fb[g] = sel(step, new_fb, fb[g]);
+      side[g] = sel(step, sel(left, v4d{} - 1.0, v4d{} + 1.0), side[g]);
       live[g] = step;
     }
   }
-  for (int g = 0; g < n_groups; ++g) root[g] = live[g] ? 0.5 * (a[g] + b[g]) : root[g];  // capped
+  for (int g = 0; g < n_groups; ++g) root[g] = sel(live[g], 0.5 * (a[g] + b[g]), root[g]);  // capped
   for (int l = 0; l < n_lanes; ++l) jobs[job_of[l]].x_out[index[l]] = root[l / 4][l % 4];
 }
 
