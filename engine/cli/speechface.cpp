@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 #include <unistd.h>
+#include <malloc.h>
+#include <sys/mman.h>
 
 #include "engine/cli/live_cmd.h"
 #include "io/corpus.h"
@@ -140,6 +142,26 @@ void synth_one(const sf::models::Model& model, const std::string& model_name, co
   }
   file.commit();
   if (say) say("synth: wrote " + std::to_string(r.n_frames) + " frames to " + out);
+}
+
+// Offline commands' memory: their buffers (features, PCs, points, CSV) are tens of MB, made once and
+// written once. glibc gives each block of 128 KiB and more a fresh mmap, which the kernel then faults
+// in 4 KiB at a time, and on a VM faults are dear (bench/RESULTS.md section 10). Instead, blocks up
+// to 32 MiB come from the heap, which grows 64 MiB at a time, kept, and asked for transparent huge
+// pages (a fault per 2 MiB where the system allows them: THP "madvise" or "always"; nothing changes
+// where it does not). Only when the heap is glibc's: under a sanitizer's allocator, nothing is done.
+void offline_memory() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest
+  mallopt(M_TOP_PAD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  const auto before = reinterpret_cast<uintptr_t>(sbrk(0));
+  void* block = malloc(16 << 20);  // grows the heap now, by this and the top pad (neither touched)
+  const auto after = reinterpret_cast<uintptr_t>(sbrk(0)), at = reinterpret_cast<uintptr_t>(block);
+  const uintptr_t huge = 2u << 20;
+  const uintptr_t lo = (at + huge - 1) & ~(huge - 1), hi = after & ~(huge - 1);
+  if (block && after >= before + (16u << 20) && at < after && at + (16u << 20) <= after && hi > lo)
+    madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint: a refusal changes nothing
+  free(block);
 }
 
 int cmd_synth(const std::string& model_path, const std::string& audio, const std::string& labels_path,
@@ -523,6 +545,7 @@ int main(int argc, char** argv) {
       tc.auto_segment_frames = segment_frames[0];
       tc.more_segment_frames.assign(segment_frames.begin() + 1, segment_frames.end());
     }
+    if (*train || *synth || *eval || *analyze) offline_memory();
     if (*train) return cmd_train(manifests, out, af, tc);
     if (*synth && !synth_manifests.empty()) {
       if (!audio.empty() || !out.empty()) throw std::invalid_argument("synth: --manifest (batch) or --audio/--out (one file), not both");
