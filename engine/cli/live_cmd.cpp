@@ -91,6 +91,10 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
     std::cerr << "live: latency budget " << session.budget().text() << "\n";
   }
   const auto out = session.run(&g_signal);
+  // RtAudio's JACK shutdown handler writes to std::cerr from libjack's thread, and the thread it starts
+  // to close the stream cancels that one (pthread_cancel), sometimes mid-write: libstdc++ then sets
+  // badbit on std::cerr, and every later message (the error, the summary) would vanish. Clear it.
+  std::cerr.clear();
   const auto& st = out.stats;
   if (!opt.record.empty()) io::write_wav(opt.record, session.recorded(), static_cast<int>(session.analysis_rate_hz()), /*float32=*/true);
   if (!opt.quiet) {

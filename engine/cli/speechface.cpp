@@ -563,6 +563,7 @@ int main(int argc, char** argv) {
     if (*serve) return sf::cli::run_serve(so);
     if (*latency) return sf::cli::run_latency(lat);
   } catch (const std::exception& e) {
+    std::cerr.clear();  // an audio library's thread cancelled mid-write may have set badbit (live_cmd.cpp)
     std::cerr << "speechface: error: " << e.what() << "\n";
     return 1;
   }
