@@ -115,10 +115,10 @@ void set_counters(benchmark::State& st, const models::Codebook& cb) {
 
 // The floor: one plain read of every codebook byte (LSF + PC arrays, fp32), summed so nothing is
 // skipped: four independent 8-float accumulators (GCC vectors) so the read, not the add latency,
-// bounds it. Built for x86-64-v3 like the weighter's distance pass.
+// bounds it. Built for x86-64-v4 and v3 like the weighter's distance pass.
 typedef float v8f __attribute__((vector_size(32)));
 #if defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 float read_all(const float* a, size_t n) {
   v8f s0{}, s1{}, s2{}, s3{};
