@@ -49,27 +49,31 @@ struct Codebook {
   // - The codewords in search order: a k-d order (recursive halving on the dimension of widest
   //   weighted spread), so that neighbouring codewords are alike. search_order[pos] = codeword,
   //   search_pos[codeword] = pos; positions n_codewords() and up are padding.
-  // - lsf_blocked: the LSFs (and e_c as one more dimension) transposed in blocks of kBlock positions so
-  //   that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * kBlock + j] = L_{order[b * kBlock
+  // - lsf_blocked: the LSFs (and e_c as one more dimension) transposed in blocks of block positions so
+  //   that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * block + j] = L_{order[b * block
   //   + j], k} with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far
   //   from any frame.
   // - Bounding boxes for the bounded search: of each block (box_lo / box_hi, transposed in groups of
-  //   kBlock blocks, [(g * D + k) * kBlock + j] for block g * kBlock + j), and of each group of kBlock
-  //   blocks (group_lo / group_hi, transposed the same way in eights of groups,
-  //   [((g / kBlock) * D + k) * kBlock + g % kBlock]). Padding blocks' and groups' boxes hold
+  //   block blocks, [(g * D + k) * block + j] for block g * block + j), and of each group of block
+  //   blocks (group_lo / group_hi, transposed the same way in runs of `block` groups,
+  //   [((g / block) * D + k) * block + g % block]). Padding blocks' and groups' boxes hold
   //   kPadLsfRad.
-  static constexpr int kBlock = 8;
+  // Codewords per block (one SIMD value): 16 where the CPU has AVX-512, else 8 (preferred_block()).
+  // The results do not depend on it: distances are summed the same way per codeword, and selections
+  // are by (distance, index).
+  int block = 8;
+  static int preferred_block();
   static constexpr float kPadLsfRad = 1.0e4f;
   std::vector<int32_t> search_order, search_pos;
   std::vector<float> lsf_blocked;
   std::vector<float> box_lo, box_hi, group_lo, group_hi;
-  void build_search_layout();
-  int64_t n_blocks() const { return (n_codewords() + kBlock - 1) / kBlock; }
-  int64_t n_groups() const { return (n_blocks() + kBlock - 1) / kBlock; }
+  void build_search_layout(int block_codewords = 0);  // 0: preferred_block(); else 8 or 16
+  int64_t n_blocks() const { return (n_codewords() + block - 1) / block; }
+  int64_t n_groups() const { return (n_blocks() + block - 1) / block; }
   bool has_search_layout() const {
-    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * kBlock * search_dims()) &&
-           search_order.size() == static_cast<size_t>(n_blocks() * kBlock) &&
-           group_lo.size() == static_cast<size_t>((n_groups() + kBlock - 1) / kBlock * search_dims() * kBlock);
+    return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * block * search_dims()) &&
+           search_order.size() == static_cast<size_t>(n_blocks() * block) &&
+           group_lo.size() == static_cast<size_t>((n_groups() + block - 1) / block * search_dims() * block);
   }
 };
 

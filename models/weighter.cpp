@@ -12,7 +12,6 @@
 
 namespace speechface::models {
 namespace {
-constexpr int kB = Codebook::kBlock;
 // GCC: one build for x86-64-v4 (AVX-512: the same 8-lane vectors, with 32 registers and masked
 // compares; 0.95x the CPU time of synth on Zen 5, and the same bits as v3, both fusing with FMA), one
 // for x86-64-v3 (AVX2 + FMA), one for plain x86-64, picked at load time by what the CPU supports.
@@ -20,8 +19,10 @@ constexpr int kB = Codebook::kBlock;
 // resolver before it is initialised): the plain one.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
 #define SF_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#define SF_SIMD_CLONES16 __attribute__((target_clones("arch=x86-64-v4", "default")))
 #else
 #define SF_SIMD_CLONES
+#define SF_SIMD_CLONES16
 #endif
 // On a lambda inside a cloned function: a lambda not inlined is built once, for plain x86-64 (no FMA:
 // other bits than the clone's, and slower).
@@ -32,11 +33,14 @@ constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_can
 constexpr size_t kHistBins = 1024;  // selection histogram bins
 constexpr size_t kFewKeys = 256;  // selection: this few collected keys are partitioned directly
 
-// One SIMD register of kB floats / ints (GCC vector extensions: AVX in the x86-64-v3 clone, two SSE
-// registers in the default one).
-typedef float v8f __attribute__((vector_size(4 * kB)));
-typedef int32_t v8i __attribute__((vector_size(4 * kB)));
-static_assert(kB == 8, "the SIMD distance pass assumes 8 codewords per block");
+// One SIMD value of KB floats / ints, one codeword per lane (GCC vector extensions). KB = 8 (the
+// Codebook's block of 8): one AVX register in the v3 and v4 clones, two SSE registers in the default
+// one. KB = 16 (blocks of 16, chosen where the CPU has AVX-512): one AVX-512 register.
+template <int KB>
+struct Lanes {
+  typedef float F __attribute__((vector_size(4 * KB)));
+  typedef int32_t I __attribute__((vector_size(4 * KB)));
+};
 
 // Selection keys: (distance bits << 32 | codeword). Non-negative floats order as their bits, so integer
 // order is (distance, index) order.
@@ -69,39 +73,55 @@ inline void replace_top(uint64_t* heap, int64_t n, uint64_t key) noexcept {
 // Helpers of the cloned kernels below, inlined into each clone (so built for its target).
 // The smallest of eight lanes, NaN lanes (a corrupt codeword) never counting: NaN -> +inf, then a
 // three-step shuffle tree.
-SF_INLINE inline float lane_minimum(v8f m) {
-  const v8f inf = v8f{} + std::numeric_limits<float>::infinity();
+template <int KB, class V = typename Lanes<KB>::F>
+SF_INLINE inline float lane_minimum(V m) {
+  const V inf = V{} + std::numeric_limits<float>::infinity();
   m = m < inf ? m : inf;
-  v8f t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
-  m = t < m ? t : m;
-  t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5);
-  m = t < m ? t : m;
-  t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6);
+  V t;
+  if constexpr (KB == 16) {
+    t = __builtin_shufflevector(m, m, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 11);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
+  } else {
+    static_assert(KB == 8, "blocks of 8 or 16 codewords");
+    t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5);
+    m = t < m ? t : m;
+    t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6);
+  }
   m = t < m ? t : m;
   return m[0];
 }
 // Eq. 5's k-th term for the eight codewords of a block (p: its blocked LSFs): h_k |w_k - L_ik|.
-SF_INLINE inline v8f eq5_term(const float* p, int k, const float* w, const float* h) {
-  v8f l;
-  std::memcpy(&l, p + k * kB, sizeof l);
-  const v8f diff = w[k] - l;
-  return h[k] * reinterpret_cast<v8f>(reinterpret_cast<v8i>(diff) & (v8i{} + 0x7fffffff));
+template <int KB, class V = typename Lanes<KB>::F, class VI = typename Lanes<KB>::I>
+SF_INLINE inline V eq5_term(const float* p, int k, const float* w, const float* h) {
+  V l;
+  std::memcpy(&l, p + k * KB, sizeof l);
+  const V diff = w[k] - l;
+  return h[k] * reinterpret_cast<V>(reinterpret_cast<VI>(diff) & (VI{} + 0x7fffffff));
 }
 
 // Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|, term by term in
 // k order, for all n_blocks blocks (the full pass). out: d[b * kB ..] and block_min[b] (each block's
 // smallest; NaN lanes never count); returns the smallest distance. Real-time safe. Built three times, for
 // x86-64-v4, x86-64-v3 (AVX2 + FMA) and plain x86-64, and picked at load time by what the CPU supports.
-SF_SIMD_CLONES
-float all_distances(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h, float* d,
-                    float* block_min) noexcept {
+template <int KB>
+SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h,
+                                          float* d, float* block_min) noexcept {
+  using v8f = typename Lanes<KB>::F;
+  constexpr int kB = KB;
   v8f lane_min = v8f{} + FLT_MAX;
   auto finish_block = [&](int64_t b, v8f acc) SF_INLINE {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
-    block_min[b] = lane_minimum(acc);
+    block_min[b] = lane_minimum<KB>(acc);
   };
-  auto term = [&](const float* p, int k) SF_INLINE { return eq5_term(p, k, w, h); };
+  auto term = [&](const float* p, int k) SF_INLINE { return eq5_term<KB>(p, k, w, h); };
   int64_t b = 0;
   // Four blocks at a time: four independent accumulation chains hide the add latency (eight
   // measured no faster).
@@ -131,6 +151,16 @@ float all_distances(const float* blocked, int64_t n_blocks, int order, const flo
   float m = FLT_MAX;
   for (int j = 0; j < kB; ++j) m = std::min(m, lane_min[j]);
   return m;
+}
+SF_SIMD_CLONES
+float all_distances8(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h, float* d,
+                     float* block_min) noexcept {
+  return all_distances_impl<8>(blocked, n_blocks, order, w, h, d, block_min);
+}
+SF_SIMD_CLONES16
+float all_distances16(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h, float* d,
+                      float* block_min) noexcept {
+  return all_distances_impl<16>(blocked, n_blocks, order, w, h, d, block_min);
 }
 
 // The bounded search (up to kMaxBoundedCandidates): the k nearest codewords by (distance, index),
@@ -163,9 +193,11 @@ struct BoundedSearch {
 // Returns the number of keys (<= k; fewer only when fewer distances are finite), sorted ascending in
 // s.heap. *n_started: blocks whose Eq. 5 pass began; *n_offered: keys offered to the heap. Real-time
 // safe; cloned like the above.
-SF_SIMD_CLONES
-int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
-                        int64_t* n_started, int64_t* n_offered) noexcept {
+template <int KB>
+SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w, const float* h, int64_t k,
+                                              const BoundedSearch& s, int64_t* n_started, int64_t* n_offered) noexcept {
+  using v8f = typename Lanes<KB>::F;
+  constexpr int kB = KB;
   const int D = cb.search_dims();
   const int m1 = 2 * D / 5, m2 = 2 * D / 3;  // the stages: terms [0, m1), [m1, m2), [m2, D)
   const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
@@ -179,7 +211,7 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
   // A finished block: its distances stored, and those within the k-th offered to the heap.
   auto offer = [&](int64_t b, v8f d) SF_INLINE {
     std::memcpy(s.distance + b * kB, &d, sizeof d);
-    if (!(lane_minimum(d) <= kth())) return;
+    if (!(lane_minimum<KB>(d) <= kth())) return;
     for (int j = 0; j < kB; ++j) {
       const int32_t cw = order[b * kB + j];
       if (!(d[j] <= kth()) || cw < 0) continue;  // NaN and padding never enter
@@ -196,7 +228,7 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
       }
     }
   };
-  auto term = [&](const float* p, int kk) SF_INLINE { return eq5_term(p, kk, w, h); };
+  auto term = [&](const float* p, int kk) SF_INLINE { return eq5_term<KB>(p, kk, w, h); };
   // Eq. 5 terms [k0, k1) added to acc[j] for blocks list[j], four at a time (independent chains).
   auto advance = [&](const int32_t* list, int n, v8f* acc, int k0, int k1) SF_INLINE {
     int j = 0;
@@ -328,13 +360,13 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
     int m = 0;
     for (int j = 0; j < n; ++j) {
       list[m] = list[j], acc[m] = acc[j], tail2[m] = tail2[j];
-      m += lane_minimum(acc[j]) + tail1[j] <= thr;
+      m += lane_minimum<KB>(acc[j]) + tail1[j] <= thr;
     }
     advance(list, m, acc, m1, m2);
     n = 0;
     for (int j = 0; j < m; ++j) {
       list[n] = list[j], acc[n] = acc[j];
-      n += lane_minimum(acc[j]) + tail2[j] <= thr;
+      n += lane_minimum<KB>(acc[j]) + tail2[j] <= thr;
     }
     advance(list, n, acc, m2, D);
     for (int j = 0; j < n; ++j) offer(list[j], acc[j]);
@@ -346,7 +378,8 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
     if (!(s.group_lb[g] <= thr)) continue;
     box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB, part);
     const v8f t2 = part[2], t1 = part[1] + part[2], lb = part[0] + t1;
-    const unsigned probed = s.probe_mark[static_cast<size_t>(g)];  // the group's eight blocks' bits
+    unsigned probed = s.probe_mark[static_cast<size_t>(g) * (KB / 8)];  // the group's blocks' bits
+    if constexpr (KB == 16) probed |= static_cast<unsigned>(s.probe_mark[static_cast<size_t>(g) * 2 + 1]) << 8;
     for (int j = 0; j < kB; ++j) {  // branch-free: which blocks pass is data, not a pattern
       const int64_t b = g * kB + j;
       list[n] = static_cast<int32_t>(b);
@@ -362,6 +395,16 @@ int64_t bounded_nearest(const Codebook& cb, const float* w, const float* h, int6
   *n_started = started;
   *n_offered = offered;
   return n_heap;
+}
+SF_SIMD_CLONES
+int64_t bounded_nearest8(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
+                         int64_t* n_started, int64_t* n_offered) noexcept {
+  return bounded_nearest_impl<8>(cb, w, h, k, s, n_started, n_offered);
+}
+SF_SIMD_CLONES16
+int64_t bounded_nearest16(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
+                          int64_t* n_started, int64_t* n_offered) noexcept {
+  return bounded_nearest_impl<16>(cb, w, h, k, s, n_started, n_offered);
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
@@ -411,10 +454,28 @@ std::vector<double> gamma_grid(const WeighterConfig& c) {
 }
 }  // namespace
 
-void Codebook::build_search_layout() {
+int Codebook::preferred_block() {
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+  // Blocks of 16 fill an AVX-512 register: synth's CPU time 0.89x that of blocks of 8 on Zen 5 (min
+  // of 15, interleaved), though their looser boxes start Eq. 5 on 28 % of the blocks instead of 20 %.
+  // Without AVX-512 a block of 16 is two registers and ran 6x slower (GCC's lowering), so 8.
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+      __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq"))  // the x86-64-v4 clones' test
+    return 16;
+#endif
+  return 8;
+}
+
+void Codebook::build_search_layout(int block_codewords) {
+  if (block_codewords == 0) block_codewords = preferred_block();
+  if (block_codewords != 8 && block_codewords != 16)
+    throw std::invalid_argument("codebook: search blocks of 8 or 16 codewords, not " + std::to_string(block_codewords));
+  block = block_codewords;
+  const int B = block;
   const int64_t n = n_codewords(), nb = n_blocks(), ng = n_groups();
   const int D = search_dims();
-  const int64_t n_supers = (ng + kBlock - 1) / kBlock;
+  const int64_t n_supers = (ng + B - 1) / B;
   auto value = [&](int64_t i, int k) { return k < lsf_order ? lsf_rad[i * lsf_order + k] : energy[i]; };
   // The k-d order. Spread is weighed by typical Eq. 5 weights: the codewords' own (they are frames of
   // speech), the energy dimension at beta 0.25. The order changes only the speed, never a result.
@@ -429,15 +490,15 @@ void Codebook::build_search_layout() {
     }
     if (D > lsf_order) typical[lsf_order] += 0.25 * h_mean;
   }
-  search_order.assign(static_cast<size_t>(nb * kBlock), -1);
+  search_order.assign(static_cast<size_t>(nb * B), -1);
   for (int64_t i = 0; i < n; ++i) search_order[i] = static_cast<int32_t>(i);
-  // Halve [lo, hi) (lo a multiple of kBlock) at a block boundary, on the dimension of largest weighted
+  // Halve [lo, hi) (lo a multiple of B) at a block boundary, on the dimension of largest weighted
   // variance, down to single blocks. Ties broken by index: the order is deterministic.
   std::vector<std::pair<int64_t, int64_t>> todo{{0, n}};
   while (!todo.empty()) {
     const auto [lo, hi] = todo.back();
     todo.pop_back();
-    if (hi - lo <= kBlock) continue;
+    if (hi - lo <= B) continue;
     int best = 0;
     double best_spread = -1.0;
     for (int k = 0; k < D; ++k) {
@@ -456,7 +517,7 @@ void Codebook::build_search_layout() {
         best = k;
       }
     }
-    const int64_t mid = lo + ((hi - lo + kBlock - 1) / kBlock / 2) * kBlock;
+    const int64_t mid = lo + ((hi - lo + B - 1) / B / 2) * B;
     std::nth_element(search_order.begin() + lo, search_order.begin() + mid, search_order.begin() + hi,
                      [&](int32_t a, int32_t b) {
                        auto key = [&](int32_t i) {  // NaN last: a strict weak order
@@ -472,25 +533,25 @@ void Codebook::build_search_layout() {
   search_pos.assign(static_cast<size_t>(n), 0);
   for (int64_t p = 0; p < n; ++p) search_pos[search_order[p]] = static_cast<int32_t>(p);
 
-  lsf_blocked.assign(static_cast<size_t>(nb * kBlock * D), kPadLsfRad);
-  box_lo.assign(static_cast<size_t>(ng * D * kBlock), kPadLsfRad);
+  lsf_blocked.assign(static_cast<size_t>(nb * B * D), kPadLsfRad);
+  box_lo.assign(static_cast<size_t>(ng * D * B), kPadLsfRad);
   box_hi.assign(box_lo.size(), kPadLsfRad);
-  group_lo.assign(static_cast<size_t>(n_supers * D * kBlock), kPadLsfRad);
+  group_lo.assign(static_cast<size_t>(n_supers * D * B), kPadLsfRad);
   group_hi.assign(group_lo.size(), kPadLsfRad);
   for (int64_t b = 0; b < nb; ++b) {
-    const int64_t g = b / kBlock, jb = b % kBlock;
+    const int64_t g = b / B, jb = b % B;
     for (int k = 0; k < D; ++k) {
       float lo = FLT_MAX, hi = -FLT_MAX;
-      for (int64_t p = b * kBlock; p < std::min(n, (b + 1) * kBlock); ++p) {
+      for (int64_t p = b * B; p < std::min(n, (b + 1) * B); ++p) {
         const float v = value(search_order[p], k);
-        lsf_blocked[static_cast<size_t>((b * D + k) * kBlock + p % kBlock)] = v;
+        lsf_blocked[static_cast<size_t>((b * D + k) * B + p % B)] = v;
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
-      box_lo[static_cast<size_t>((g * D + k) * kBlock + jb)] = lo;
-      box_hi[static_cast<size_t>((g * D + k) * kBlock + jb)] = hi;
-      float& glo = group_lo[static_cast<size_t>(((g / kBlock) * D + k) * kBlock + g % kBlock)];
-      float& ghi = group_hi[static_cast<size_t>(((g / kBlock) * D + k) * kBlock + g % kBlock)];
+      box_lo[static_cast<size_t>((g * D + k) * B + jb)] = lo;
+      box_hi[static_cast<size_t>((g * D + k) * B + jb)] = hi;
+      float& glo = group_lo[static_cast<size_t>(((g / B) * D + k) * B + g % B)];
+      float& ghi = group_hi[static_cast<size_t>(((g / B) * D + k) * B + g % B)];
       glo = jb == 0 ? lo : std::min(glo, lo);
       ghi = jb == 0 ? hi : std::max(ghi, hi);
     }
@@ -501,6 +562,7 @@ void Codebook::build_search_layout() {
 template <class Scratch, class F>
 void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const WeighterConfig& config, F f) {
   const auto n = static_cast<size_t>(codebook.n_codewords());
+  const size_t kB = static_cast<size_t>(codebook.block);
   const size_t n_padded = (n + kB - 1) / kB * kB, n_blocks = n_padded / kB, n_groups = (n_blocks + kB - 1) / kB;
   const size_t n_gammas = gamma_grid(config).size(), order = static_cast<size_t>(codebook.lsf_order);
   // Candidates: at most max_candidates (all n only in whole-codebook mode).
@@ -520,7 +582,7 @@ void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const Weigh
   f(s.edge, std::min<size_t>(n_padded + kB, kEdgeKeys));
   f(s.hist, kHistBins);
   f(s.probe, 2 * k_max);
-  f(s.probe_mark, n_blocks / 8 + 1);
+  f(s.probe_mark, n_blocks / 8 + 2);  // a bit per block; a group reads its block / 8 bytes
   f(s.group_lb, std::max((n_groups + kB - 1) / kB * kB, 2 * k_max));  // also the probe's block minima
   f(s.group_order, 2 * n_groups);
 }
@@ -579,7 +641,7 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
     own_.build_search_layout();
   }
   own_scratch_ = WeighterScratch{};
-  own_scratch_.fit(codebook, config);
+  own_scratch_.fit(own_.lsf_order ? own_ : codebook, config);  // sized for the layout searched
   s_ = &own_scratch_;
   prev_.assign(static_cast<size_t>(std::max(config.max_candidates, 0)), 0);
   n_prev_ = 0;
@@ -618,8 +680,8 @@ int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float 
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept {
-  const int64_t n_blocks = (n + kB - 1) / kB;
+int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, int block, float d_min, int64_t k) noexcept {
+  const int64_t kB = block, n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
@@ -683,7 +745,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float 
     int64_t below = 0;
     uint32_t bin = 0;
     while (below + s_->hist[bin] < k) below += s_->hist[bin++];
-    if (s_->hist[bin] + kB <= s_->edge.size()) {
+    if (s_->hist[bin] + static_cast<size_t>(kB) <= s_->edge.size()) {
       // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
       size_t n_front = 0, n_edge = 0;
       uint64_t* edge = s_->edge.data();
@@ -727,7 +789,7 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   int64_t n_probe = 0;
   if (n_prev_ < config_.max_candidates) return 0;
   auto add = [&](int32_t codeword) {
-    const int32_t b = cb.search_pos[codeword] / kB;
+    const int32_t b = cb.search_pos[codeword] / cb.block;
     uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
     const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
     if (byte & bit) return;
@@ -782,14 +844,16 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       const BoundedSearch search{s_->probe.data(), n_probe, s_->probe_mark.data(), s_->keys.data(),
                                  s_->group_lb.data(), s_->group_order.data(), s_->distance.data()};
       int64_t offered = 0;
-      n_bounded = bounded_nearest(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
+      n_bounded = cb.block == 16 ? bounded_nearest16(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered)
+                                 : bounded_nearest8(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
       for (int64_t s = 0; s < n_probe; ++s) s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
       collected_ += offered;
       if (n_bounded > 0) d_min = std::min(key_distance(s_->keys[0]), FLT_MAX);
       keys_to_candidates(s_->keys.data(), n_bounded, d_min, s_->cand.data(), s_->cand_d.data());
     } else {
       n_kept = n_blocks;
-      d_min = all_distances(cb.lsf_blocked.data(), n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
+      d_min = cb.block == 16 ? all_distances16(cb.lsf_blocked.data(), n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data())
+                             : all_distances8(cb.lsf_blocked.data(), n_blocks, D, wf, hf, s_->distance.data(), s_->block_min.data());
     }
     searched_blocks_ += n_blocks;
     kept_blocks_ += n_kept;
@@ -816,7 +880,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     // not finite): the rest of s_->cand still holds the previous frame's.
     const int64_t n_sel = subset           ? select_nearest(subset, n_search, d_min, config_.max_candidates)
                           : n_bounded >= 0 ? n_bounded
-                                           : select_nearest_blocked(n_search, cb.search_order.data(), d_min, config_.max_candidates);
+                                           : select_nearest_blocked(n_search, cb.search_order.data(), cb.block, d_min, config_.max_candidates);
     if (!subset) {  // the next frame's bound starts from these
       std::copy(s_->cand.begin(), s_->cand.begin() + n_sel, prev_.begin());
       n_prev_ = n_sel;
@@ -868,8 +932,9 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
         for (int k = 0; k < order; ++k) row[k] = li[k];
       } else {  // the same values from the blocked layout, whose candidate blocks the search just read
         const int64_t pos = cb.search_pos[s_->cand[c0 + c]];
-        const float* li = cb.lsf_blocked.data() + (pos / kB) * D * kB + pos % kB;
-        for (int k = 0; k < order; ++k) row[k] = li[k * kB];
+        const int64_t B = cb.block;
+        const float* li = cb.lsf_blocked.data() + (pos / B) * D * B + pos % B;
+        for (int k = 0; k < order; ++k) row[k] = li[k * B];
       }
       double v = std::exp(-gammas_.front() * dd);
       const double r = step_is_first_ ? v : std::exp(-g_step * dd);

@@ -560,3 +560,79 @@ TEST(Weighter, SharedScratchEqualsOwnScratch) {
   for (int64_t t = 400; t < 500; ++t)
     for (size_t l = 0; l < n; ++l) ASSERT_EQ(step(shared[l], l, t).second, step(own[l], l, t).second) << "lane " << l;
 }
+
+// The search layout's blocks of 8 and of 16 codewords (16 where the CPU has AVX-512) give the same
+// results: real speech on the built-in codebook and a random codebook that is not a whole number of
+// either block, with repeated (tied) codewords. Up to K = 64 (the bounded search, candidates in
+// (distance, index) order) bit for bit. At K = 256 and over the whole codebook the same candidates,
+// the same smallest distance and Eq. 7 criterion within float rounding (the softmax sums in another
+// candidate order), so the same gamma and PCs but where two gammas' criteria tie within rounding (at
+// most 1 % of frames). Each layout's bounded search also equals its own full search.
+TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> speech;
+  std::vector<double> speech_e;
+  SPEECH_FRAMES_OR_SKIP(model, speech, speech_e);
+  ASSERT_GT(speech.size(), 500u);
+  std::mt19937 rng(17);
+  const auto base = random_codebook(700, model.codebook.lsf_order, 4, rng);
+  models::Codebook ties = base;  // 1003 codewords, every codeword of the first 303 twice
+  for (int i = 0; i < 303; ++i) {
+    ties.lsf_rad.insert(ties.lsf_rad.end(), base.lsf_rad.begin() + i * base.lsf_order, base.lsf_rad.begin() + (i + 1) * base.lsf_order);
+    ties.pcs.insert(ties.pcs.end(), base.pcs.begin() + i * base.n_pcs, base.pcs.begin() + (i + 1) * base.n_pcs);
+    ties.segment_of.push_back(ties.segment_of.back() + 1);
+  }
+  std::vector<std::vector<double>> walk;
+  for (int t = 0; t < 200; ++t) walk.push_back(query_near(ties, (t * 13) % 1003, 0.01, rng));
+  struct Case { const models::Codebook* cb; const std::vector<std::vector<double>>* q; const std::vector<double>* e; std::string what; };
+  const std::vector<double> none;
+  for (const Case& c : {Case{&model.codebook, &speech, &speech_e, "speech"}, Case{&ties, &walk, &none, "ties"}}) {
+    models::Codebook b8 = *c.cb, b16 = *c.cb;
+    b8.build_search_layout(8);
+    b16.build_search_layout(16);
+    ASSERT_EQ(b8.block, 8);
+    ASSERT_EQ(b16.block, 16);
+    ASSERT_TRUE(b8.has_search_layout() && b16.has_search_layout());
+    for (int k : {1, 20, 64, 256, 0}) {
+      const std::string what = c.what + " K " + std::to_string(k);
+      models::WeighterConfig cfg;
+      cfg.max_candidates = k;
+      if (k >= 1 && k <= 64) {
+        expect_bounded_equals_full(b8, cfg, *c.q, *c.e, what + " blocks of 8");
+        expect_bounded_equals_full(b16, cfg, *c.q, *c.e, what + " blocks of 16");
+      }
+      models::Weighter w8, w16;
+      w8.prepare(b8, cfg);
+      w16.prepare(b16, cfg);
+      std::vector<double> p8(c.cb->n_pcs), p16(c.cb->n_pcs);
+      int flips = 0;  // K = 256 / whole codebook: frames whose gamma differs
+      for (size_t t = 0; t < c.q->size(); ++t) {
+        const double e = c.e->empty() ? std::nan("") : (*c.e)[t];
+        const auto r8 = w8.process((*c.q)[t].data(), e, nullptr, 0, p8.data());
+        const auto r16 = w16.process((*c.q)[t].data(), e, nullptr, 0, p16.data());
+        std::vector<int32_t> c8(w8.candidates(), w8.candidates() + r8.n_candidates);
+        std::vector<int32_t> c16(w16.candidates(), w16.candidates() + r16.n_candidates);
+        ASSERT_EQ(r8.min_distance, r16.min_distance) << what << " frame " << t;
+        if (k >= 1 && k <= 64) {
+          ASSERT_EQ(r8.gamma, r16.gamma) << what << " frame " << t;
+          ASSERT_EQ(c8, c16) << what << " frame " << t;
+          ASSERT_EQ(p8, p16) << what << " frame " << t;
+        } else {
+          std::sort(c8.begin(), c8.end());
+          std::sort(c16.begin(), c16.end());
+          ASSERT_EQ(c8, c16) << what << " frame " << t;
+          ASSERT_NEAR(r8.lsf_error, r16.lsf_error, 1e-9 * (1.0 + r8.lsf_error)) << what << " frame " << t;
+          if (r8.gamma != r16.gamma) {  // two gammas' criteria within rounding of each other
+            ++flips;
+            continue;
+          }
+          for (int j = 0; j < c.cb->n_pcs; ++j)
+            ASSERT_NEAR(p8[j], p16[j], 1e-9 * (1.0 + std::fabs(p8[j]))) << what << " frame " << t << " pc " << j;
+        }
+      }
+      if (k == 0 || k > 64) std::printf("%s: gamma differs in %d of %zu frames\n", what.c_str(), flips, c.q->size());
+      EXPECT_LE(flips, static_cast<int>(c.q->size() / 100)) << what;
+    }
+  }
+  EXPECT_THROW(models::Codebook(base).build_search_layout(12), std::invalid_argument);
+}
