@@ -918,6 +918,20 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   // at once, chunk by chunk of candidates: numerators v_i = exp(-gamma (d_i - d_min)), advanced by
   // exp(-step (d_i - d_min)) from one gamma to the next, 0 where gamma (d_i - d_min) > prune_nats
   // (the exactness bound above); then sum_i v_i L_i and sum_i v_i for each gamma.
+  // The candidates' rows, asked for now: after a full pass (K = 256) they are out of cache, scattered,
+  // and fetched one by one they cost more than the softmax's arithmetic (the PC rows for Eq. 8, the
+  // LSF rows for Eq. 7 where the bounded search has not just read them).
+  for (int64_t c = 0; c < n_cand; ++c) {
+    const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
+    __builtin_prefetch(fi);
+    __builtin_prefetch(fi + n_pcs - 1);
+    if (n_bounded < 0) {
+      const float* li = L + static_cast<int64_t>(s_->cand[c]) * order;
+      __builtin_prefetch(li);
+      __builtin_prefetch(li + order - 1);
+    }
+  }
+  const int block_shift = cb.block == 16 ? 4 : 3;
   const int n_g = static_cast<int>(gammas_.size());
   const double g_step = n_g > 1 ? gammas_[1] - gammas_[0] : 0.0;
   std::fill_n(s_->g_lsf_sum.begin(), n_g * order, 0.0);
@@ -927,14 +941,13 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     for (int64_t c = 0; c < m; ++c) {
       const double dd = s_->cand_d[c0 + c];
       double* row = &s_->chunk_lsf[c * order];
-      if (subset) {
+      if (n_bounded < 0) {  // codeword rows (prefetched above)
         const float* li = L + static_cast<int64_t>(s_->cand[c0 + c]) * order;
         for (int k = 0; k < order; ++k) row[k] = li[k];
       } else {  // the same values from the blocked layout, whose candidate blocks the search just read
         const int64_t pos = cb.search_pos[s_->cand[c0 + c]];
-        const int64_t B = cb.block;
-        const float* li = cb.lsf_blocked.data() + (pos / B) * D * B + pos % B;
-        for (int k = 0; k < order; ++k) row[k] = li[k * B];
+        const float* li = cb.lsf_blocked.data() + (pos >> block_shift) * D * cb.block + (pos & (cb.block - 1));
+        for (int k = 0; k < order; ++k) row[k] = li[k << block_shift];
       }
       double v = std::exp(-gammas_.front() * dd);
       const double r = step_is_first_ ? v : std::exp(-g_step * dd);
