@@ -107,9 +107,10 @@ SF_INLINE inline V eq5_term(const float* p, int k, const float* w, const float* 
 }
 
 // Eq. 5 over the blocked layout, one codeword per lane: d_i = sum_k h_k |w_k - L_ik|, term by term in
-// k order, for all n_blocks blocks (the full pass). out: d[b * kB ..] and block_min[b] (each block's
-// smallest; NaN lanes never count); returns the smallest distance. Real-time safe. Built three times, for
-// x86-64-v4, x86-64-v3 (AVX2 + FMA) and plain x86-64, and picked at load time by what the CPU supports.
+// k order, for all n_blocks blocks (the full pass). out: d[b * kB ..] and block_min[u], the smallest
+// of each eight positions (NaN lanes never count); returns the smallest distance. Real-time safe. The
+// 8-wide one built for x86-64-v4, x86-64-v3 (AVX2 + FMA) and plain x86-64, the 16-wide one for
+// x86-64-v4 and plain, and picked at load time by what the CPU supports.
 template <int KB>
 SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h,
                                           float* d, float* block_min) noexcept {
@@ -119,7 +120,14 @@ SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks
   auto finish_block = [&](int64_t b, v8f acc) SF_INLINE {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
-    block_min[b] = lane_minimum<KB>(acc);
+    if constexpr (KB == 16) {  // the minimum of each half (eight positions: the selection's unit)
+      const v8f lo = __builtin_shufflevector(acc, acc, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7);
+      const v8f hi = __builtin_shufflevector(acc, acc, 8, 9, 10, 11, 12, 13, 14, 15, 8, 9, 10, 11, 12, 13, 14, 15);
+      block_min[2 * b] = lane_minimum<KB>(lo);
+      block_min[2 * b + 1] = lane_minimum<KB>(hi);
+    } else {
+      block_min[b] = lane_minimum<KB>(acc);
+    }
   };
   auto term = [&](const float* p, int k) SF_INLINE { return eq5_term<KB>(p, k, w, h); };
   int64_t b = 0;
@@ -576,9 +584,9 @@ void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const Weigh
   f(s.g_lsf_sum, n_gammas * order);
   f(s.g_wsum, n_gammas);
   f(s.heap, n_cand);  // a capacity: the subset search pushes up to n_cand pairs
-  f(s.block_min, n_blocks);
+  f(s.block_min, n_padded / 8);  // per unit of eight positions (select_nearest_blocked)
   f(s.keys, n_padded + kB);
-  f(s.sel, n_blocks + 1);
+  f(s.sel, n_padded / 8 + 1);  // per unit of eight positions
   f(s.edge, std::min<size_t>(n_padded + kB, kEdgeKeys));
   f(s.hist, kHistBins);
   f(s.probe, 2 * k_max);
@@ -674,14 +682,17 @@ int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float 
   return static_cast<int64_t>(s_->heap.size());
 }
 
-// The k nearest of all codewords by (distance, index), from the blocked pass. T = the k-th smallest
-// block minimum: at least k blocks hold a codeword within T, so at least k codewords lie within T,
-// and every codeword within T is in a block whose minimum is within T. Collecting those blocks'
+// The k nearest of all codewords by (distance, index), from the blocked pass, in units of eight
+// positions (a block of 8, or half a block of 16: the pass gives each half's minimum, so the scan
+// below costs the same for both). T = the k-th smallest unit minimum: at least k units hold a
+// codeword within T, so at least k codewords lie within T, and every codeword within T is in a unit
+// whose minimum is within T. Collecting those blocks'
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, int block, float d_min, int64_t k) noexcept {
-  const int64_t kB = block, n_blocks = (n + kB - 1) / kB;
+int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept {
+  constexpr int64_t kB = 8;  // the unit
+  const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
     // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
@@ -880,7 +891,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     // not finite): the rest of s_->cand still holds the previous frame's.
     const int64_t n_sel = subset           ? select_nearest(subset, n_search, d_min, config_.max_candidates)
                           : n_bounded >= 0 ? n_bounded
-                                           : select_nearest_blocked(n_search, cb.search_order.data(), cb.block, d_min, config_.max_candidates);
+                                           : select_nearest_blocked(n_search, cb.search_order.data(), d_min, config_.max_candidates);
     if (!subset) {  // the next frame's bound starts from these
       std::copy(s_->cand.begin(), s_->cand.begin() + n_sel, prev_.begin());
       n_prev_ = n_sel;

@@ -83,7 +83,7 @@ class WeighterScratch {
   std::vector<double> chunk_v;       // their Eq. 6 numerators per gamma (gammas x chunk)
   std::vector<double> g_lsf_sum, g_wsum;  // per gamma: sum v_i L_i (x order), sum v_i
   std::vector<std::pair<float, int32_t>> heap;  // nearest (distance, index) of a subset search
-  std::vector<float> block_min;      // per block of Codebook::block codewords: smallest distance
+  std::vector<float> block_min;      // per eight positions (a block of 8, half one of 16): smallest distance
   std::vector<uint64_t> keys;        // (distance bits << 32 | index): collected for the final selection, or the bounded search's heap
   std::vector<int32_t> sel;          // blocks whose minimum is within the selection threshold
   std::vector<uint64_t> edge;        // keys of the bin holding the k-th (scratch, bounded)
@@ -128,7 +128,7 @@ class Weighter {
   // The k nearest of a subset search (one pass keeping a max-heap).
   int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
   // The k nearest of the whole-codebook search (after the blocked pass over every block).
-  int64_t select_nearest_blocked(int64_t n, const int32_t* order, int block, float d_min, int64_t k) noexcept;
+  int64_t select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept;
   int64_t probe_blocks(const Codebook& cb) noexcept;  // the bounded search's first blocks
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
