@@ -799,8 +799,9 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   const int64_t n = cb.n_codewords();
   int64_t n_probe = 0;
   if (n_prev_ < config_.max_candidates) return 0;
+  const int shift = cb.block == 16 ? 4 : 3;  // a shift, not a division by the run-time block
   auto add = [&](int32_t codeword) {
-    const int32_t b = cb.search_pos[codeword] / cb.block;
+    const int32_t b = cb.search_pos[codeword] >> shift;
     uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
     const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
     if (byte & bit) return;
