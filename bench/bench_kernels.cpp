@@ -15,6 +15,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <memory>
 #include <vector>
 
 #include "dsp/analysis.h"
@@ -201,6 +202,41 @@ void BM_WeighterPlain(benchmark::State& st) {
   set_counters(st, fx.cb);
 }
 
+// A live pool worker's tick at K = 256: kFrames streams (weighters sharing one scratch, as in the
+// pool), one frame each, weighed together (models::WeighterBatch: one pass over the codebook, tile by
+// tile); kFrames = 1: each alone, as BM_WeighterOptimised. Per iteration: one frame per stream;
+// frames_per_s counts frames.
+template <int kFrames>
+void BM_WeighterBatched(benchmark::State& st) {
+  const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
+  models::WeighterConfig cfg;
+  cfg.max_candidates = 256;
+  models::WeighterScratch scratch;
+  scratch.fit(fx.cb, cfg);
+  std::vector<std::unique_ptr<models::Weighter>> ws;
+  models::WeighterBatch batch(kFrames);
+  batch.fit(fx.cb);
+  for (int s = 0; s < kFrames; ++s) {
+    ws.push_back(std::make_unique<models::Weighter>());
+    ws.back()->prepare(fx.cb, cfg);
+    ws.back()->share_scratch(&scratch);
+  }
+  std::vector<double> pcs(static_cast<size_t>(14 * kFrames));
+  const int64_t n_q = static_cast<int64_t>(fx.queries.size()) / fx.order;
+  int64_t q = 0;
+  for (auto _ : st) {
+    for (int s = 0; s < kFrames; ++s) {
+      const double* w = fx.queries.data() + (q++ % n_q) * fx.order;
+      if (kFrames == 1) ws[0]->process(w, nullptr, 0, pcs.data());
+      else batch.add(ws[static_cast<size_t>(s)].get(), w, std::nan(""), &pcs[static_cast<size_t>(14 * s)]);
+    }
+    batch.run();
+    benchmark::DoNotOptimize(pcs.data());
+  }
+  set_counters(st, fx.cb);
+  st.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(st.iterations() * kFrames), benchmark::Counter::kIsRate);
+}
+
 void codebook_args(benchmark::internal::Benchmark* b) {
   for (int order : {16, 20})
     for (int n : {1024, 4096, 16384, 65536}) b->Args({n, order});
@@ -213,6 +249,10 @@ BENCHMARK(BM_Weighter<20, false>)->Name("BM_WeighterDefaultFull")->Apply(codeboo
 BENCHMARK(BM_Weighter<256>)->Name("BM_WeighterOptimised")->Apply(codebook_args);
 BENCHMARK(BM_Weighter<0>)->Name("BM_WeighterWholeSoftmax")->Apply(codebook_args);
 BENCHMARK(BM_WeighterPlain)->Apply(codebook_args)->Iterations(20);
+BENCHMARK(BM_WeighterBatched<1>)->Name("BM_WeighterBatched1")->Args({16384, 20});
+BENCHMARK(BM_WeighterBatched<4>)->Name("BM_WeighterBatched4")->Args({16384, 20});
+BENCHMARK(BM_WeighterBatched<8>)->Name("BM_WeighterBatched8")->Args({16384, 20});
+BENCHMARK(BM_WeighterBatched<16>)->Name("BM_WeighterBatched16")->Args({16384, 20});
 
 // ---- per-frame kernels (order 20, 30 ms at 16 kHz: the defaults) ----
 struct Frames {

@@ -110,6 +110,18 @@ svg_plot(os.path.join(dest, "weighter-vs-floor.svg"), "Weighter per frame vs the
          [("read floor", list(floor_pts.items())), ("default (K=20, bounded)", list(def_pts.items())), ("K=256", list(opt_pts.items())),
           ("whole softmax", [(k, v) for k, v in whole_pts.items() if v == v])], logx=True, logy=True)
 md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
+batched = [(int(m.group(1)), b) for name, b in bench.items() for m in [re.match(r"BM_WeighterBatched(\d+)/16384/20$", name)] if m]
+if batched:
+    one = next((ns(b) for f, b in batched if f == 1), float("nan"))
+    md += ["### 1b. Shared passes at K = 256 (a live pool worker's tick)", "",
+           "Streams (weighters sharing one scratch, as in a pool worker) weigh one frame each; with more than one frame per",
+           "pass they go through `models::WeighterBatch`: one Eq. 5 pass over the codebook, tile by tile (24 KB tiles, in L1",
+           "while every frame of the batch reads them), then each frame's selection and softmax as alone. 16k codewords,",
+           "order 20; the same results bit for bit (tests `WeighterBatch.EqualsOneByOne`).", timing, "",
+           "| frames per pass | us per frame | against one at a time |", "|---|---|---|"]
+    for f, b in sorted(batched):
+        md.append(f"| {f} | {ns(b) / f / 1e3:.1f} | {ns(b) / f / one:.2f} |")
+    md.append("")
 
 md += ["## 2. Kernels per frame (order 20, 30 ms window, 14 PCs, 7 points)", "", timing, "", "| kernel | ns per frame |", "|---|---|"]
 for name, label in [("BM_LpcAutocorrLevinson", "autocorrelation + Levinson-Durbin (LPC)"), ("BM_LpcToLsf", "LPC -> LSF"),
@@ -133,7 +145,7 @@ md.append("")
 
 # ---- live scale
 live_all = kv_lines(os.path.join(out, "live.txt"))
-live = [r for r in live_all if "ab" not in r]  # the sweep; ab= lines are section 4b's side by side
+live = [r for r in live_all if "ab" not in r and "batch_ab" not in r]  # the sweep; ab= / batch_ab= lines: sections 4b, 4c
 md += ["## 4. Live scale (one process, 2 worker threads, one model shared read-only)", "",
        "A feeder thread plays real speech into every stream in real time (a 256-sample block per 16 ms per stream). Service",
        "latency: arrival of the block that completed a frame -> the sink took it (compute + queueing): p99 over every frame of",
@@ -175,6 +187,17 @@ if ab:
     for r in ab:
         md.append(f"| {r['candidates']} | {r['streams']} | {r['ab']}{' (' + r['rev'] + ')' if 'rev' in r else ''} | {r['audio_drops']} | {r['frame_drops']} | "
                   f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} | {r['rss_mb']} |")
+    md.append("")
+bab = [r for r in live_all if "batch_ab" in r]
+if bab:
+    md += ["### 4c. Shared passes in the pool at K = 256, side by side in this run", "",
+           "bench_live at K = 256 with each worker's frames weighed in shared passes of up to 8 (`--batch 8`, the default) and",
+           "each alone (`--batch 1`), run by run interleaved. 'shared': frames weighed in a shared pass.", "",
+           "| streams | frames per pass | shared | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in bab:
+        md.append(f"| {r['streams']} | {r['batch_ab']} | {r.get('batched_frames', '-')} | {r['audio_drops']} | {r['frame_drops']} | "
+                  f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} |")
     md.append("")
 
 # ---- latency through JACK

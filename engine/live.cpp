@@ -207,10 +207,9 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
   frames_ready_.signal();  // a futex wake only if the sink sleeps; never waits
 }
 
-// Real-time: fixed buffers only.
-void LivePipeline::analyse_frame(int64_t m) {
-  const RtSection rt;
-  const double t0 = steady_now_s();
+// Real-time: fixed buffers only. A frame's analysis up to the weighter: the window, LSFs (into lsf_) and
+// energy; returns the energy term's e_t.
+double LivePipeline::begin_frame(int64_t m) {
   const int n_win = ac_.window_samples();
   const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
   for (int i = 0; i <= n_win; ++i) {
@@ -223,14 +222,75 @@ void LivePipeline::analyse_frame(int64_t m) {
   // The energy term's E_ref live: max(P, the loudest frame so far); offline it is the utterance's
   // loudest (the only difference between the two).
   energy_ref_db_ = std::max(energy_ref_db_, lpc_energy);
-  weighter_.process(lsf_.data(), models::energy_norm(lpc_energy, energy_ref_db_), nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
   frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
   frame_.ready_time_s = clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries];
+  return models::energy_norm(lpc_energy, energy_ref_db_);
+}
+
+// After the weighter (PCs in pcs_): the smoother, the pose it completes, the frame's counters.
+void LivePipeline::end_frame(int64_t m, double compute_s) {
   if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
-  const double dt = steady_now_s() - t0;
-  if (dt > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(dt, std::memory_order_relaxed);
-  compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + dt, std::memory_order_relaxed);
+  if (compute_s > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(compute_s, std::memory_order_relaxed);
+  compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + compute_s, std::memory_order_relaxed);
   frames_analysed_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void LivePipeline::analyse_frame(int64_t m) {
+  const RtSection rt;
+  const double t0 = steady_now_s();
+  const double e = begin_frame(m);
+  weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
+  end_frame(m, steady_now_s() - t0);
+}
+
+// A pool's batched weighing: the frame up to the weighter now, queued in the worker's batch; the pool
+// runs the batch and calls complete_staged().
+void LivePipeline::stage_frame(int64_t m) {
+  const RtSection rt;
+  const double t0 = steady_now_s();
+  const double e = begin_frame(m);
+  if (!batch_->batch.add(&weighter_, lsf_.data(), e, pcs_.data()) || batch_->n_staged == batch_->staged.size()) {
+    weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // no room (the pool keeps some): alone
+    end_frame(m, steady_now_s() - t0);
+    ++next_frame_;
+    return;
+  }
+  batch_->staged[batch_->n_staged++] = this;
+  staged_ = true;
+  staged_compute_s_ = steady_now_s() - t0;
+}
+
+void LivePipeline::complete_staged(double batch_share_s) {
+  {
+    const RtSection rt;
+    const double t0 = steady_now_s();
+    staged_ = false;
+    end_frame(next_frame_, staged_compute_s_ + batch_share_s + (steady_now_s() - t0));
+    ++next_frame_;
+  }
+  analyse_ready_frames(false);  // the samples may hold the next frame already: staged in turn
+}
+
+void PoolBatch::fit(const models::Codebook& codebook) {
+  batch.fit(codebook);
+  staged.resize(static_cast<size_t>(batch.capacity()));
+  done.resize(staged.size());
+}
+
+bool PoolBatch::run() {
+  bool any = false;
+  while (batch.size() > 0) {
+    any = true;
+    const double t0 = steady_now_s();
+    const int n = batch.size();
+    batch.run();
+    const double share_s = (steady_now_s() - t0) / n;
+    const size_t n_done = n_staged;
+    std::copy_n(staged.begin(), n_done, done.begin());
+    n_staged = 0;
+    for (size_t i = 0; i < n_done; ++i) done[i]->complete_staged(share_s);  // may stage their next frames
+  }
+  return any;
 }
 
 void LivePipeline::analyse_ready_frames(bool final) {
@@ -241,6 +301,11 @@ void LivePipeline::analyse_ready_frames(bool final) {
       if (ac_.frame_centre(m) > n_samples_ - 1) break;  // the offline frame count
     } else if (ac_.window_start(m) + n_win - 1 >= n_samples_) {
       break;  // look-ahead not yet here
+    }
+    if (batch_ && !final) {  // to the pool's batch; next_frame_ advances when it completes
+      stage_frame(m);
+      if (staged_) return;
+      continue;
     }
     analyse_frame(m);
     ++next_frame_;
@@ -295,19 +360,20 @@ double LivePipeline::input_expected_s() const {
 
 bool LivePipeline::analysis_step() {
   if (analysis_done_.load(std::memory_order_relaxed)) return false;
+  if (staged_) return false;  // its frame waits in the pool's batch
   if (stop_requested_.load(std::memory_order_relaxed)) {  // stop now: what is queued is not analysed
     while (input_->pop(block_)) blocks_discarded_.fetch_add(1, std::memory_order_relaxed);
     finish_analysis();
     return true;
   }
   bool got = false;
-  while (input_->pop(block_)) {
+  while (!staged_ && input_->pop(block_)) {  // staged: the ring holds its next frames (no more until then)
     got = true;
     handle_block(block_);
   }
-  if (!got && input_done_.load()) {
-    while (input_->pop(block_)) handle_block(block_);
-    finish_analysis();
+  if (!got && !staged_ && input_done_.load()) {
+    while (!staged_ && input_->pop(block_)) handle_block(block_);
+    if (!staged_) finish_analysis();
     return true;
   }
   return got;
@@ -431,16 +497,27 @@ void LivePool::start() {
   for (int t = 0; t < n_threads_; ++t) scratch_.push_back(std::make_unique<models::WeighterScratch>());
   for (size_t i = 0; i < pipes_.size(); ++i) pipes_[i]->weighter_.fit_scratch(*scratch_[i % static_cast<size_t>(n_threads_)]);
   for (size_t i = 0; i < pipes_.size(); ++i) pipes_[i]->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());
+  batches_.clear();
+  for (int t = 0; t < n_threads_; ++t) batches_.push_back(batch_frames_ > 1 ? std::make_unique<PoolBatch>(batch_frames_) : nullptr);
+  for (size_t i = 0; i < pipes_.size(); ++i) {
+    PoolBatch* b = batches_[i % static_cast<size_t>(n_threads_)].get();
+    if (!b || !pipes_[i]->weighter_.full_pass()) continue;
+    b->fit(pipes_[i]->model_.codebook);
+    pipes_[i]->batch_ = b;
+  }
   for (int t = 0; t < n_threads_; ++t)
     workers_.emplace_back([this, t] {
+      PoolBatch* batch = batches_[static_cast<size_t>(t)].get();
       for (;;) {
         bool busy = false, all_done = true;
         double wake_s = std::numeric_limits<double>::infinity();
         for (size_t i = static_cast<size_t>(t); i < pipes_.size(); i += static_cast<size_t>(n_threads_)) {
+          if (batch && batch->batch.full()) busy |= batch->run();
           busy |= pipes_[i]->service();
           all_done &= pipes_[i]->done();
           wake_s = std::min(wake_s, pipes_[i]->input_expected_s());
         }
+        if (batch) busy |= batch->run();
         if (all_done && stopping_.load()) break;
         if (!busy) idle_until(all_done ? 0.0 : wake_s);
       }
@@ -453,8 +530,14 @@ void LivePool::stop() {
   stopping_ = true;
   for (auto& w : workers_) w.join();
   workers_.clear();
-  for (auto* p : pipes_) p->weighter_.share_scratch(nullptr);
+  for (auto* p : pipes_) {
+    p->weighter_.share_scratch(nullptr);
+    p->batch_ = nullptr;
+  }
   scratch_.clear();
+  for (auto& b : batches_)
+    if (b) batched_frames_ += b->batch.shared_frames;
+  batches_.clear();
 }
 
 }  // namespace speechface::engine

@@ -84,6 +84,8 @@ struct LiveStats {
 // Lifetimes: the model must outlive the pipeline (its codebook is read in place); the sink given to
 // start() must outlive finish()/stop() (or the pipeline). Threads: one producer pushes into
 // input() (the audio callback); stats() from any thread; everything else from the owner's thread.
+struct PoolBatch;
+
 class LivePipeline {
  public:
   LivePipeline(const models::Model& model, const LiveConfig& config);
@@ -119,6 +121,7 @@ class LivePipeline {
  private:
   friend class LivePool;
   friend class StreamPool;
+  friend struct PoolBatch;
   void analysis_loop();
   void sink_loop();
   bool analysis_step();
@@ -129,6 +132,10 @@ class LivePipeline {
   void append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample);
   void analyse_ready_frames(bool final);
   void analyse_frame(int64_t m);
+  double begin_frame(int64_t m);
+  void end_frame(int64_t m, double compute_s);
+  void stage_frame(int64_t m);
+  void complete_staged(double batch_share_s);
   void emit_pose(const double* pcs, int64_t pose);
   double capture_time_of(int64_t sample) const;
   // Steady time before which no block completing the next frame can arrive from a paced source
@@ -175,6 +182,9 @@ class LivePipeline {
   bool sink_write_failed_ = false;
   double drain_started_s_ = -1.0;      // when analysis finished (drain deadline)
   bool started_ = false, pooled_ = false;
+  PoolBatch* batch_ = nullptr;       // a pool's: this stream's frames are weighed in it (full-pass weighters)
+  bool staged_ = false;              // a frame waits in batch_
+  double staged_compute_s_ = 0;      // its analysis time so far
   std::thread analysis_thread_, sink_thread_;
   std::atomic<bool> input_done_{false}, analysis_done_{false}, sink_done_{false}, sink_failed_{false}, stop_requested_{false};
   std::atomic<uint64_t> blocks_discarded_{0};
@@ -188,6 +198,21 @@ class LivePipeline {
   std::string sink_error_;
 };
 
+// A pool worker's frames in flight: streams whose weighter runs the full Eq. 5 pass (max_candidates
+// over 64, or 0) queue a frame at a time here, up to the analysis of its LSFs; run() weighs them with
+// one pass over the codebook (models::WeighterBatch: bit for bit what each would get alone), then
+// completes each stream's frame (smoother, pose, sink), which may queue its next. The worker runs it
+// when full and at the end of each round. fit() allocates; run() is real-time safe.
+struct PoolBatch {
+  explicit PoolBatch(int capacity) : batch(capacity) {}
+  void fit(const models::Codebook& codebook);  // room for its frames
+  bool run();                       // true if any frame was weighed
+  models::WeighterBatch batch;
+  std::vector<LivePipeline*> staged, done;
+  size_t n_staged = 0;
+};
+inline constexpr int kPoolBatchFrames = 8;  // frames per shared pass (bench_live --batch)
+
 // Many live streams on a few threads: each worker services its share of the pipelines (made with
 // external_threads) in turn; after a round with nothing to do it sleeps until the earliest time one
 // of its streams can next complete a frame (0.5 ms polls once that time has passed). Add pipelines
@@ -196,18 +221,24 @@ class LivePipeline {
 // cache from stream to stream; stop() gives each its own back.
 class LivePool {
  public:
-  explicit LivePool(int n_threads) : n_threads_(n_threads < 1 ? 1 : n_threads) {}
+  // batch_frames: frames of full-pass streams weighed per shared codebook pass (PoolBatch); <= 1: each alone.
+  explicit LivePool(int n_threads, int batch_frames = kPoolBatchFrames)
+      : n_threads_(n_threads < 1 ? 1 : n_threads), batch_frames_(batch_frames) {}
   ~LivePool() { stop(); }
   void add(LivePipeline* p);
   void start();
   void stop();
+  int64_t batched_frames() const { return batched_frames_; }  // weighed in a shared pass (after stop())
 
  private:
   int n_threads_;
   std::vector<LivePipeline*> pipes_;
   std::vector<std::thread> workers_;
   std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker
+  std::vector<std::unique_ptr<PoolBatch>> batches_;                // one per worker (batch_frames > 1)
   std::atomic<bool> stopping_{false};
+  int batch_frames_;
+  int64_t batched_frames_ = 0;
 };
 
 }  // namespace speechface::engine

@@ -12,11 +12,13 @@ constexpr double kMaxIdleS = 0.005;  // bounds how late a new or closing stream 
 }  // namespace
 
 StreamPool::StreamPool(int n_threads, size_t max_streams, const models::Model* model,
-                       const models::WeighterConfig& weighter)
+                       const models::WeighterConfig& weighter, int batch_frames)
     : n_threads_(n_threads < 1 ? 1 : n_threads), slots_(max_streams < 1 ? 1 : max_streams) {
   for (int t = 0; t < n_threads_; ++t) {
     scratch_.push_back(std::make_unique<models::WeighterScratch>());
     if (model) scratch_.back()->fit(model->codebook, weighter);
+    batches_.push_back(model && batch_frames > 1 ? std::make_unique<PoolBatch>(batch_frames) : nullptr);
+    if (batches_.back()) batches_.back()->fit(model->codebook);
   }
   for (int t = 0; t < n_threads_; ++t) workers_.emplace_back([this, t] { work(t); });
 }
@@ -37,6 +39,8 @@ int StreamPool::add(LivePipeline* pipe) {
     if (!slots_[i].state.compare_exchange_strong(expected, kAdding)) continue;
     pipe->pooled_ = true;
     pipe->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());  // or keeps its own
+    // Batched when it runs the full pass (a stream of another codebook is then weighed alone in it).
+    pipe->batch_ = pipe->weighter_.full_pass() ? batches_[i % static_cast<size_t>(n_threads_)].get() : nullptr;
     slots_[i].pipe = pipe;
     slots_[i].state.store(kActive, std::memory_order_release);
     n_open_.fetch_add(1, std::memory_order_relaxed);
@@ -57,12 +61,14 @@ bool StreamPool::closed(int slot) const { return slots_[static_cast<size_t>(slot
 void StreamPool::release(int slot) {
   Slot& s = slots_[static_cast<size_t>(slot)];
   s.pipe->weighter_.share_scratch(nullptr);  // its own again: it may outlive the pool
+  s.pipe->batch_ = nullptr;
   s.pipe = nullptr;
   s.state.store(kFree, std::memory_order_release);
   n_open_.fetch_sub(1, std::memory_order_relaxed);
 }
 
 void StreamPool::work(int t) {
+  PoolBatch* batch = batches_[static_cast<size_t>(t)].get();
   while (!stopping_.load(std::memory_order_relaxed)) {
     bool busy = false;
     double wake_s = std::numeric_limits<double>::infinity();
@@ -71,6 +77,7 @@ void StreamPool::work(int t) {
       const int st = s.state.load(std::memory_order_acquire);
       if (st != kActive && st != kClosing) continue;
       LivePipeline* p = s.pipe;
+      if (batch && batch->batch.full()) busy |= batch->run();
       busy |= p->service();
       if (p->done()) {
         int expected = kClosing;  // only a closing stream is handed back (an active one waits for close())
@@ -78,6 +85,7 @@ void StreamPool::work(int t) {
       }
       wake_s = std::min(wake_s, p->input_expected_s());
     }
+    if (batch) busy |= batch->run();
     if (busy) continue;
     const double wait_s = std::min(wake_s - steady_now_s(), kMaxIdleS);
     std::this_thread::sleep_for(std::chrono::duration<double>(wait_s > kIdlePollS ? wait_s : kIdlePollS));

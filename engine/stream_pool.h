@@ -19,8 +19,10 @@ class StreamPool {
   // model, weighter: what the streams will weigh with (serve: one model for all). Each worker's
   // streams then share one weigher scratch, fitted here (models::WeighterScratch); a stream that
   // does not fit it keeps its own.
+  // batch_frames: frames of full-pass streams weighed per shared codebook pass (PoolBatch, live.h);
+  // <= 1, or no model: each alone.
   StreamPool(int n_threads, size_t max_streams, const models::Model* model = nullptr,
-             const models::WeighterConfig& weighter = {});
+             const models::WeighterConfig& weighter = {}, int batch_frames = kPoolBatchFrames);
   ~StreamPool();  // stops the workers; every pipeline must have been taken out (release())
   StreamPool(const StreamPool&) = delete;
   StreamPool& operator=(const StreamPool&) = delete;
@@ -46,6 +48,7 @@ class StreamPool {
   int n_threads_;
   std::vector<Slot> slots_;
   std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker
+  std::vector<std::unique_ptr<PoolBatch>> batches_;                // one per worker, or none
   std::vector<std::thread> workers_;
   std::atomic<bool> stopping_{false};
   std::atomic<size_t> n_open_{0};

@@ -97,6 +97,19 @@ SF_INLINE inline float lane_minimum(V m) {
   m = t < m ? t : m;
   return m[0];
 }
+// The smallest of each half of sixteen lanes, in lanes 0 and 8 (NaN lanes never counting): the tree
+// of lane_minimum without its step across the halves.
+SF_INLINE inline Lanes<16>::F half_minima(Lanes<16>::F m) {
+  using V = Lanes<16>::F;
+  const V inf = V{} + std::numeric_limits<float>::infinity();
+  m = m < inf ? m : inf;
+  V t = __builtin_shufflevector(m, m, 4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 11);
+  m = t < m ? t : m;
+  t = __builtin_shufflevector(m, m, 2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13);
+  m = t < m ? t : m;
+  t = __builtin_shufflevector(m, m, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
+  return t < m ? t : m;
+}
 // Eq. 5's k-th term for the eight codewords of a block (p: its blocked LSFs): h_k |w_k - L_ik|.
 template <int KB, class V = typename Lanes<KB>::F, class VI = typename Lanes<KB>::I>
 SF_INLINE inline V eq5_term(const float* p, int k, const float* w, const float* h) {
@@ -121,10 +134,9 @@ SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
     if constexpr (KB == 16) {  // the minimum of each half (eight positions: the selection's unit)
-      const v8f lo = __builtin_shufflevector(acc, acc, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7);
-      const v8f hi = __builtin_shufflevector(acc, acc, 8, 9, 10, 11, 12, 13, 14, 15, 8, 9, 10, 11, 12, 13, 14, 15);
-      block_min[2 * b] = lane_minimum<KB>(lo);
-      block_min[2 * b + 1] = lane_minimum<KB>(hi);
+      const v8f h = half_minima(acc);
+      block_min[2 * b] = h[0];
+      block_min[2 * b + 1] = h[8];
     } else {
       block_min[b] = lane_minimum<KB>(acc);
     }
@@ -662,10 +674,10 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
 // The k nearest of the searched codewords by (distance, index): one pass keeping a max-heap of the
 // best k; a codeword enters only if it beats the worst kept one, so after the first k the pass is a
 // compare per codeword. Writes s_->cand / s_->cand_d (unordered); returns through res.n_candidates.
-int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept {
+int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, const float* distance, float d_min, int64_t k) noexcept {
   s_->heap.clear();
   for (int64_t s = 0; s < n_search; ++s) {
-    const std::pair<float, int32_t> e{s_->distance[s], subset ? subset[s] : static_cast<int32_t>(s)};
+    const std::pair<float, int32_t> e{distance[s], subset ? subset[s] : static_cast<int32_t>(s)};
     if (static_cast<int64_t>(s_->heap.size()) < k) {
       s_->heap.push_back(e);
       if (static_cast<int64_t>(s_->heap.size()) == k) std::make_heap(s_->heap.begin(), s_->heap.end());
@@ -690,7 +702,8 @@ int64_t Weighter::select_nearest(const int32_t* subset, int64_t n_search, float 
 // codewords with d <= T and selecting their k smallest gives exactly the k a full sort would give, at
 // the cost of a histogram over n/8 block minima and a scan of about k blocks; the final selection
 // is a second histogram over the collected few hundred and a partial sort of one bin.
-int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept {
+int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const float* distance, const float* block_min,
+                                         float d_min, int64_t k) noexcept {
   constexpr int64_t kB = 8;  // the unit
   const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
@@ -705,7 +718,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float 
     const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
     for (int64_t b = 0; b < n_blocks; ++b) {
       uint32_t bits;
-      std::memcpy(&bits, &s_->block_min[b], 4);
+      std::memcpy(&bits, &block_min[b], 4);
       ++s_->hist[std::min((bits >> 16) - lo, last)];
     }
     int64_t seen = 0;
@@ -726,16 +739,16 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, float 
   int64_t n_sel = 0;
   for (int64_t b = 0; b < n_blocks; ++b) {
     s_->sel[n_sel] = static_cast<int32_t>(b);
-    n_sel += s_->block_min[b] <= threshold;
+    n_sel += block_min[b] <= threshold;
   }
   size_t n_keys = 0;
   for (int64_t s = 0; s < n_sel; ++s) {
     const int64_t i0 = static_cast<int64_t>(s_->sel[s]) * kB;
     for (int64_t i = i0; i < i0 + kB; ++i) {
       uint32_t bits;
-      std::memcpy(&bits, &s_->distance[i], 4);
+      std::memcpy(&bits, &distance[i], 4);
       s_->keys[n_keys] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(order[i]);  // codeword index
-      n_keys += static_cast<size_t>((s_->distance[i] <= threshold) & (i < n));
+      n_keys += static_cast<size_t>((distance[i] <= threshold) & (i < n));
     }
   }
   collected_ += static_cast<int64_t>(n_keys);
@@ -815,18 +828,11 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   return n_probe;
 }
 
-WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
-                                 double* pcs) noexcept {
-  const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
-  const int order = cb.lsf_order, n_pcs = cb.n_pcs;
-  const float* L = cb.lsf_rad.data();
-  const int64_t n_search = subset ? n_subset : cb.n_codewords();
-  WeighterResult res;
-  for (int k = 0; k < n_pcs; ++k) pcs[k] = 0.0;
-  if (n_search <= 0) return res;
-
+// Eq. 5's inputs for one frame: h_k (kept in h_ for Eq. 7), and w and h as floats for the search, with
+// the energy term as one more dimension. Returns the search's dimensions D.
+int Weighter::query(const Codebook& cb, const double* lsf, double energy_norm, float* wf, float* hf) noexcept {
+  const int order = cb.lsf_order;
   dsp::lsf_weights(lsf, order, h_.data());  // Eq. 5 h_k from the incoming frame
-  float hf[dsp::kMaxLpcOrder + 1], wf[dsp::kMaxLpcOrder + 1];
   double h_mean = 0.0;
   for (int k = 0; k < order; ++k) {
     hf[k] = static_cast<float>(h_[k]);
@@ -841,17 +847,38 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     hf[order] = energy ? static_cast<float>(config_.energy_weight * h_mean) : 0.0f;
     wf[order] = energy ? static_cast<float>(energy_norm) : 0.0f;
   }
+  return D;
+}
+
+bool Weighter::full_pass() const noexcept {
+  if (!codebook_) return false;
+  const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
+  const bool select = config_.max_candidates > 0 && cb.n_codewords() > config_.max_candidates;
+  return !(select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates);
+}
+
+WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
+                                 double* pcs) noexcept {
+  const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
+  const int order = cb.lsf_order, n_pcs = cb.n_pcs;
+  const float* L = cb.lsf_rad.data();
+  const int64_t n_search = subset ? n_subset : cb.n_codewords();
+  WeighterResult res;
+  for (int k = 0; k < n_pcs; ++k) pcs[k] = 0.0;
+  if (n_search <= 0) return res;
+
+  float hf[dsp::kMaxLpcOrder + 1], wf[dsp::kMaxLpcOrder + 1];
+  const int D = query(cb, lsf, energy_norm, wf, hf);
+  const bool energy = cb.has_energy() && config_.energy_weight > 0.0 && std::isfinite(energy_norm);
   // Eq. 5: d_i = sum_k h_k |w_k - L_ik| (+ the energy term)
   float d_min = FLT_MAX;
-  const bool select = config_.max_candidates > 0 && n_search > config_.max_candidates;
   int64_t n_bounded = -1;  // the bounded search's selection (sorted), when it ran
   int64_t n_kept = 0;
   if (!subset) {
     const int64_t n_blocks = cb.n_blocks();
     // Bounded only for small K: at K = 256 its bound and heap cost more than they save
     // (bench_kernels BM_Weighter*).
-    const bool bounded = select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates;
-    if (bounded) {
+    if (!full_pass()) {
       const int64_t n_probe = probe_blocks(cb);
       const BoundedSearch search{s_->probe.data(), n_probe, s_->probe_mark.data(), s_->keys.data(),
                                  s_->group_lb.data(), s_->group_order.data(), s_->distance.data()};
@@ -881,6 +908,18 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     }
   }
   res.min_distance = d_min;
+  return finish(cb, lsf, subset, n_search, n_bounded, s_->distance.data(), s_->block_min.data(), res, pcs);
+}
+
+// After Eq. 5: the selection, Eq. 6-8. distance / block_min: the searched codewords' distances (and,
+// after a full pass, each unit of eight positions' minimum); res.min_distance = the smallest.
+WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int32_t* subset, int64_t n_search,
+                                int64_t n_bounded, const float* distance, const float* block_min, WeighterResult res,
+                                double* pcs) noexcept {
+  const int order = cb.lsf_order, n_pcs = cb.n_pcs, D = cb.search_dims();
+  const float* L = cb.lsf_rad.data();
+  const float d_min = static_cast<float>(res.min_distance);
+  const bool select = config_.max_candidates > 0 && n_search > config_.max_candidates;
 
   // Candidates: the max_candidates nearest, or all; either way within the exact pruning bound.
   const double prune = config_.prune_nats > 0.0 ? config_.prune_nats : std::numeric_limits<double>::infinity();
@@ -890,9 +929,9 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   if (select) {
     // Only the candidates selected for this frame (fewer than max_candidates when distances were
     // not finite): the rest of s_->cand still holds the previous frame's.
-    const int64_t n_sel = subset           ? select_nearest(subset, n_search, d_min, config_.max_candidates)
+    const int64_t n_sel = subset           ? select_nearest(subset, n_search, distance, d_min, config_.max_candidates)
                           : n_bounded >= 0 ? n_bounded
-                                           : select_nearest_blocked(n_search, cb.search_order.data(), d_min, config_.max_candidates);
+                                           : select_nearest_blocked(n_search, cb.search_order.data(), distance, block_min, d_min, config_.max_candidates);
     if (!subset) {  // the next frame's bound starts from these
       std::copy(s_->cand.begin(), s_->cand.begin() + n_sel, prev_.begin());
       n_prev_ = n_sel;
@@ -905,7 +944,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     }
   } else {
     for (int64_t s = 0; s < n_search; ++s) {
-      const double dd = static_cast<double>(s_->distance[s]) - d_min;
+      const double dd = static_cast<double>(distance[s]) - d_min;
       if (dd > cutoff) continue;
       s_->cand[n_cand] = subset ? subset[s] : cb.search_order[s];
       s_->cand_d[n_cand] = dd;
@@ -999,6 +1038,102 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     have_prev_ = true;
   }
   return res;
+}
+
+namespace {
+constexpr size_t kQueryFloats = 2 * (dsp::kMaxLpcOrder + 1);  // a frame's w and h, as floats
+constexpr int64_t kPassTileBytes = 24 * 1024;  // a tile of the shared pass: in L1 beside the distances it writes
+constexpr int kMaxBatch = 64;
+}  // namespace
+
+WeighterBatch::WeighterBatch(int capacity)
+    : capacity_(std::clamp(capacity, 1, kMaxBatch)), items_(static_cast<size_t>(capacity_)), group_(static_cast<size_t>(capacity_)),
+      done_(static_cast<size_t>(capacity_)), query_(static_cast<size_t>(capacity_) * kQueryFloats) {}
+
+void WeighterBatch::fit(const Codebook& codebook) {
+  const size_t n_padded = static_cast<size_t>((codebook.n_codewords() + 15) / 16 * 16);  // either block size
+  if (n_padded <= n_padded_) return;
+  n_padded_ = n_padded;
+  // Slots a few cache lines more apart than a power of two: the frames' writes at one tile then
+  // fall in different L1 sets.
+  d_stride_ = n_padded_ + 16 * 5;
+  m_stride_ = n_padded_ / 8 + 16 * 3;
+  distance_.assign(static_cast<size_t>(capacity_) * d_stride_, 0.0f);
+  block_min_.assign(static_cast<size_t>(capacity_) * m_stride_, 0.0f);
+}
+
+bool WeighterBatch::add(Weighter* weighter, const double* lsf_rad, double energy_norm, double* pcs,
+                        WeighterResult* result) noexcept {
+  if (n_ == capacity_) return false;
+  items_[static_cast<size_t>(n_++)] = Item{weighter, lsf_rad, energy_norm, pcs, result};
+  return true;
+}
+
+void WeighterBatch::run() noexcept {
+  auto alone = [](const Item& it) {
+    const WeighterResult r = it.w->process(it.lsf, it.energy_norm, nullptr, 0, it.pcs);
+    if (it.result) *it.result = r;
+  };
+  std::fill_n(done_.begin(), n_, uint8_t{0});
+  for (int i = 0; i < n_; ++i) {
+    if (done_[static_cast<size_t>(i)]) continue;
+    const Item& first = items_[static_cast<size_t>(i)];
+    const Codebook* cb = first.w->searched_codebook();
+    // The frames that can share this one's pass: the same codebook searched in full, and room here.
+    int n_group = 0;
+    if (cb && first.w->full_pass() && static_cast<size_t>(cb->n_blocks() * cb->block) <= n_padded_)
+      for (int j = i; j < n_; ++j) {
+        const Item& it = items_[static_cast<size_t>(j)];
+        if (!done_[static_cast<size_t>(j)] && it.w->searched_codebook() == cb && it.w->full_pass()) {
+          group_[static_cast<size_t>(n_group++)] = j;
+          done_[static_cast<size_t>(j)] = 1;
+        }
+      }
+    if (n_group < 2) {
+      alone(first);
+      done_[static_cast<size_t>(i)] = 1;
+      continue;
+    }
+    const int kB = cb->block, D = cb->search_dims();
+    const int64_t n_blocks = cb->n_blocks();
+    float d_min[kMaxBatch];
+    for (int g = 0; g < n_group; ++g) {
+      const Item& it = items_[static_cast<size_t>(group_[static_cast<size_t>(g)])];
+      float* q = &query_[static_cast<size_t>(g) * kQueryFloats];
+      it.w->query(*cb, it.lsf, it.energy_norm, q, q + kQueryFloats / 2);
+      d_min[g] = FLT_MAX;
+    }
+    // Eq. 5 tile by tile: each tile's codewords for every frame of the group (the same terms in the
+    // same order as process()'s pass: the same bits).
+    const int64_t tile = std::max<int64_t>(4, kPassTileBytes / (int64_t{4} * kB * D) / 4 * 4);
+    for (int64_t t0 = 0; t0 < n_blocks; t0 += tile) {
+      const int64_t nb = std::min(tile, n_blocks - t0);
+      const float* p = cb->lsf_blocked.data() + t0 * D * kB;
+      for (int g = 0; g < n_group; ++g) {
+        const float* q = &query_[static_cast<size_t>(g) * kQueryFloats];
+        float* d = &distance_[static_cast<size_t>(g) * d_stride_ + static_cast<size_t>(t0 * kB)];
+        float* bm = &block_min_[static_cast<size_t>(g) * m_stride_ + static_cast<size_t>(t0 * kB / 8)];
+        const float m = kB == 16 ? all_distances16(p, nb, D, q, q + kQueryFloats / 2, d, bm)
+                                 : all_distances8(p, nb, D, q, q + kQueryFloats / 2, d, bm);
+        d_min[g] = std::min(d_min[g], m);
+      }
+    }
+    for (int g = 0; g < n_group; ++g) {
+      const Item& it = items_[static_cast<size_t>(group_[static_cast<size_t>(g)])];
+      Weighter& w = *it.w;
+      for (int k = 0; k < cb->n_pcs; ++k) it.pcs[k] = 0.0;
+      w.searched_blocks_ += n_blocks;
+      w.kept_blocks_ += n_blocks;
+      WeighterResult res;
+      res.min_distance = d_min[g];
+      res = w.finish(*cb, it.lsf, nullptr, cb->n_codewords(), -1, &distance_[static_cast<size_t>(g) * d_stride_],
+                     &block_min_[static_cast<size_t>(g) * m_stride_], res, it.pcs);
+      if (it.result) *it.result = res;
+    }
+    shared_frames += n_group;
+    ++passes;
+  }
+  n_ = 0;
 }
 
 WeighterResult reference_weigh(const Codebook& cb, const WeighterConfig& config, const double* w,

@@ -121,14 +121,25 @@ class Weighter {
   // After process(): the codewords in the softmax (unordered) and every searched codeword's Eq. 5
   // distance (float, in search order: the subset's, or Codebook::search_order; with the bounded
   // search only the blocks searched in full are current). For tests and benchmarks.
+  // After a WeighterBatch's shared pass, distances() is not current (the batch held them).
   const int32_t* candidates() const { return s_->cand.data(); }
   const float* distances() const { return s_->distance.data(); }
+  // Its text-free frames run the full Eq. 5 pass (max_candidates 0 or over 64, bounded_search off, or a
+  // codebook of at most max_candidates): the frames a WeighterBatch can weigh together.
+  bool full_pass() const noexcept;
+  const Codebook* searched_codebook() const { return own_.lsf_order ? &own_ : codebook_; }
 
  private:
+  friend class WeighterBatch;
+  int query(const Codebook& cb, const double* lsf_rad, double energy_norm, float* wf, float* hf) noexcept;
+  WeighterResult finish(const Codebook& cb, const double* lsf_rad, const int32_t* subset, int64_t n_search,
+                        int64_t n_bounded, const float* distance, const float* block_min, WeighterResult res,
+                        double* pcs) noexcept;
   // The k nearest of a subset search (one pass keeping a max-heap).
-  int64_t select_nearest(const int32_t* subset, int64_t n_search, float d_min, int64_t k) noexcept;
+  int64_t select_nearest(const int32_t* subset, int64_t n_search, const float* distance, float d_min, int64_t k) noexcept;
   // The k nearest of the whole-codebook search (after the blocked pass over every block).
-  int64_t select_nearest_blocked(int64_t n, const int32_t* order, float d_min, int64_t k) noexcept;
+  int64_t select_nearest_blocked(int64_t n, const int32_t* order, const float* distance, const float* block_min,
+                                 float d_min, int64_t k) noexcept;
   int64_t probe_blocks(const Codebook& cb) noexcept;  // the bounded search's first blocks
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
@@ -146,6 +157,47 @@ class Weighter {
   std::vector<double> h_, w_hat_;
   std::vector<double> prev_pcs_;  // continuity: the previous output
   bool have_prev_ = false;
+};
+
+// Frames of several weighters weighed together (a live pool's tick, one frame from each of many
+// streams). Frames whose weighters search the same codebook with the full pass (full_pass()) share
+// one pass over it, tile by tile: each tile of codewords is read once for all of them while it is in
+// L1, instead of the whole codebook once per frame (it does not fit L2). Everything after Eq. 5 runs per
+// frame with its own weighter's config. Every other frame is weighed alone by process(). Each frame's
+// outputs are exactly process()'s (the same distances bit for bit, then the same code).
+// Threads: one at a time. fit() allocates; add() and run() are real-time safe. The weighters, and
+// each frame's lsf_rad and output arrays, must stay valid until run() returns.
+class WeighterBatch {
+ public:
+  explicit WeighterBatch(int capacity = 8);
+  void fit(const Codebook& codebook);  // room for its distances (not real-time)
+  void fit(const Weighter& weighter) { if (weighter.searched_codebook()) fit(*weighter.searched_codebook()); }
+  int capacity() const { return capacity_; }
+  int size() const { return n_; }
+  bool full() const { return n_ == capacity_; }
+  // Queues a frame (the arguments of Weighter::process, text-free); its outputs are written by run().
+  // false (nothing queued) when the batch is full: run() first.
+  bool add(Weighter* weighter, const double* lsf_rad, double energy_norm, double* pcs,
+           WeighterResult* result = nullptr) noexcept;
+  void run() noexcept;  // weighs every queued frame, then empties the batch
+  int64_t shared_frames = 0, passes = 0;  // frames weighed in a shared pass, and those passes
+
+ private:
+  struct Item {
+    Weighter* w;
+    const double* lsf;
+    double energy_norm;
+    double* pcs;
+    WeighterResult* result;
+  };
+  int capacity_;
+  int n_ = 0;
+  std::vector<Item> items_;
+  std::vector<int> group_;
+  std::vector<uint8_t> done_;
+  size_t n_padded_ = 0, d_stride_ = 0, m_stride_ = 0;  // distances per slot; floats between slots
+  std::vector<float> distance_, block_min_;  // capacity x n_padded_, capacity x n_padded_ / 8
+  std::vector<float> query_;                 // capacity x 2 x (kMaxLpcOrder + 1): w and h as floats
 };
 
 // The energy term's units: e = (E - E_ref) / 10, E and E_ref in dB.

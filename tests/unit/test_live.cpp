@@ -205,14 +205,18 @@ models::Model half_model(const models::Model& full) {
 }  // namespace
 
 // A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
-// straight to the sink): nothing allocates in the real-time sections either.
+// straight to the sink): nothing allocates in the real-time sections either, at the default K = 20
+// and at K = 256 (frames weighed in the workers' shared passes, models::WeighterBatch).
 TEST(Live, PooledStreamsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
+  for (int k : {20, 256}) {
+  SCOPED_TRACE("K " + std::to_string(k));
   engine::LiveConfig cfg;
   cfg.external_threads = true;
   cfg.lossless = true;
+  cfg.weighter.max_candidates = k;
   constexpr int kStreams = 4;
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   std::vector<CountingSink> sinks(kStreams);
@@ -239,6 +243,8 @@ TEST(Live, PooledStreamsAllocateNothing) {
   for (int s = 0; s < kStreams; ++s) {
     EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
     EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
+  }
+  if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
   }
 }
 
@@ -391,14 +397,19 @@ class RecordingSink final : public engine::FrameSink {
 // Many streams on a pool of two threads give exactly the frames each would give on its own threads.
 // A pool of streams of two different models (the built-in one and a model of half its codebook:
 // other sizes, another k-d layout), serviced together: each stream's frames equal that model's
-// stream run alone, bit for bit (each stream's weighter reads only its own model).
+// stream run alone, bit for bit (each stream's weighter reads only its own model). At the default
+// K = 20 and at K = 256, where each worker weighs its streams' frames in shared passes over each
+// model's codebook (models::WeighterBatch), never one model's frames in another's pass.
 TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
   const models::Model* models_[2] = {&full, &half};
   const auto speech = test_speech(2.0);
+  for (int k : {20, 256}) {
+  SCOPED_TRACE("K " + std::to_string(k));
   engine::LiveConfig own;
   own.lossless = true;
+  own.weighter.max_candidates = k;
   RecordingSink alone[2];
   for (int m = 0; m < 2; ++m) {
     engine::LivePipeline pipe(*models_[m], own);
@@ -433,6 +444,9 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
     EXPECT_TRUE(pipes[s]->done());
     EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
+  }
+  if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search (K = 20) runs alone";
   }
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iterator>
+#include <memory>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -43,6 +44,19 @@ std::vector<double> reference(const models::Codebook& cb, const std::vector<doub
   *gamma_out = r.gamma;
   *err_out = r.lsf_error;
   return p;
+}
+
+// 1003 codewords, not a whole number of blocks of 8 or 16: 700 random ones, then the first 303 again
+// (exact ties).
+models::Codebook ties_codebook(int order, std::mt19937& rng) {
+  const auto base = random_codebook(700, order, 4, rng);
+  models::Codebook ties = base;
+  for (int i = 0; i < 303; ++i) {
+    ties.lsf_rad.insert(ties.lsf_rad.end(), base.lsf_rad.begin() + i * order, base.lsf_rad.begin() + (i + 1) * order);
+    ties.pcs.insert(ties.pcs.end(), base.pcs.begin() + i * base.n_pcs, base.pcs.begin() + (i + 1) * base.n_pcs);
+    ties.segment_of.push_back(ties.segment_of.back() + 1);
+  }
+  return ties;
 }
 
 // A query near codeword `base` (as speech frames are), jittered.
@@ -575,13 +589,7 @@ TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
   SPEECH_FRAMES_OR_SKIP(model, speech, speech_e);
   ASSERT_GT(speech.size(), 500u);
   std::mt19937 rng(17);
-  const auto base = random_codebook(700, model.codebook.lsf_order, 4, rng);
-  models::Codebook ties = base;  // 1003 codewords, every codeword of the first 303 twice
-  for (int i = 0; i < 303; ++i) {
-    ties.lsf_rad.insert(ties.lsf_rad.end(), base.lsf_rad.begin() + i * base.lsf_order, base.lsf_rad.begin() + (i + 1) * base.lsf_order);
-    ties.pcs.insert(ties.pcs.end(), base.pcs.begin() + i * base.n_pcs, base.pcs.begin() + (i + 1) * base.n_pcs);
-    ties.segment_of.push_back(ties.segment_of.back() + 1);
-  }
+  const models::Codebook ties = ties_codebook(model.codebook.lsf_order, rng);
   std::vector<std::vector<double>> walk;
   for (int t = 0; t < 200; ++t) walk.push_back(query_near(ties, (t * 13) % 1003, 0.01, rng));
   struct Case { const models::Codebook* cb; const std::vector<std::vector<double>>* q; const std::vector<double>* e; std::string what; };
@@ -634,5 +642,96 @@ TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
       EXPECT_LE(flips, static_cast<int>(c.q->size() / 100)) << what;
     }
   }
-  EXPECT_THROW(models::Codebook(base).build_search_layout(12), std::invalid_argument);
+  EXPECT_THROW(models::Codebook(ties).build_search_layout(12), std::invalid_argument);
+}
+
+namespace {
+// S streams, each its own Weighter, weighing frames from `queries` (stream s starts at frame 37 s, so
+// the frames differ), once one by one with process() and once through a WeighterBatch of `capacity`
+// (all streams' frame t queued, run whenever full): the same candidates in the same order, the same
+// result fields and PCs, bit for bit. Streams alternate between the codebooks given (frames of
+// different codebooks must not share a pass). Returns the batch's shared frames.
+int64_t expect_batch_equals_one_by_one(const std::vector<const models::Codebook*>& cbs, const models::WeighterConfig& cfg,
+                                       const std::vector<std::vector<double>>& queries, const std::vector<double>& energy,
+                                       int n_streams, int capacity, int64_t n_frames, const std::string& what) {
+  std::vector<std::unique_ptr<models::Weighter>> one(n_streams), batched(n_streams);
+  models::WeighterBatch batch(capacity);
+  for (int s = 0; s < n_streams; ++s) {
+    const models::Codebook& cb = *cbs[static_cast<size_t>(s) % cbs.size()];
+    one[s] = std::make_unique<models::Weighter>();
+    batched[s] = std::make_unique<models::Weighter>();
+    one[s]->prepare(cb, cfg);
+    batched[s]->prepare(cb, cfg);
+    batch.fit(*batched[s]);
+  }
+  const int max_pcs = 64;
+  std::vector<double> p1(static_cast<size_t>(n_streams) * max_pcs), pb(p1.size());
+  std::vector<models::WeighterResult> r1(n_streams), rb(n_streams);
+  for (int64_t t = 0; t < n_frames; ++t) {
+    auto frame = [&](int s) { return static_cast<size_t>((t + 37 * s) % static_cast<int64_t>(queries.size())); };
+    for (int s = 0; s < n_streams; ++s) {
+      const size_t f = frame(s);
+      r1[s] = one[s]->process(queries[f].data(), energy.empty() ? std::nan("") : energy[f], nullptr, 0, &p1[s * max_pcs]);
+      if (batch.full()) batch.run();
+      EXPECT_TRUE(batch.add(batched[s].get(), queries[f].data(), energy.empty() ? std::nan("") : energy[f], &pb[s * max_pcs], &rb[s]));
+    }
+    batch.run();
+    EXPECT_EQ(batch.size(), 0);
+    for (int s = 0; s < n_streams; ++s) {
+      const int n_pcs = cbs[static_cast<size_t>(s) % cbs.size()]->n_pcs;
+      const std::string at = what + " stream " + std::to_string(s) + " frame " + std::to_string(t);
+      const bool same = rb[s].gamma == r1[s].gamma && rb[s].min_distance == r1[s].min_distance &&
+                        rb[s].lsf_error == r1[s].lsf_error && rb[s].n_candidates == r1[s].n_candidates &&
+                        std::equal(one[s]->candidates(), one[s]->candidates() + r1[s].n_candidates, batched[s]->candidates()) &&
+                        std::equal(&p1[s * max_pcs], &p1[s * max_pcs] + n_pcs, &pb[s * max_pcs]);
+      EXPECT_TRUE(same) << at << ": gamma " << rb[s].gamma << " / " << r1[s].gamma << ", d_min " << rb[s].min_distance
+                        << " / " << r1[s].min_distance << ", candidates " << rb[s].n_candidates << " / " << r1[s].n_candidates;
+      if (!same) return -1;
+    }
+  }
+  for (int s = 0; s < n_streams; ++s) EXPECT_EQ(batched[s]->kept_blocks_, one[s]->kept_blocks_) << what;
+  return batch.shared_frames;
+}
+}  // namespace
+
+// One pass over the codebook for many streams' frames (a live pool's tick) gives each frame exactly
+// what Weighter::process gives it: real speech on the built-in codebook and a random codebook with
+// ties at both block sizes; K = 256, the whole codebook, K larger than the codebook (all of it
+// selected); batches split across runs (7 streams, capacity 3); two codebooks in one batch, never in
+// one pass; the bounded search (K = 20), never shared.
+TEST(WeighterBatch, EqualsOneByOne) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> speech;
+  std::vector<double> speech_e;
+  SPEECH_FRAMES_OR_SKIP(model, speech, speech_e);
+  std::mt19937 rng(23);
+  const models::Codebook ties = ties_codebook(model.codebook.lsf_order, rng);
+  std::vector<std::vector<double>> walk;
+  for (int t = 0; t < 150; ++t) walk.push_back(query_near(ties, (t * 13) % 1003, 0.01, rng));
+  const std::vector<double> none;
+  for (int block : {8, 16}) {
+    models::Codebook b = ties;
+    b.build_search_layout(block);
+    const std::string at = " blocks of " + std::to_string(block);
+    for (int k : {256, 0, 5000}) {
+      models::WeighterConfig cfg;
+      cfg.max_candidates = k;
+      const int64_t shared = expect_batch_equals_one_by_one({&b}, cfg, walk, none, 7, 3, 40, "ties K " + std::to_string(k) + at);
+      EXPECT_EQ(shared, 6 * 40) << "groups of 3, 3 and 1 per frame: the 1 is weighed alone";
+    }
+    models::WeighterConfig bounded;  // K = 20: the bounded search, never shared, still exact
+    EXPECT_EQ(expect_batch_equals_one_by_one({&b}, bounded, walk, none, 5, 4, 20, "ties K 20" + at), 0);
+  }
+  models::WeighterConfig k256;
+  k256.max_candidates = 256;
+  EXPECT_EQ(expect_batch_equals_one_by_one({&model.codebook}, k256, speech, speech_e, 9, 8, 120, "speech K 256"), 8 * 120);  // 8 + 1 a frame
+  models::WeighterConfig no_energy = k256;
+  no_energy.energy_weight = 0.0;
+  EXPECT_GT(expect_batch_equals_one_by_one({&model.codebook}, no_energy, speech, none, 4, 4, 60, "speech K 256 no energy"), 0);
+  // Two codebooks alternating (a pool serving two models): each pass holds one codebook's frames only.
+  models::Codebook other = ties;
+  other.build_search_layout(model.codebook.block);
+  std::vector<std::vector<double>> speech_short(speech.begin(), speech.begin() + 200);
+  const int64_t mixed = expect_batch_equals_one_by_one({&model.codebook, &other}, k256, speech_short, none, 6, 6, 30, "two codebooks");
+  EXPECT_EQ(mixed, 6 * 30);  // each batch of 6: three frames of each, two passes
 }
