@@ -32,6 +32,13 @@ void StreamPool::stop() {
   workers_.clear();
 }
 
+int64_t StreamPool::batched_frames() const {
+  int64_t n = 0;
+  for (const auto& b : batches_)
+    if (b) n += b->batch.shared_frames;
+  return n;
+}
+
 int StreamPool::add(LivePipeline* pipe) {
   if (!pipe->config_.external_threads) throw std::invalid_argument("StreamPool: pipeline was not made with external_threads");
   for (size_t i = 0; i < slots_.size(); ++i) {
@@ -79,11 +86,11 @@ void StreamPool::work(int t) {
       LivePipeline* p = s.pipe;
       if (batch && batch->batch.full()) busy |= batch->run();
       busy |= p->service();
+      wake_s = std::min(wake_s, p->input_expected_s());  // before it is handed back: then the owner may free it
       if (p->done()) {
         int expected = kClosing;  // only a closing stream is handed back (an active one waits for close())
         s.state.compare_exchange_strong(expected, kClosed, std::memory_order_acq_rel);
       }
-      wake_s = std::min(wake_s, p->input_expected_s());
     }
     if (batch) busy |= batch->run();
     if (busy) continue;

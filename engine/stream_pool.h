@@ -37,6 +37,7 @@ class StreamPool {
   size_t open_streams() const { return n_open_.load(std::memory_order_relaxed); }
   size_t capacity() const { return slots_.size(); }
   void stop();  // joins the workers (after every stream is released)
+  int64_t batched_frames() const;  // frames weighed in a shared pass (PoolBatch); after stop()
 
  private:
   enum State : int { kFree, kAdding, kActive, kClosing, kClosed };

@@ -69,6 +69,7 @@ struct Codebook {
   std::vector<float> box_lo, box_hi, group_lo, group_hi;
   void build_search_layout(int block_codewords = 0);  // 0: preferred_block(); else 8 or 16
   int64_t n_blocks() const { return (n_codewords() + block - 1) / block; }
+  int block_shift() const { return block == 16 ? 4 : 3; }  // log2(block)
   int64_t n_groups() const { return (n_blocks() + block - 1) / block; }
   bool has_search_layout() const {
     return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * block * search_dims()) &&

@@ -127,14 +127,14 @@ SF_INLINE inline V eq5_term(const float* p, int k, const float* w, const float* 
 template <int KB>
 SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks, int order, const float* w, const float* h,
                                           float* d, float* block_min) noexcept {
-  using v8f = typename Lanes<KB>::F;
+  using vf = typename Lanes<KB>::F;
   constexpr int kB = KB;
-  v8f lane_min = v8f{} + FLT_MAX;
-  auto finish_block = [&](int64_t b, v8f acc) SF_INLINE {
+  vf lane_min = vf{} + FLT_MAX;
+  auto finish_block = [&](int64_t b, vf acc) SF_INLINE {
     std::memcpy(d + b * kB, &acc, sizeof acc);
     lane_min = acc < lane_min ? acc : lane_min;
     if constexpr (KB == 16) {  // the minimum of each half (eight positions: the selection's unit)
-      const v8f h = half_minima(acc);
+      const vf h = half_minima(acc);
       block_min[2 * b] = h[0];
       block_min[2 * b + 1] = h[8];
     } else {
@@ -150,7 +150,7 @@ SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks
     const float* p1 = p0 + order * kB;
     const float* p2 = p1 + order * kB;
     const float* p3 = p2 + order * kB;
-    v8f a0{}, a1{}, a2{}, a3{};
+    vf a0{}, a1{}, a2{}, a3{};
     for (int k = 0; k < order; ++k) {
       a0 += term(p0, k);
       a1 += term(p1, k);
@@ -164,7 +164,7 @@ SF_INLINE inline float all_distances_impl(const float* blocked, int64_t n_blocks
   }
   for (; b < n_blocks; ++b) {
     const float* p = blocked + b * order * kB;
-    v8f acc{};
+    vf acc{};
     for (int k = 0; k < order; ++k) acc += term(p, k);
     finish_block(b, acc);
   }
@@ -216,20 +216,20 @@ struct BoundedSearch {
 template <int KB>
 SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w, const float* h, int64_t k,
                                               const BoundedSearch& s, int64_t* n_started, int64_t* n_offered) noexcept {
-  using v8f = typename Lanes<KB>::F;
+  using vf = typename Lanes<KB>::F;
   constexpr int kB = KB;
   const int D = cb.search_dims();
   const int m1 = 2 * D / 5, m2 = 2 * D / 3;  // the stages: terms [0, m1), [m1, m2), [m2, D)
   const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
   const float* blocked = cb.lsf_blocked.data();
   const int32_t* order = cb.search_order.data();
-  const v8f zero{};
+  const vf zero{};
   int64_t n_heap = 0, started = 0, offered = 0;
   auto kth = [&]() SF_INLINE {
     return n_heap < k ? std::numeric_limits<float>::infinity() : key_distance(s.heap[0]);
   };
   // A finished block: its distances stored, and those within the k-th offered to the heap.
-  auto offer = [&](int64_t b, v8f d) SF_INLINE {
+  auto offer = [&](int64_t b, vf d) SF_INLINE {
     std::memcpy(s.distance + b * kB, &d, sizeof d);
     if (!(lane_minimum<KB>(d) <= kth())) return;
     for (int j = 0; j < kB; ++j) {
@@ -250,14 +250,14 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   };
   auto term = [&](const float* p, int kk) SF_INLINE { return eq5_term<KB>(p, kk, w, h); };
   // Eq. 5 terms [k0, k1) added to acc[j] for blocks list[j], four at a time (independent chains).
-  auto advance = [&](const int32_t* list, int n, v8f* acc, int k0, int k1) SF_INLINE {
+  auto advance = [&](const int32_t* list, int n, vf* acc, int k0, int k1) SF_INLINE {
     int j = 0;
     for (; j + 4 <= n; j += 4) {
       const float* p0 = blocked + static_cast<int64_t>(list[j]) * D * kB;
       const float* p1 = blocked + static_cast<int64_t>(list[j + 1]) * D * kB;
       const float* p2 = blocked + static_cast<int64_t>(list[j + 2]) * D * kB;
       const float* p3 = blocked + static_cast<int64_t>(list[j + 3]) * D * kB;
-      v8f a0 = acc[j], a1 = acc[j + 1], a2 = acc[j + 2], a3 = acc[j + 3];
+      vf a0 = acc[j], a1 = acc[j + 1], a2 = acc[j + 2], a3 = acc[j + 3];
       for (int kk = k0; kk < k1; ++kk) {
         a0 += term(p0, kk);
         a1 += term(p1, kk);
@@ -268,22 +268,22 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     }
     for (; j < n; ++j) {
       const float* p = blocked + static_cast<int64_t>(list[j]) * D * kB;
-      v8f a = acc[j];
+      vf a = acc[j];
       for (int kk = k0; kk < k1; ++kk) a += term(p, kk);
       acc[j] = a;
     }
   };
   // Eight boxes, transposed (one per lane): their bounds over terms [0, m1), [m1, m2), [m2, D).
-  auto box_bound = [&](const float* lo_k, const float* hi_k, v8f* part) SF_INLINE {
+  auto box_bound = [&](const float* lo_k, const float* hi_k, vf* part) SF_INLINE {
     auto terms = [&](int k0, int k1) SF_INLINE {
-      v8f acc{};
+      vf acc{};
       for (int kk = k0; kk < k1; ++kk) {
-        v8f lo, hi;
+        vf lo, hi;
         std::memcpy(&lo, lo_k + kk * kB, sizeof lo);
         std::memcpy(&hi, hi_k + kk * kB, sizeof hi);
-        const v8f wk = v8f{} + w[kk];
+        const vf wk = vf{} + w[kk];
         // max(lo - w, w - hi, 0) as max(lo, w) - min(hi, w): the same value, one operation fewer.
-        const v8f x = (lo > wk ? lo : wk) - (hi < wk ? hi : wk);
+        const vf x = (lo > wk ? lo : wk) - (hi < wk ? hi : wk);
         acc += h[kk] * x;
       }
       return acc;
@@ -298,7 +298,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   // and the k smallest of them made the heap.
   {
     constexpr int kStep = 2 * kB;
-    v8f acc[kStep];
+    vf acc[kStep];
     float* block_min = s.group_lb;  // free until the group bounds below
     for (int64_t s0 = 0; s0 < s.n_probe; s0 += kStep) {
       const int n = static_cast<int>(std::min<int64_t>(kStep, s.n_probe - s0));
@@ -337,10 +337,10 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       if (s.heap[j] < s.heap[0]) replace_top(s.heap, n_heap, s.heap[j]);
   }
   // Every group's box bound; those within the k-th so far, bucketed nearest first.
-  v8f part[3];
+  vf part[3];
   for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
     box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB, part);
-    const v8f lb = part[0] + part[1] + part[2];
+    const vf lb = part[0] + part[1] + part[2];
     std::memcpy(s.group_lb + sg * kB, &lb, sizeof lb);
   }
   int32_t* in = s.group_order + n_groups;
@@ -370,7 +370,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   // run in stages, a batch of blocks at a time (enough for independent chains).
   constexpr int kBatch = 4 * kB;
   int32_t list[kBatch + kB];
-  v8f acc[kBatch + kB];
+  vf acc[kBatch + kB];
   float tail1[kBatch + kB], tail2[kBatch + kB];
   int n = 0;
   auto run_batch = [&]() SF_INLINE {
@@ -397,7 +397,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     const float thr = kth() * kBoundSlack;
     if (!(s.group_lb[g] <= thr)) continue;
     box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB, part);
-    const v8f t2 = part[2], t1 = part[1] + part[2], lb = part[0] + t1;
+    const vf t2 = part[2], t1 = part[1] + part[2], lb = part[0] + t1;
     unsigned probed = s.probe_mark[static_cast<size_t>(g) * (KB / 8)];  // the group's blocks' bits
     if constexpr (KB == 16) probed |= static_cast<unsigned>(s.probe_mark[static_cast<size_t>(g) * 2 + 1]) << 8;
     for (int j = 0; j < kB; ++j) {  // branch-free: which blocks pass is data, not a pattern
@@ -812,7 +812,7 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   const int64_t n = cb.n_codewords();
   int64_t n_probe = 0;
   if (n_prev_ < config_.max_candidates) return 0;
-  const int shift = cb.block == 16 ? 4 : 3;  // a shift, not a division by the run-time block
+  const int shift = cb.block_shift();  // a shift, not a division by the run-time block
   auto add = [&](int32_t codeword) {
     const int32_t b = cb.search_pos[codeword] >> shift;
     uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
@@ -982,11 +982,12 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
       __builtin_prefetch(li + order - 1);
     }
   }
-  const int block_shift = cb.block == 16 ? 4 : 3;
+  const int block_shift = cb.block_shift();
   const int n_g = static_cast<int>(gammas_.size());
   const double g_step = n_g > 1 ? gammas_[1] - gammas_[0] : 0.0;
   std::fill_n(s_->g_lsf_sum.begin(), n_g * order, 0.0);
   std::fill_n(s_->g_wsum.begin(), n_g, 0.0);
+  double run[kChunk], step[kChunk];  // per candidate of a chunk: its v at the next gamma, and the step
   for (int64_t c0 = 0; c0 < n_cand; c0 += kChunk) {
     const int64_t m = std::min<int64_t>(kChunk, n_cand - c0);
     for (int64_t c = 0; c < m; ++c) {
@@ -1000,11 +1001,18 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
         const float* li = cb.lsf_blocked.data() + (pos >> block_shift) * D * cb.block + (pos & (cb.block - 1));
         for (int k = 0; k < order; ++k) row[k] = li[k << block_shift];
       }
-      double v = std::exp(-gammas_.front() * dd);
-      const double r = step_is_first_ ? v : std::exp(-g_step * dd);
-      for (int g = 0; g < n_g; ++g) {
-        s_->chunk_v[g * kChunk + c] = gammas_[g] * dd > prune ? 0.0 : v;  // Eq. 6 numerator, shifted by d_min
-        v *= r;
+      run[c] = std::exp(-gammas_.front() * dd);
+      step[c] = step_is_first_ ? run[c] : std::exp(-g_step * dd);
+    }
+    // Eq. 6 numerators, shifted by d_min, gamma by gamma: each candidate's v advanced by its step (the
+    // same products in the same order as one candidate at a time, but independent across candidates).
+    const double* dd = &s_->cand_d[c0];
+    for (int g = 0; g < n_g; ++g) {
+      double* v = &s_->chunk_v[g * kChunk];
+      const double gamma = gammas_[g];
+      for (int64_t c = 0; c < m; ++c) {
+        v[c] = gamma * dd[c] > prune ? 0.0 : run[c];
+        run[c] *= step[c];
       }
     }
     weighted_sums(s_->chunk_v.data(), n_g, kChunk, m, s_->chunk_lsf.data(), order, s_->g_lsf_sum.data(), s_->g_wsum.data());

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "engine/live.h"
+#include "engine/stream_pool.h"
 #include "speechface/speechface.h"
 #include "io/capture.h"
 #include "io/playback.h"
@@ -447,6 +448,60 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   }
   if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
   else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search (K = 20) runs alone";
+  }
+}
+
+// Streams that come and go (serve's StreamPool): streams of two models added to a running pool of two
+// workers, closed at the end of their input, drained and released give exactly the frames each gives
+// alone, at K = 20 and at K = 256 (frames weighed in the workers' shared passes, one codebook per pass).
+TEST(Live, StreamPoolEqualsSingleStreams) {
+  const auto full = models::load_model(kModel);
+  const models::Model half = half_model(full);
+  const models::Model* models_[2] = {&full, &half};
+  const auto speech = test_speech(2.0);
+  for (int k : {20, 256}) {
+    SCOPED_TRACE("K " + std::to_string(k));
+    engine::LiveConfig own;
+    own.lossless = true;
+    own.weighter.max_candidates = k;
+    RecordingSink alone[2];
+    for (int m = 0; m < 2; ++m) {
+      engine::LivePipeline pipe(*models_[m], own);
+      auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
+      pipe.start(16000, &alone[m]);
+      src->start();
+      while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      pipe.finish();
+      ASSERT_EQ(alone[m].rows.size(), 120u);
+    }
+    constexpr int kStreams = 6;
+    engine::LiveConfig pooled = own;
+    pooled.external_threads = true;
+    engine::StreamPool pool(2, 8, &full, pooled.weighter);
+    std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
+    std::vector<RecordingSink> sinks(kStreams);
+    std::vector<std::unique_ptr<io::Source>> sources;
+    std::vector<int> slots;
+    for (int s = 0; s < kStreams; ++s) {  // added while the workers run
+      pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
+      pipes.back()->start(16000, &sinks[s]);
+      slots.push_back(pool.add(pipes.back().get()));
+      ASSERT_GE(slots.back(), 0);
+      sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
+      sources.back()->start();
+    }
+    for (int s = 0; s < kStreams; ++s) {
+      while (!sources[s]->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      pool.close(slots[s]);
+    }
+    for (int s = 0; s < kStreams; ++s) {
+      while (!pool.closed(slots[s])) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      pool.release(slots[s]);
+      EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
+    }
+    pool.stop();
+    if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search (K = 20) runs alone";
   }
 }
 
