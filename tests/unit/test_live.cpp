@@ -393,6 +393,18 @@ class RecordingSink final : public engine::FrameSink {
   std::string description() const override { return "recording"; }
   std::vector<std::string> rows;
 };
+// The frames of one stream on its own threads (the reference the pools are held to); returns their count.
+size_t run_alone(const models::Model& model, const engine::LiveConfig& cfg, const std::vector<float>& speech,
+                 RecordingSink* sink) {
+  engine::LivePipeline pipe(model, cfg);
+  auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
+  pipe.start(16000, sink);
+  src->start();
+  while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  pipe.finish();
+  return sink->rows.size();
+}
+
 }  // namespace
 
 // Many streams on a pool of two threads give exactly the frames each would give on its own threads.
@@ -412,15 +424,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   own.lossless = true;
   own.weighter.max_candidates = k;
   RecordingSink alone[2];
-  for (int m = 0; m < 2; ++m) {
-    engine::LivePipeline pipe(*models_[m], own);
-    auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
-    pipe.start(16000, &alone[m]);
-    src->start();
-    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    pipe.finish();
-    ASSERT_EQ(alone[m].rows.size(), 120u);
-  }
+  for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
   ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
 
   constexpr int kStreams = 6;
@@ -465,15 +469,7 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
     own.lossless = true;
     own.weighter.max_candidates = k;
     RecordingSink alone[2];
-    for (int m = 0; m < 2; ++m) {
-      engine::LivePipeline pipe(*models_[m], own);
-      auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
-      pipe.start(16000, &alone[m]);
-      src->start();
-      while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      pipe.finish();
-      ASSERT_EQ(alone[m].rows.size(), 120u);
-    }
+    for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
     constexpr int kStreams = 6;
     engine::LiveConfig pooled = own;
     pooled.external_threads = true;
