@@ -10,6 +10,11 @@ namespace speechface::dsp {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+#if defined(__GNUC__)
+#define SF_DSP_INLINE __attribute__((always_inline))
+#else
+#define SF_DSP_INLINE
+#endif
 constexpr int kLsfGridPoints = 1024;   // fine root search grid in omega: pi/1024 = 3 mrad resolution
 constexpr int kCoarseStride = 4;       // first pass on every 4th point (12 mrad); the fine grid only
                                        // when it misses roots (two in one coarse cell)
@@ -90,37 +95,46 @@ struct RootJob {
 
 // The Illinois variant of regula falsi (superlinear, keeps the bracket) on each bracket, to
 // |b - a| < 1e-14 or an exact zero, capped at kRefineSteps. All brackets of one or two series step
-// together, four to a vector, branch-free (which end moves is data: the branches mispredicted): a
+// together, W to a vector, branch-free (which end moves is data: the branches mispredicted): a
 // bracket that has closed keeps its state while the others go on, so each is refined exactly as it
-// would be alone. Built for AVX2 without FMA (a multiply and an add, as in chebyshev(): the same bits)
-// and plain x86-64, picked at load time; the vectors are AVX2's width (faster than a scalar loop with
-// AVX2, slower without it, where they are emulated). Selects are bit operations on comparison masks:
-// a vector ?: on a 64-bit mask tests it against zero, a compare SSE2 lacks (emulated, it slowed the
-// plain x86-64 build).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
-  typedef double v4d __attribute__((vector_size(32)));
-  typedef int64_t v4l __attribute__((vector_size(32)));
-  constexpr int kMaxGroups = (2 * (kMaxLpcOrder + 2) + 3) / 4;
+// would be alone, at any width. Every operation is a multiply, an add, a divide or a compare, never
+// fused (as in chebyshev(): the same bits). Selects are bit operations on comparison masks: a vector
+// ?: on a 64-bit mask tests it against zero, a compare SSE2 lacks (emulated, it slowed the plain
+// x86-64 build).
+template <int W>
+struct DoubleLanes;
+template <>
+struct DoubleLanes<4> {
+  typedef double D __attribute__((vector_size(32)));
+  typedef int64_t L __attribute__((vector_size(32)));
+};
+template <>
+struct DoubleLanes<8> {
+  typedef double D __attribute__((vector_size(64)));
+  typedef int64_t L __attribute__((vector_size(64)));
+};
+template <int W>
+SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noexcept {
+  using vd = typename DoubleLanes<W>::D;
+  using vl = typename DoubleLanes<W>::L;
+  constexpr int kMaxGroups = (2 * (kMaxLpcOrder + 2) + W - 1) / W;
   constexpr int kMaxTerms = kMaxLpcOrder / 2 + 2;
-  // Lane l = 4 g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
-  v4d a[kMaxGroups], fa[kMaxGroups], b[kMaxGroups], fb[kMaxGroups], root[kMaxGroups];
-  v4d coef[kMaxTerms][kMaxGroups];  // each lane's series; zero above its degree (adds nothing)
-  v4l live[kMaxGroups];
-  v4d side[kMaxGroups];
-  int job_of[4 * kMaxGroups], index[4 * kMaxGroups];
+  // Lane l = W g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
+  vd a[kMaxGroups], fa[kMaxGroups], b[kMaxGroups], fb[kMaxGroups], root[kMaxGroups];
+  vd coef[kMaxTerms][kMaxGroups];  // each lane's series; zero above its degree (adds nothing)
+  vl live[kMaxGroups];
+  vd side[kMaxGroups];
+  int job_of[W * kMaxGroups], index[W * kMaxGroups];
   int n_lanes = 0, n_terms = 0;
   for (int q = 0; q < n_jobs; ++q) {
     n_terms = std::max(n_terms, jobs[q].n_terms);
     for (int j = 0; j < jobs[q].n; ++j) job_of[n_lanes] = q, index[n_lanes++] = j;
   }
   if (n_lanes == 0) return;
-  const int n_groups = (n_lanes + 3) / 4;
+  const int n_groups = (n_lanes + W - 1) / W;
   for (int g = 0; g < n_groups; ++g) {
-    for (int i = 0; i < 4; ++i) {
-      const int l = 4 * g + i;
+    for (int i = 0; i < W; ++i) {
+      const int l = W * g + i;
       const bool used = l < n_lanes;
       const RootJob& jb = jobs[used ? job_of[l] : 0];
       const Bracket& br = jb.br[used ? index[l] : 0];
@@ -130,56 +144,85 @@ void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
       for (int m = 0; m < n_terms; ++m) coef[m][g][i] = used && m < jb.n_terms ? jb.c[m] : 0.0;
     }
   }
-  const v4l abs_mask = v4l{} + 0x7fffffffffffffffLL;
-  // m ? x : y lane by lane for a comparison's mask m (all ones or zero) as bit operations: the
-  // vector ?: tests m != 0, a 64-bit compare that SSE2 lacks.
-  auto sel = [](v4l m, v4d x, v4d y) {
-    return reinterpret_cast<v4d>((m & reinterpret_cast<v4l>(x)) | (~m & reinterpret_cast<v4l>(y)));
+  const vl abs_mask = vl{} + 0x7fffffffffffffffLL;
+  // m ? x : y lane by lane for a comparison's mask m (all ones or zero) as bit operations.
+  auto sel = [](vl m, vd x, vd y) {
+    return reinterpret_cast<vd>((m & reinterpret_cast<vl>(x)) | (~m & reinterpret_cast<vl>(y)));
   };
-  v4d xm[kMaxGroups];
+  vd xm[kMaxGroups];
   for (int it = 0; it < kRefineSteps; ++it) {
-    v4l any = v4l{};
+    vl any = vl{};
     for (int g = 0; g < n_groups; ++g) {
-      const v4d width = reinterpret_cast<v4d>(reinterpret_cast<v4l>(b[g] - a[g]) & abs_mask);
-      const v4l open = live[g] & (width > 1e-14);
+      const vd width = reinterpret_cast<vd>(reinterpret_cast<vl>(b[g] - a[g]) & abs_mask);
+      const vl open = live[g] & (width > 1e-14);
       root[g] = sel(live[g] & ~open, 0.5 * (a[g] + b[g]), root[g]);  // closed now
       live[g] = open;
       any |= open;
       xm[g] = (a[g] * fb[g] - b[g] * fa[g]) / (fb[g] - fa[g]);
     }
     bool more = false;
-    for (int i = 0; i < 4; ++i) more |= any[i] != 0;
+    for (int i = 0; i < W; ++i) more |= any[i] != 0;
     if (!more) break;
     // Clenshaw (chebyshev()'s arithmetic) at every lane's xm.
-    v4d b1[kMaxGroups], b2[kMaxGroups];
-    for (int g = 0; g < n_groups; ++g) b1[g] = b2[g] = v4d{};
+    vd b1[kMaxGroups], b2[kMaxGroups];
+    for (int g = 0; g < n_groups; ++g) b1[g] = b2[g] = vd{};
     for (int m = n_terms - 1; m >= 1; --m) {
       for (int g = 0; g < n_groups; ++g) {
-        const v4d b0 = 2.0 * xm[g] * b1[g] - b2[g] + coef[m][g];
+        const vd b0 = 2.0 * xm[g] * b1[g] - b2[g] + coef[m][g];
         b2[g] = b1[g];
         b1[g] = b0;
       }
     }
     for (int g = 0; g < n_groups; ++g) {
-      const v4d fm = xm[g] * b1[g] - b2[g] + coef[0][g];
-      const v4l zero = live[g] & (fm == 0.0);
+      const vd fm = xm[g] * b1[g] - b2[g] + coef[0][g];
+      const vl zero = live[g] & (fm == 0.0);
       root[g] = sel(zero, xm[g], root[g]);  // an exact zero: done
-      const v4l step = live[g] & ~zero;
+      const vl step = live[g] & ~zero;
       // Root in [a, m] (left) or [m, b]; Illinois halves the end that stays twice running (side:
       // -1 after a left step, +1 after a right one).
-      const v4l left = ~((fm < 0.0) ^ (fb[g] < 0.0));
-      const v4d new_fa = sel(left, sel(side[g] == -1.0, 0.5 * fa[g], fa[g]), fm);
-      const v4d new_fb = sel(left, fm, sel(side[g] == 1.0, 0.5 * fb[g], fb[g]));
+      const vl left = ~((fm < 0.0) ^ (fb[g] < 0.0));
+      const vd new_fa = sel(left, sel(side[g] == -1.0, 0.5 * fa[g], fa[g]), fm);
+      const vd new_fb = sel(left, fm, sel(side[g] == 1.0, 0.5 * fb[g], fb[g]));
       a[g] = sel(step & ~left, xm[g], a[g]);
       b[g] = sel(step & left, xm[g], b[g]);
       fa[g] = sel(step, new_fa, fa[g]);
       fb[g] = sel(step, new_fb, fb[g]);
-      side[g] = sel(step, sel(left, v4d{} - 1.0, v4d{} + 1.0), side[g]);
+      side[g] = sel(step, sel(left, vd{} - 1.0, vd{} + 1.0), side[g]);
       live[g] = step;
     }
   }
   for (int g = 0; g < n_groups; ++g) root[g] = sel(live[g], 0.5 * (a[g] + b[g]), root[g]);  // capped
-  for (int l = 0; l < n_lanes; ++l) jobs[job_of[l]].x_out[index[l]] = root[l / 4][l % 4];
+  for (int l = 0; l < n_lanes; ++l) jobs[job_of[l]].x_out[index[l]] = root[l / W][l % W];
+}
+
+// Four lanes (AVX2's width: faster than a scalar loop with AVX2, slower without it, where they are
+// emulated), built for AVX2 without FMA and plain x86-64; eight lanes for x86-64-v4 with contraction
+// off (fused multiply-adds would change the bits). Picked at load time.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+#define SF_DSP_WIDE 1
+__attribute__((target_clones("avx2", "default")))
+#endif
+void refine_roots4(const RootJob* jobs, int n_jobs) noexcept { refine_roots_impl<4>(jobs, n_jobs); }
+
+#ifdef SF_DSP_WIDE
+__attribute__((target("arch=x86-64-v4"), optimize("fp-contract=off")))
+void refine_roots8(const RootJob* jobs, int n_jobs) noexcept { refine_roots_impl<8>(jobs, n_jobs); }
+
+bool cpu_is_v4() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512cd") &&
+         __builtin_cpu_supports("avx512dq");
+}
+const bool g_v4 = cpu_is_v4();
+#endif
+int g_lanes = 0;  // force_vector_lanes()
+
+void refine_roots(const RootJob* jobs, int n_jobs) noexcept {
+#ifdef SF_DSP_WIDE
+  if (g_v4 && g_lanes != 4) return refine_roots8(jobs, n_jobs);
+#endif
+  refine_roots4(jobs, n_jobs);
 }
 
 // Roots in x of a Chebyshev series on the descending grid (every `stride`-th point), each bracket
@@ -291,50 +334,66 @@ void flat_lsf(int order, double* lsf_rad) noexcept {
   for (int k = 0; k < order; ++k) lsf_rad[k] = kPi * (k + 1) / (order + 1);
 }
 
-}  // namespace
-
-// The lags are what runs in parallel: kLags lags per pass, four to a 256-bit
-// value in memory order (value q holds lags k0+4q+3 .. k0+4q, whose terms f[i-k0-4q-3 .. i-k0-4q] are
-// adjacent). Built for AVX without FMA (a multiply and an add per term, as in the scalar loop: the
-// same bits) and plain x86-64 (where a value is two SSE registers), picked at load time.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("avx", "default")))
-#endif
-void autocorrelation(const double* f, int n, int order, double* r) noexcept {
+// The lags are what runs in parallel: kLags lags per pass, W to a vector in memory order (value q
+// holds lags k0+Wq+W-1 .. k0+Wq, whose terms f[i-k0-Wq-W+1 .. i-k0-Wq] are adjacent). A multiply and an
+// add per term, never fused, as in the scalar loop: the same bits at any width.
+template <int W>
+SF_DSP_INLINE inline void autocorrelation_impl(const double* f, int n, int order, double* r) noexcept {
   constexpr int kLags = 24;
-  typedef double v4d __attribute__((vector_size(32)));
+  constexpr int kValues = kLags / W;
+  using vd = typename DoubleLanes<W>::D;
   for (int k0 = 0; k0 <= order; k0 += kLags) {
     double acc[kLags] = {};
     // All kLags lags are summed (those past the order are dropped).
     const int i_all = std::min(k0 + kLags - 1, n);  // from here on every lag of the pass has a term
     for (int j = 0; j < kLags; ++j)
       for (int i = k0 + j; i < i_all; ++i) acc[j] += f[i] * f[i - k0 - j];
-    v4d q[kLags / 4];
-    for (int v = 0; v < kLags / 4; ++v) q[v] = v4d{acc[4 * v + 3], acc[4 * v + 2], acc[4 * v + 1], acc[4 * v]};
-    v4d q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3], q4 = q[4], q5 = q[5];
+    vd q[kValues];
+    for (int v = 0; v < kValues; ++v)
+      for (int l = 0; l < W; ++l) q[v][l] = acc[W * v + W - 1 - l];
     for (int i = i_all; i < n; ++i) {
-      const v4d fi = v4d{} + f[i];
+      const vd fi = vd{} + f[i];
       const double* back = f + i - k0;
-      v4d b0, b1, b2, b3, b4, b5;
-      std::memcpy(&b0, back - 3, sizeof b0);
-      std::memcpy(&b1, back - 7, sizeof b1);
-      std::memcpy(&b2, back - 11, sizeof b2);
-      std::memcpy(&b3, back - 15, sizeof b3);
-      std::memcpy(&b4, back - 19, sizeof b4);
-      std::memcpy(&b5, back - 23, sizeof b5);
-      q0 += fi * b0;
-      q1 += fi * b1;
-      q2 += fi * b2;
-      q3 += fi * b3;
-      q4 += fi * b4;
-      q5 += fi * b5;
+      for (int v = 0; v < kValues; ++v) {  // unrolled: independent chains
+        vd bv;
+        std::memcpy(&bv, back - (W * v + W - 1), sizeof bv);
+        q[v] += fi * bv;
+      }
     }
-    q[0] = q0, q[1] = q1, q[2] = q2, q[3] = q3, q[4] = q4, q[5] = q5;
-    for (int v = 0; v < kLags / 4; ++v)
-      for (int j = 0; j < 4; ++j) acc[4 * v + j] = q[v][3 - j];
+    for (int v = 0; v < kValues; ++v)
+      for (int l = 0; l < W; ++l) acc[W * v + l] = q[v][W - 1 - l];
     for (int j = 0; j < kLags && k0 + j <= order; ++j) r[k0 + j] = acc[j];
   }
 }
+
+// Four lanes built for AVX without FMA and plain x86-64 (where a value is two SSE registers); eight
+// for x86-64-v4 with contraction off. Picked at load time.
+#ifdef SF_DSP_WIDE
+__attribute__((target_clones("avx", "default")))
+#endif
+void autocorrelation4(const double* f, int n, int order, double* r) noexcept { autocorrelation_impl<4>(f, n, order, r); }
+#ifdef SF_DSP_WIDE
+__attribute__((target("arch=x86-64-v4"), optimize("fp-contract=off")))
+void autocorrelation8(const double* f, int n, int order, double* r) noexcept { autocorrelation_impl<8>(f, n, order, r); }
+#endif
+
+}  // namespace
+
+void autocorrelation(const double* f, int n, int order, double* r) noexcept {
+#ifdef SF_DSP_WIDE
+  if (g_v4 && g_lanes != 4) return autocorrelation8(f, n, order, r);
+#endif
+  autocorrelation4(f, n, order, r);
+}
+
+int vector_lanes() noexcept {
+#ifdef SF_DSP_WIDE
+  if (g_v4 && g_lanes != 4) return 8;
+#endif
+  return 4;
+}
+
+void force_vector_lanes(int lanes) noexcept { g_lanes = lanes; }
 
 int AnalysisConfig::window_samples() const {
   return static_cast<int>(std::lround(window_ms * sample_rate_hz / 1000.0));

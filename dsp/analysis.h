@@ -39,6 +39,12 @@ struct AnalysisConfig {
 // each lag summed over i ascending: bit for bit the plain double loop (tested). Real-time safe.
 void autocorrelation(const double* f, int n, int order, double* r) noexcept;
 
+// The doubles per vector of the autocorrelation and the LSF root refinement: 8 on a CPU with
+// AVX-512 (x86-64-v4), else 4. Every width gives the same bits (tested). force_vector_lanes(4) makes
+// the AVX-512 CPU use 4, 0 undoes it: for tests and benchmarks, before any analysis thread starts.
+int vector_lanes() noexcept;
+void force_vector_lanes(int lanes) noexcept;
+
 // Levinson-Durbin recursion (Makhoul 1975, eq. 38). in: r[0..order]; out: a[0..order], a[0] = 1,
 // A(z) = sum a_k z^-k. Returns the prediction error power (>= 0). Iteration-safe: a reflection
 // coefficient with |k| >= 1 stops the recursion and keeps the stable lower-order filter.

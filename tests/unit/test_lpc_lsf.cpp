@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <random>
 #include <string>
@@ -49,6 +50,16 @@ std::vector<double> sptk_lsf_rad(std::vector<double> a, int order) {
   return lsp;
 }
 }  // namespace
+
+// x: utterance utt of the shared data's speakers at 16 kHz; a failure under CI=true when the data is
+// missing, else a skip.
+#define SPEECH_OR_SKIP(x, utt)                                                                         \
+  const std::string x##_wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + (utt) + ".wav"; \
+  if (!io::file_exists(x##_wav)) {                                                                     \
+    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)"; \
+    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;                                       \
+  }                                                                                                    \
+  const std::vector<float> x = io::read_audio(x##_wav, 16000)
 
 TEST(Levinson, MatchesSptkLevdurOnRandomFrames) {
   std::mt19937 rng(7);
@@ -115,12 +126,7 @@ TEST(Lsf, WeightsAreInverseNearestGap) {
 TEST(Analyzer, RealFramesMatchSptkPipeline) {
   // Real speech frames: our analyzer's LPC (before lag window) against SPTK's lpc() on the same
   // pre-emphasised Hamming-windowed samples, then LSFs against lpc2lsp.
-  const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE01.wav";
-  if (!io::file_exists(wav)) {
-    if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
-    GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
-  }
-  const auto x = io::read_audio(wav, 16000);
+  SPEECH_OR_SKIP(x, "CXYFNE01");
   dsp::AnalysisConfig cfg;
   cfg.lag_window_hz = 0.0;
   cfg.white_noise_db = -300.0;
@@ -206,12 +212,7 @@ TEST(Analyzer, SeededRootSearchEqualsGridSearchOnRealSpeech) {
   seeded.prepare(cfg);
   int64_t frames = 0;
   for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
-    const std::string wav = std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/" + utt + ".wav";
-    if (!io::file_exists(wav)) {
-      if (std::getenv("CI")) FAIL() << "no shared data at " << SPEECHFACE_DATA_DIR << " (CI=true: required)";
-      GTEST_SKIP() << "no shared data at " << SPEECHFACE_DATA_DIR;
-    }
-    const auto x = io::read_audio(wav, 16000);
+    SPEECH_OR_SKIP(x, utt);
     for (int64_t f = 1; f < cfg.n_frames(static_cast<int64_t>(x.size())) - 2; ++f) {
       const int64_t s0 = cfg.window_start(f) - 1;
       if (s0 < 0 || s0 + n + 1 > static_cast<int64_t>(x.size())) continue;
@@ -237,10 +238,15 @@ TEST(Analyzer, SeededRootSearchEqualsGridSearchOnRealSpeech) {
 
 // The autocorrelation's parallel lags against the plain loop, one lag at a time: the same bits, for
 // every order up to the maximum and windows from shorter than a pass to the default's 480 samples.
+// At each vector width the CPU runs (4, and 8 with AVX-512).
 TEST(Analyzer, AutocorrelationEqualsPlainLoopBitForBit) {
   std::mt19937 rng(17);
   std::normal_distribution<double> g;
   int compared = 0;
+  const int widest = dsp::vector_lanes();
+  for (int lanes = 4; lanes <= widest; lanes *= 2) {
+  dsp::force_vector_lanes(lanes);
+  ASSERT_EQ(dsp::vector_lanes(), lanes);
   for (int n : {1, 5, 23, 24, 25, 47, 64, 480, 481}) {
     std::vector<double> f(static_cast<size_t>(n));
     for (double& v : f) v = g(rng) * std::pow(10.0, static_cast<int>(rng() % 7) - 3);
@@ -251,10 +257,48 @@ TEST(Analyzer, AutocorrelationEqualsPlainLoopBitForBit) {
       for (int k = 0; k <= order; ++k) {
         double want = 0.0;
         for (int i = k; i < n; ++i) want += f[i] * f[i - k];
-        ASSERT_EQ(r[k], want) << "n " << n << " order " << order << " lag " << k;
+        ASSERT_EQ(r[k], want) << lanes << " lanes, n " << n << " order " << order << " lag " << k;
         ++compared;
       }
     }
   }
+  }
+  dsp::force_vector_lanes(0);
   EXPECT_GT(compared, 1000);
+}
+
+// The analysis at 4 doubles per vector against 8 (where the CPU has AVX-512; else 4 against itself,
+// and the test says so), frame by frame over real speech of each speaker, each a seeded analyzer as
+// the pipelines run it: the same LSFs and energies bit for bit. A fused multiply-add in the 8-wide
+// build breaks it.
+TEST(Analyzer, VectorWidthsGiveTheSameBitsOnRealSpeech) {
+  dsp::AnalysisConfig cfg;
+  const int n = cfg.window_samples(), order = cfg.lpc_order;
+  const int widest = dsp::vector_lanes();
+  if (widest == 4) std::printf("this CPU runs 4 lanes only: compared with itself\n");
+  int64_t frames = 0, differ = 0;
+  for (const char* utt : {"CXYFNE10", "DPMNE06", "JJWMNE10"}) {
+    SPEECH_OR_SKIP(x, utt);
+    std::vector<std::vector<double>> out[2];
+    for (int w = 0; w < 2; ++w) {
+      dsp::force_vector_lanes(w == 0 ? 4 : widest);
+      dsp::LsfAnalyzer an;
+      an.prepare(cfg);
+      for (int64_t f = 1; f < cfg.n_frames(static_cast<int64_t>(x.size())) - 2; ++f) {
+        const int64_t s0 = cfg.window_start(f) - 1;
+        if (s0 < 0 || s0 + n + 1 > static_cast<int64_t>(x.size())) continue;
+        std::vector<double> v(order + 2);
+        v[order + 1] = an.analyze(&x[s0], v.data(), &v[order], nullptr) ? 1.0 : 0.0;
+        out[w].push_back(v);
+      }
+    }
+    dsp::force_vector_lanes(0);
+    ASSERT_EQ(out[0].size(), out[1].size());
+    for (size_t f = 0; f < out[0].size(); ++f) {
+      differ += std::memcmp(out[0][f].data(), out[1][f].data(), out[0][f].size() * sizeof(double)) != 0;
+      ++frames;
+    }
+  }
+  EXPECT_GT(frames, 500);
+  EXPECT_EQ(differ, 0) << "of " << frames << " frames";
 }
