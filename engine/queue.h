@@ -10,6 +10,7 @@
 #include <atomic>
 #include <concurrentqueue/concurrentqueue.h>
 #include <cstdint>
+#include <cstring>
 
 namespace speechface::engine {
 
@@ -20,7 +21,19 @@ struct AudioBlock {
   double capture_time_s = 0;   // steady-clock time at which frame `clock_frame` arrived
   int64_t clock_frame = 0;     // the newest frame of the callback that delivered this block
   uint32_t n = 0;
-  float samples[kMaxBlockFrames];  // mono
+  float samples[kMaxBlockFrames];  // mono; only the first n are copied with the block
+  AudioBlock() = default;
+  // A copy (into and out of the queue) copies the n samples held, not the whole array: a 256-frame
+  // callback's block is half the bytes, in queue slots that are cold at hundreds of streams.
+  AudioBlock(const AudioBlock& o) noexcept { *this = o; }
+  AudioBlock& operator=(const AudioBlock& o) noexcept {
+    first_frame = o.first_frame;
+    capture_time_s = o.capture_time_s;
+    clock_frame = o.clock_frame;
+    n = o.n < kMaxBlockFrames ? o.n : kMaxBlockFrames;
+    std::memcpy(samples, o.samples, n * sizeof(float));
+    return *this;
+  }
 };
 
 double steady_now_s() noexcept;  // CLOCK_MONOTONIC seconds (vDSO, no syscall on Linux x86-64)

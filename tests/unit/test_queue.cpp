@@ -111,3 +111,28 @@ TEST(QueueStress, OverflowDropsAreCountedNeverSilent) {
   EXPECT_GE(lost, static_cast<int64_t>(o.dropped_blocks)) << "more drops counted than frames lost";
   EXPECT_LE(lost, static_cast<int64_t>(o.dropped_blocks) * engine::kMaxBlockFrames) << "frames lost beyond the counted drops";
 }
+
+// A block copies its header and the n samples it holds (into and out of the queue), never more than
+// the array: a block of 3 and one claiming more than kMaxBlockFrames.
+TEST(AudioBlockCopy, CopiesHeaderAndHeldSamples) {
+  engine::AudioBlock a;
+  a.first_frame = 12345;
+  a.capture_time_s = 6.5;
+  a.clock_frame = 12400;
+  a.n = 3;
+  for (int i = 0; i < engine::kMaxBlockFrames; ++i) a.samples[i] = static_cast<float>(i + 1);
+  engine::AudioBlock b;
+  for (float& v : b.samples) v = -1.0f;
+  b = a;
+  EXPECT_EQ(b.first_frame, 12345);
+  EXPECT_EQ(b.capture_time_s, 6.5);
+  EXPECT_EQ(b.clock_frame, 12400);
+  ASSERT_EQ(b.n, 3u);
+  EXPECT_EQ(b.samples[0], 1.0f);
+  EXPECT_EQ(b.samples[2], 3.0f);
+  EXPECT_EQ(b.samples[3], -1.0f);  // past n: not copied
+  a.n = engine::kMaxBlockFrames + 100;  // corrupt: clamped to the array
+  const engine::AudioBlock c(a);
+  ASSERT_EQ(c.n, static_cast<uint32_t>(engine::kMaxBlockFrames));
+  EXPECT_EQ(c.samples[engine::kMaxBlockFrames - 1], static_cast<float>(engine::kMaxBlockFrames));
+}
