@@ -33,7 +33,7 @@ time_process() {  # mode bin rep [rev]
   read -r WALL USR SYS < "$OUT/time.txt"
   echo "mode=$1 rep=$3 ${4:+rev=$4 }audio_s=$LONG_S codewords=$CW wall_s=$WALL cpu_s=$(python3 -c "print($USR + $SYS)") x_realtime_cpu=$(python3 -c "print('%.0f' % ($LONG_S / ($USR + $SYS)))")" >> "$OUT/synth.txt"
 }
-for rep in 1 2 3; do
+for rep in 1 2 3 4 5; do
   time_process process "$SFB" $rep
   [ -n "$BASE_BIN" ] && time_process baseline "$BASE_BIN" $rep "$BASE_REV"
 done
