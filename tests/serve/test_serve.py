@@ -342,17 +342,21 @@ def test_cycles():
                     await ws.send(json.dumps({"sample_rate": r}))
                     await ws.recv()
                     await ws.send(chunk)
-        asyncio.run(cycles(100))
+        # Streams still closing when the next one opens overlap more on a loaded machine, and the
+        # allocator keeps what they freed: RSS rose by up to 8.2 MB over 1000 cycles beside two CPU hogs
+        # (and once in CI), with or without a warm-up, and not in proportion to the cycles. A leak
+        # grows with them: 8 kB a cycle (16 MB over 2000) fails the check.
+        asyncio.run(cycles(1000))
         time.sleep(0.5)
         before = s.rss_kb()
         t0 = time.time()
-        asyncio.run(cycles(1000))
+        asyncio.run(cycles(2000))
         time.sleep(1.0)
         after = s.rss_kb()
         assert s.metric("speechface_streams_open") == 0
         if not os.environ.get("SPEECHFACE_SANITIZED"):  # ASan's quarantine holds freed memory by design
-            assert after - before < 8000, "RSS grew %d kB over 1000 cycles" % (after - before)
-        print("  cycles: 1000 connect/disconnect in %.1f s, RSS %d -> %d kB" % (time.time() - t0, before, after))
+            assert after - before < 16000, "RSS grew %d kB over 2000 cycles" % (after - before)
+        print("  cycles: 2000 connect/disconnect in %.1f s, RSS %d -> %d kB" % (time.time() - t0, before, after))
 
 
 def test_sigterm():
