@@ -208,13 +208,7 @@ void refine_roots4(const RootJob* jobs, int n_jobs) noexcept { refine_roots_impl
 __attribute__((target("arch=x86-64-v4"), optimize("fp-contract=off")))
 void refine_roots8(const RootJob* jobs, int n_jobs) noexcept { refine_roots_impl<8>(jobs, n_jobs); }
 
-bool cpu_is_v4() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512cd") &&
-         __builtin_cpu_supports("avx512dq");
-}
-const bool g_v4 = cpu_is_v4();
+const bool g_v4 = cpu_runs_x86_64_v4();
 #endif
 int g_lanes = 0;  // force_vector_lanes()
 
@@ -394,6 +388,17 @@ int vector_lanes() noexcept {
 }
 
 void force_vector_lanes(int lanes) noexcept { g_lanes = lanes; }
+
+bool cpu_runs_x86_64_v4() noexcept {
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512cd") &&
+         __builtin_cpu_supports("avx512dq");
+#else
+  return false;
+#endif
+}
 
 int AnalysisConfig::window_samples() const {
   return static_cast<int>(std::lround(window_ms * sample_rate_hz / 1000.0));

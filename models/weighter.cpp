@@ -479,10 +479,7 @@ int Codebook::preferred_block() {
   // Blocks of 16 fill an AVX-512 register: synth's CPU time 0.89x that of blocks of 8 on Zen 5 (min
   // of 15, interleaved), though their looser boxes start Eq. 5 on 28 % of the blocks instead of 20 %.
   // Without AVX-512 a block of 16 is two registers and ran 6x slower (GCC's lowering), so 8.
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq"))  // the x86-64-v4 clones' test
-    return 16;
+  if (dsp::cpu_runs_x86_64_v4()) return 16;
 #endif
   return 8;
 }
