@@ -53,11 +53,11 @@ struct Codebook {
   //   that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * block + j] = L_{order[b * block
   //   + j], k} with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far
   //   from any frame.
-  // - Bounding boxes for the bounded search: of each block (box_lo / box_hi, transposed in groups of
-  //   block blocks, [(g * D + k) * block + j] for block g * block + j), and of each group of block
-  //   blocks (group_lo / group_hi, transposed the same way in runs of `block` groups,
-  //   [((g / block) * D + k) * block + g % block]). Padding blocks' and groups' boxes hold
-  //   kPadLsfRad.
+  // - Bounding boxes for the bounded search of each group of block blocks (group_lo / group_hi,
+  //   transposed in runs of `block` groups, [((g / block) * D + k) * block + g % block]). Padding
+  //   groups' boxes hold kPadLsfRad.
+  // - The bounded search's cells (cell_bound.h): per dimension the origin and width of 256 cells, and
+  //   each codeword's cells and each block's lowest and highest, one byte per dimension.
   // Codewords per block (one SIMD value): 16 where the CPU has AVX-512, else 8 (preferred_block()).
   // The results do not depend on it: distances are summed the same way per codeword, and selections
   // are by (distance, index).
@@ -66,7 +66,10 @@ struct Codebook {
   static constexpr float kPadLsfRad = 1.0e4f;
   std::vector<int32_t> search_order, search_pos;
   std::vector<float> lsf_blocked;
-  std::vector<float> box_lo, box_hi, group_lo, group_hi;
+  std::vector<float> group_lo, group_hi;
+  std::vector<double> cell_origin, cell_width;
+  std::vector<uint8_t> cell_codes, cell_box_lo, cell_box_hi;
+  int cell_quads() const { return (search_dims() + 3) / 4; }  // four dimensions to a 32-bit lane
   void build_search_layout(int block_codewords = 0);  // 0: preferred_block(); else 8 or 16
   int64_t n_blocks() const { return (n_codewords() + block - 1) / block; }
   int block_shift() const { return block == 16 ? 4 : 3; }  // log2(block)
@@ -74,7 +77,8 @@ struct Codebook {
   bool has_search_layout() const {
     return lsf_order > 0 && lsf_blocked.size() == static_cast<size_t>(n_blocks() * block * search_dims()) &&
            search_order.size() == static_cast<size_t>(n_blocks() * block) &&
-           group_lo.size() == static_cast<size_t>((n_groups() + block - 1) / block * search_dims() * block);
+           group_lo.size() == static_cast<size_t>((n_groups() + block - 1) / block * search_dims() * block) &&
+           cell_codes.size() == static_cast<size_t>(n_blocks() * cell_quads() * block * 4);
   }
 };
 

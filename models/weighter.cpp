@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include "cell_bound.h"
 #include "dsp/analysis.h"
 
 namespace speechface::models {
@@ -188,15 +189,15 @@ float all_distances16(const float* blocked, int64_t n_blocks, int order, const f
 // - For a box [lo, hi] holding codeword values L, every term h_k max(lo_k - w_k, w_k - hi_k, 0) is
 //   <= h_k |w_k - L_k|, so a box's bound is <= the Eq. 5 distance of every codeword in it (within
 //   float rounding, which the slack kBoundSlack covers).
-// - Eq. 5's sum over its first m terms, plus the box bound of the rest, bounds each codeword too, and
-//   the sum goes on from there in Eq. 5's order: a distance finished in stages has the full pass's
-//   bits.
+// - The cell bound (cell_bound.h): the same on 8-bit cells of each dimension, of a block's box and of
+//   each codeword, in integers.
 // The search keeps the k best (distance, index) keys found so far in a max-heap; the k-th of them
 // bounds what is still wanted. First the probe's blocks (those holding the previous frame's nearest
 // and their successors: speech moves on, and k-d neighbours are alike) in full, then the groups of
-// kBlock blocks nearest first (bucketed by their box bound), each group's blocks by their boxes, and
-// each block's distance in three stages, dropped at the first stage whose bound exceeds the k-th.
-// Nothing within the k-th is dropped, so the heap ends with the k a full sort would give.
+// kBlock blocks nearest first (bucketed by their box bound), and in each group the blocks whose cell
+// bound (of the box, then of some codeword) is within the k-th, in full: Eq. 5's sum in its order, the
+// full pass's bits. Nothing within the k-th is dropped, so the heap ends with the k a full sort would
+// give.
 constexpr float kBoundSlack = 1.0f + 2e-4f;
 constexpr int kGroupBuckets = 64;
 
@@ -208,6 +209,7 @@ struct BoundedSearch {
   float* group_lb;            // per group (padded to kBlock), and first the probe's block minima
   int32_t* group_order;       // 2 x n_groups
   float* distance;            // per position: the distances finished in full
+  const CellQuery* cells;     // the frame's side of the cell bound
 };
 
 // Returns the number of keys (<= k; fewer only when fewer distances are finite), sorted ascending in
@@ -219,8 +221,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   using vf = typename Lanes<KB>::F;
   constexpr int kB = KB;
   const int D = cb.search_dims();
-  const int m1 = 2 * D / 5, m2 = 2 * D / 3;  // the stages: terms [0, m1), [m1, m2), [m2, D)
-  const int64_t n_groups = cb.n_groups(), n_blocks = cb.n_blocks();
+  const int64_t n_groups = cb.n_groups();
   const float* blocked = cb.lsf_blocked.data();
   const int32_t* order = cb.search_order.data();
   const vf zero{};
@@ -273,24 +274,19 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       acc[j] = a;
     }
   };
-  // Eight boxes, transposed (one per lane): their bounds over terms [0, m1), [m1, m2), [m2, D).
-  auto box_bound = [&](const float* lo_k, const float* hi_k, vf* part) SF_INLINE {
-    auto terms = [&](int k0, int k1) SF_INLINE {
-      vf acc{};
-      for (int kk = k0; kk < k1; ++kk) {
-        vf lo, hi;
-        std::memcpy(&lo, lo_k + kk * kB, sizeof lo);
-        std::memcpy(&hi, hi_k + kk * kB, sizeof hi);
-        const vf wk = vf{} + w[kk];
-        // max(lo - w, w - hi, 0) as max(lo, w) - min(hi, w): the same value, one operation fewer.
-        const vf x = (lo > wk ? lo : wk) - (hi < wk ? hi : wk);
-        acc += h[kk] * x;
-      }
-      return acc;
-    };
-    part[0] = terms(0, m1);
-    part[1] = terms(m1, m2);
-    part[2] = terms(m2, D);
+  // kB boxes, transposed (one per lane): their bounds.
+  auto box_bound = [&](const float* lo_k, const float* hi_k) SF_INLINE {
+    vf acc{};
+    for (int kk = 0; kk < D; ++kk) {
+      vf lo, hi;
+      std::memcpy(&lo, lo_k + kk * kB, sizeof lo);
+      std::memcpy(&hi, hi_k + kk * kB, sizeof hi);
+      const vf wk = vf{} + w[kk];
+      // max(lo - w, w - hi, 0) as max(lo, w) - min(hi, w): the same value, one operation fewer.
+      const vf x = (lo > wk ? lo : wk) - (hi < wk ? hi : wk);
+      acc += h[kk] * x;
+    }
+    return acc;
   };
 
   // The probe, in full. T = the k-th smallest of its blocks' minima (when it has k blocks) bounds the
@@ -337,10 +333,8 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       if (s.heap[j] < s.heap[0]) replace_top(s.heap, n_heap, s.heap[j]);
   }
   // Every group's box bound; those within the k-th so far, bucketed nearest first.
-  vf part[3];
   for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
-    box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB, part);
-    const vf lb = part[0] + part[1] + part[2];
+    const vf lb = box_bound(cb.group_lo.data() + sg * D * kB, cb.group_hi.data() + sg * D * kB);
     std::memcpy(s.group_lb + sg * kB, &lb, sizeof lb);
   }
   int32_t* in = s.group_order + n_groups;
@@ -366,29 +360,17 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   for (int i = 1; i <= kGroupBuckets; ++i) count[i] += count[i - 1];
   for (int64_t i = 0; i < n_in; ++i) s.group_order[count[bucket(in[i])]++] = in[i];
 
-  // The groups in that order; in each, the blocks within the k-th by their boxes. Their distances
-  // run in stages, a batch of blocks at a time (enough for independent chains).
+  // The groups in that order; in each, the blocks whose cell bound (cell_bound.h: their box's, then
+  // some codeword's) is within the k-th. Their distances run a batch of blocks at a time (enough for
+  // independent chains).
   constexpr int kBatch = 4 * kB;
   int32_t list[kBatch + kB];
   vf acc[kBatch + kB];
-  float tail1[kBatch + kB], tail2[kBatch + kB];
   int n = 0;
   auto run_batch = [&]() SF_INLINE {
-    const float thr = kth() * kBoundSlack;
     started += n;
-    advance(list, n, acc, 0, m1);
-    int m = 0;
-    for (int j = 0; j < n; ++j) {
-      list[m] = list[j], acc[m] = acc[j], tail2[m] = tail2[j];
-      m += lane_minimum<KB>(acc[j]) + tail1[j] <= thr;
-    }
-    advance(list, m, acc, m1, m2);
-    n = 0;
-    for (int j = 0; j < m; ++j) {
-      list[n] = list[j], acc[n] = acc[j];
-      n += lane_minimum<KB>(acc[j]) + tail2[j] <= thr;
-    }
-    advance(list, n, acc, m2, D);
+    for (int j = 0; j < n; ++j) acc[j] = zero;
+    advance(list, n, acc, 0, D);
     for (int j = 0; j < n; ++j) offer(list[j], acc[j]);
     n = 0;
   };
@@ -396,18 +378,10 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     const int64_t g = s.group_order[i];
     const float thr = kth() * kBoundSlack;
     if (!(s.group_lb[g] <= thr)) continue;
-    box_bound(cb.box_lo.data() + g * D * kB, cb.box_hi.data() + g * D * kB, part);
-    const vf t2 = part[2], t1 = part[1] + part[2], lb = part[0] + t1;
     unsigned probed = s.probe_mark[static_cast<size_t>(g) * (KB / 8)];  // the group's blocks' bits
     if constexpr (KB == 16) probed |= static_cast<unsigned>(s.probe_mark[static_cast<size_t>(g) * 2 + 1]) << 8;
-    for (int j = 0; j < kB; ++j) {  // branch-free: which blocks pass is data, not a pattern
-      const int64_t b = g * kB + j;
-      list[n] = static_cast<int32_t>(b);
-      tail1[n] = t1[j];
-      tail2[n] = t2[j];
-      acc[n] = zero;
-      n += (lb[j] <= thr) & !((probed >> j) & 1u) & (b < n_blocks);
-    }
+    int boxed = 0;
+    n += cell_filter_group(cb, g, *s.cells, s.cells->threshold(thr), probed, list + n, &boxed);
     if (n >= kBatch) run_batch();
   }
   run_batch();
@@ -551,8 +525,6 @@ void Codebook::build_search_layout(int block_codewords) {
   for (int64_t p = 0; p < n; ++p) search_pos[search_order[p]] = static_cast<int32_t>(p);
 
   lsf_blocked.assign(static_cast<size_t>(nb * B * D), kPadLsfRad);
-  box_lo.assign(static_cast<size_t>(ng * D * B), kPadLsfRad);
-  box_hi.assign(box_lo.size(), kPadLsfRad);
   group_lo.assign(static_cast<size_t>(n_supers * D * B), kPadLsfRad);
   group_hi.assign(group_lo.size(), kPadLsfRad);
   for (int64_t b = 0; b < nb; ++b) {
@@ -565,14 +537,13 @@ void Codebook::build_search_layout(int block_codewords) {
         lo = std::min(lo, v);
         hi = std::max(hi, v);
       }
-      box_lo[static_cast<size_t>((g * D + k) * B + jb)] = lo;
-      box_hi[static_cast<size_t>((g * D + k) * B + jb)] = hi;
       float& glo = group_lo[static_cast<size_t>(((g / B) * D + k) * B + g % B)];
       float& ghi = group_hi[static_cast<size_t>(((g / B) * D + k) * B + g % B)];
       glo = jb == 0 ? lo : std::min(glo, lo);
       ghi = jb == 0 ? hi : std::max(ghi, hi);
     }
   }
+  build_cell_codes(*this);
 }
 
 // Every member at once, each with the size this codebook and config need, to f(vector, size).
@@ -877,8 +848,10 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
     // (bench_kernels BM_Weighter*).
     if (!full_pass()) {
       const int64_t n_probe = probe_blocks(cb);
-      const BoundedSearch search{s_->probe.data(), n_probe, s_->probe_mark.data(), s_->keys.data(),
-                                 s_->group_lb.data(), s_->group_order.data(), s_->distance.data()};
+      CellQuery cells;
+      make_cell_query(cb, wf, hf, &cells);
+      const BoundedSearch search{s_->probe.data(), n_probe,  s_->probe_mark.data(),    s_->keys.data(),
+                                 s_->group_lb.data(),    s_->group_order.data(), s_->distance.data(), &cells};
       int64_t offered = 0;
       n_bounded = cb.block == 16 ? bounded_nearest16(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered)
                                  : bounded_nearest8(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);

@@ -12,6 +12,7 @@
 
 #include "dsp/analysis.h"
 #include "io/files.h"
+#include "models/cell_bound.h"
 #include "models/model.h"
 #include "models/weighter.h"
 
@@ -479,6 +480,117 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
     if (k == 20) EXPECT_LT(kept, 0.5) << "the bound skipped too little";
     cfg.energy_weight = 0.0;
     expect_bounded_equals_full(model.codebook, cfg, queries, {}, "no energy, K " + std::to_string(k));
+  }
+}
+
+namespace {
+// A frame's Eq. 5 inputs as the search takes them (floats; the energy term as one more dimension,
+// weight beta * mean h): an independent transcription of Weighter::query.
+void search_query(const models::Codebook& cb, const std::vector<double>& lsf, double e, float* wf, float* hf) {
+  const int order = cb.lsf_order;
+  std::vector<double> h(order);
+  dsp::lsf_weights(lsf.data(), order, h.data());
+  double h_mean = 0.0;
+  for (int k = 0; k < order; ++k) {
+    wf[k] = static_cast<float>(lsf[k]);
+    hf[k] = static_cast<float>(h[k]);
+    h_mean += h[k] / order;
+  }
+  if (cb.has_energy()) {
+    wf[order] = static_cast<float>(e);
+    hf[order] = static_cast<float>(models::WeighterConfig{}.energy_weight * h_mean);
+  }
+}
+// Eq. 5 of the codeword at search position pos, in double.
+double eq5_at(const models::Codebook& cb, int64_t pos, const float* wf, const float* hf) {
+  const int32_t cw = cb.search_order[pos];
+  double d = 0.0;
+  for (int k = 0; k < cb.lsf_order; ++k) d += hf[k] * std::fabs(static_cast<double>(wf[k]) - cb.lsf_rad[cw * cb.lsf_order + k]);
+  if (cb.has_energy()) d += hf[cb.lsf_order] * std::fabs(static_cast<double>(wf[cb.lsf_order]) - cb.energy[cw]);
+  return d;
+}
+}  // namespace
+
+// The cell bound (models/cell_bound.h) on real speech and the built-in codebook, in blocks of 8 and
+// of 16: each codeword's bound is at most its Eq. 5 distance, each block box's at most its codewords'
+// bounds, and it does its job: at the 20th nearest's distance it keeps under 1 % of the codewords.
+TEST(CellBound, LowerBoundsEq5OnRealSpeech) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> queries;
+  std::vector<double> energy;
+  SPEECH_FRAMES_OR_SKIP(model, queries, energy);
+  for (int block : {8, 16}) {
+    models::Codebook cb = model.codebook;
+    cb.build_search_layout(block);
+    const int64_t n = cb.n_codewords();
+    double kept = 0.0;
+    int64_t frames = 0;
+    for (size_t t = 0; t < queries.size(); t += 3, ++frames) {
+      float wf[dsp::kMaxLpcOrder + 1], hf[dsp::kMaxLpcOrder + 1];
+      search_query(cb, queries[t], energy[t], wf, hf);
+      models::CellQuery q;
+      models::make_cell_query(cb, wf, hf, &q);
+      ASSERT_GT(q.scale, 0.0);
+      std::vector<double> d(n);
+      std::vector<int32_t> bound(n);
+      for (int64_t p = 0; p < n; ++p) {
+        d[p] = eq5_at(cb, p, wf, hf);
+        bound[p] = models::cell_bound_of(cb, p, q);
+        ASSERT_LE(bound[p] * q.scale, d[p] * (1.0 + 1e-9)) << "block " << block << " frame " << t << " position " << p;
+      }
+      for (int64_t b = 0; b < cb.n_blocks(); ++b) {
+        const int32_t box = models::cell_box_bound_of(cb, b, q);
+        for (int64_t p = b * block; p < std::min(n, (b + 1) * block); ++p)
+          ASSERT_LE(box, bound[p]) << "block " << block << " frame " << t << " block " << b;
+      }
+      std::vector<double> sorted = d;
+      std::nth_element(sorted.begin(), sorted.begin() + 19, sorted.end());
+      const int32_t thr = q.threshold(sorted[19]);
+      kept += static_cast<double>(std::count_if(bound.begin(), bound.end(), [&](int32_t v) { return v <= thr; })) / n;
+    }
+    std::printf("blocks of %d: the cell bound keeps %.2f %% of %lld codewords at the 20th nearest's distance\n", block,
+                100.0 * kept / frames, static_cast<long long>(n));
+    EXPECT_LT(kept / frames, 0.01) << "the cell bound is too loose";
+  }
+}
+
+// The SIMD kernels (AVX-512BW for blocks of 16, AVX2 for blocks of 8, where the CPU has them) list the
+// same blocks as the plain one, group by group, at thresholds from none kept to all, with probed
+// blocks skipped.
+TEST(CellBound, KernelsEqualThePlainKernel) {
+  const auto& model = models::builtin_model();
+  std::vector<std::vector<double>> queries;
+  std::vector<double> energy;
+  SPEECH_FRAMES_OR_SKIP(model, queries, energy);
+  for (int block : {8, 16}) {
+    models::Codebook cb = model.codebook;
+    cb.build_search_layout(block);
+    std::printf("blocks of %d: the %s kernel\n", block, models::cell_kernel(block));
+    int64_t listed = 0;
+    for (size_t t = 0; t < queries.size(); t += 25) {
+      float wf[dsp::kMaxLpcOrder + 1], hf[dsp::kMaxLpcOrder + 1];
+      search_query(cb, queries[t], energy[t], wf, hf);
+      models::CellQuery q;
+      models::make_cell_query(cb, wf, hf, &q);
+      for (double thr : {0.0, 0.5, 1.0, 2.0, 5.0, 1e30}) {
+        const int32_t it = q.threshold(thr);
+        for (int64_t g = 0; g < cb.n_groups(); ++g) {
+          const uint32_t skip = static_cast<uint32_t>(g * 2654435761u) & 0x1111u;
+          int32_t fast[16], plain[16];
+          int boxed_fast = 0, boxed_plain = 0;
+          models::force_plain_cell_kernel(false);
+          const int n_fast = models::cell_filter_group(cb, g, q, it, skip, fast, &boxed_fast);
+          models::force_plain_cell_kernel(true);
+          const int n_plain = models::cell_filter_group(cb, g, q, it, skip, plain, &boxed_plain);
+          models::force_plain_cell_kernel(false);
+          ASSERT_EQ(n_fast, n_plain) << "block " << block << " frame " << t << " group " << g << " thr " << thr;
+          ASSERT_EQ(boxed_fast, boxed_plain) << "block " << block << " frame " << t << " group " << g;
+          for (int i = 0; i < n_fast; ++i) ASSERT_EQ(fast[i], plain[i]);
+          listed += n_fast;
+        }
+      }
+    }
+    EXPECT_GT(listed, 0);
   }
 }
 

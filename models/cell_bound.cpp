@@ -1,0 +1,280 @@
+#include "cell_bound.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "model.h"
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define SF_CELL_X86 1
+#endif
+
+namespace speechface::models {
+namespace {
+
+constexpr int kLaneBytes = 4;      // dimensions per 32-bit lane
+constexpr int kQuadBytes = 64;     // a CellQuery quad: 16 lanes of 4
+constexpr double kMaxAbsValue = 1.0e3;  // values beyond (corrupt, padding) do not widen the cells
+
+// The cell of value v in dimension k, clamped to [lo, hi] (NaN: 0).
+double cell_of(double v, double origin, double width, double lo, double hi) {
+  if (std::isnan(v)) return 0.0;
+  return std::clamp(std::floor((v - origin) / width), lo, hi);
+}
+
+#ifdef SF_CELL_X86
+const bool g_avx512 = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+}();
+const bool g_avx2 = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}();
+#else
+constexpr bool g_avx512 = false, g_avx2 = false;
+#endif
+bool g_plain = false;
+
+// The plain kernel, for any block: pmaddubsw's arithmetic (pairs of byte products summed with signed
+// 16-bit saturation, then pairs of those), so its masks equal the SIMD kernels'. Lane j of `lanes`.
+int32_t plain_bound(const uint8_t* lo, const uint8_t* hi, int lanes, int j, const CellQuery& q) {
+  int32_t sum = 0;
+  for (int quad = 0; quad < q.quads; ++quad) {
+    const int at = (quad * lanes + j) * kLaneBytes;
+    for (int pair = 0; pair < 2; ++pair) {
+      int32_t s16 = 0;
+      for (int r = 2 * pair; r < 2 * pair + 2; ++r) {
+        const int qi = quad * kQuadBytes + j * kLaneBytes + r;
+        const int x = std::max(lo[at + r] - q.above[qi], 0) | std::max(q.below[qi] - hi[at + r], 0);
+        s16 += x * q.weight[qi];
+      }
+      sum += std::min(s16, 32767);
+    }
+  }
+  return sum;
+}
+uint32_t plain_bounds(const uint8_t* lo, const uint8_t* hi, int lanes, const CellQuery& q, int32_t thr) {
+  uint32_t mask = 0;
+  for (int j = 0; j < lanes; ++j) mask |= static_cast<uint32_t>(plain_bound(lo, hi, lanes, j, q) <= thr) << j;
+  return mask;
+}
+
+int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
+                 int* n_boxed) {
+  const int B = cb.block, Q = q.quads;
+  const size_t group_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  const uint8_t* box = cb.cell_box_lo.data() + g * group_bytes;
+  uint32_t boxed = plain_bounds(box, cb.cell_box_hi.data() + g * group_bytes, B, q, thr) & keep;
+  *n_boxed = __builtin_popcount(boxed);
+  int n = 0;
+  for (; boxed; boxed &= boxed - 1) {
+    const int64_t b = g * B + __builtin_ctz(boxed);
+    const uint8_t* codes = cb.cell_codes.data() + b * group_bytes;
+    if (plain_bounds(codes, codes, B, q, thr)) out[n++] = static_cast<int32_t>(b);
+  }
+  return n;
+}
+
+#ifdef SF_CELL_X86
+#define SF_AVX512 __attribute__((target("avx512f,avx512bw")))
+#define SF_AVX2 __attribute__((target("avx2")))
+
+// Four dimensions' bound terms for 16 lanes of [lo, hi] cells, summed per lane: max(lo - above, 0)
+// | max(below - hi, 0) (at most one is nonzero), times hq, four to a 32-bit lane.
+SF_AVX512 __attribute__((always_inline)) inline __m512i terms512(const uint8_t* lo, const uint8_t* hi, const CellQuery& q,
+                                                                 int quad) {
+  const __m512i l = _mm512_loadu_si512(lo), h = _mm512_loadu_si512(hi);
+  const __m512i above = _mm512_load_si512(q.above + quad * kQuadBytes);
+  const __m512i below = _mm512_load_si512(q.below + quad * kQuadBytes);
+  const __m512i x = _mm512_or_si512(_mm512_subs_epu8(l, above), _mm512_subs_epu8(below, h));
+  const __m512i w = _mm512_load_si512(q.weight + quad * kQuadBytes);
+  return _mm512_madd_epi16(_mm512_maddubs_epi16(x, w), _mm512_set1_epi16(1));
+}
+
+SF_AVX512 int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
+                       int* n_boxed) {
+  constexpr int B = 16;
+  const int Q = q.quads;
+  const size_t group_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  const __m512i t = _mm512_set1_epi32(thr);
+  const uint8_t* lo = cb.cell_box_lo.data() + g * group_bytes;
+  const uint8_t* hi = cb.cell_box_hi.data() + g * group_bytes;
+  __m512i acc = _mm512_setzero_si512();
+  for (int quad = 0; quad < Q; ++quad) acc = _mm512_add_epi32(acc, terms512(lo + quad * kQuadBytes, hi + quad * kQuadBytes, q, quad));
+  uint32_t boxed = _mm512_cmple_epi32_mask(acc, t) & keep;
+  *n_boxed = __builtin_popcount(boxed);
+  int n = 0;
+  for (; boxed; boxed &= boxed - 1) {
+    const int64_t b = g * B + __builtin_ctz(boxed);
+    const uint8_t* codes = cb.cell_codes.data() + b * group_bytes;
+    __m512i a = _mm512_setzero_si512();
+    for (int quad = 0; quad < Q; ++quad) {
+      const uint8_t* c = codes + quad * kQuadBytes;
+      a = _mm512_add_epi32(a, terms512(c, c, q, quad));
+    }
+    out[n] = static_cast<int32_t>(b);
+    n += _mm512_cmple_epi32_mask(a, t) != 0;
+  }
+  return n;
+}
+
+SF_AVX2 __attribute__((always_inline)) inline __m256i terms256(const uint8_t* lo, const uint8_t* hi, const CellQuery& q,
+                                                               int quad) {
+  const __m256i l = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lo));
+  const __m256i h = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(hi));
+  const __m256i above = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.above + quad * kQuadBytes));
+  const __m256i below = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.below + quad * kQuadBytes));
+  const __m256i x = _mm256_or_si256(_mm256_subs_epu8(l, above), _mm256_subs_epu8(below, h));
+  const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.weight + quad * kQuadBytes));
+  return _mm256_madd_epi16(_mm256_maddubs_epi16(x, w), _mm256_set1_epi16(1));
+}
+SF_AVX2 __attribute__((always_inline)) inline uint32_t within256(__m256i acc, __m256i t) {
+  return ~static_cast<uint32_t>(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(acc, t)))) & 0xffu;
+}
+
+SF_AVX2 int filter8(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
+                    int* n_boxed) {
+  constexpr int B = 8;
+  const int Q = q.quads;
+  const size_t group_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  const __m256i t = _mm256_set1_epi32(thr);
+  const uint8_t* lo = cb.cell_box_lo.data() + g * group_bytes;
+  const uint8_t* hi = cb.cell_box_hi.data() + g * group_bytes;
+  __m256i acc = _mm256_setzero_si256();
+  for (int quad = 0; quad < Q; ++quad) acc = _mm256_add_epi32(acc, terms256(lo + quad * 32, hi + quad * 32, q, quad));
+  uint32_t boxed = within256(acc, t) & keep;
+  *n_boxed = __builtin_popcount(boxed);
+  int n = 0;
+  for (; boxed; boxed &= boxed - 1) {
+    const int64_t b = g * B + __builtin_ctz(boxed);
+    const uint8_t* codes = cb.cell_codes.data() + b * group_bytes;
+    __m256i a = _mm256_setzero_si256();
+    for (int quad = 0; quad < Q; ++quad) {
+      const uint8_t* c = codes + quad * 32;
+      a = _mm256_add_epi32(a, terms256(c, c, q, quad));
+    }
+    out[n] = static_cast<int32_t>(b);
+    n += within256(a, t) != 0;
+  }
+  return n;
+}
+#endif
+
+}  // namespace
+
+int32_t CellQuery::threshold(double thr) const noexcept {
+  if (!(scale > 0.0)) return std::numeric_limits<int32_t>::max();
+  const double v = std::floor(thr / scale);
+  if (!(v < static_cast<double>(std::numeric_limits<int32_t>::max()))) return std::numeric_limits<int32_t>::max();
+  return v < 0.0 ? -1 : static_cast<int32_t>(v);
+}
+
+void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQuery* q) noexcept {
+  const int D = cb.search_dims(), Q = cb.cell_quads();
+  q->quads = Q;
+  double hs[4 * CellQuery::kMaxQuads] = {};
+  double h_max = 0.0;
+  for (int k = 0; k < D; ++k) {
+    const bool ok = std::isfinite(w[k]) && std::isfinite(h[k]) && h[k] > 0.0f;
+    hs[k] = ok ? static_cast<double>(h[k]) * cb.cell_width[k] : 0.0;
+    if (std::isfinite(hs[k])) h_max = std::max(h_max, hs[k]);
+    else hs[k] = 0.0;
+  }
+  q->scale = h_max > 0.0 ? h_max / 127.0 : 0.0;
+  for (int k = 0; k < 4 * Q; ++k) {
+    int above = 0, below = 0, weight = 0;
+    if (k < D && hs[k] > 0.0 && q->scale > 0.0) {
+      const int cell = static_cast<int>(cell_of(w[k], cb.cell_origin[k], cb.cell_width[k], -1.0, 256.0));
+      above = std::min(cell + 1, 255);
+      below = std::max(cell - 1, 0);
+      weight = std::clamp(static_cast<int>(std::floor(hs[k] / q->scale)), 0, 127);
+    }
+    for (int lane = 0; lane < 16; ++lane) {
+      const int at = (k / 4) * kQuadBytes + lane * kLaneBytes + k % 4;
+      q->above[at] = static_cast<uint8_t>(above);
+      q->below[at] = static_cast<uint8_t>(below);
+      q->weight[at] = static_cast<int8_t>(weight);
+    }
+  }
+}
+
+int cell_filter_group(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t skip, int32_t* out,
+                      int* n_boxed) noexcept {
+  const int B = cb.block;
+  const int64_t n_real = std::min<int64_t>(B, cb.n_blocks() - g * B);  // blocks of this group that exist
+  const uint32_t keep = ~skip & (n_real >= 32 ? ~0u : ((1u << n_real) - 1u));
+#ifdef SF_CELL_X86
+  if (!g_plain) {
+    if (B == 16 && g_avx512) return filter16(cb, g, q, thr, keep, out, n_boxed);
+    if (B == 8 && g_avx2) return filter8(cb, g, q, thr, keep, out, n_boxed);
+  }
+#endif
+  return plain_filter(cb, g, q, thr, keep, out, n_boxed);
+}
+
+int32_t cell_bound_of(const Codebook& cb, int64_t pos, const CellQuery& q) noexcept {
+  const int B = cb.block;
+  const size_t block_bytes = static_cast<size_t>(q.quads) * B * kLaneBytes;
+  const uint8_t* codes = cb.cell_codes.data() + (pos / B) * block_bytes;
+  return plain_bound(codes, codes, B, static_cast<int>(pos % B), q);
+}
+
+int32_t cell_box_bound_of(const Codebook& cb, int64_t b, const CellQuery& q) noexcept {
+  const int B = cb.block;
+  const size_t group_bytes = static_cast<size_t>(q.quads) * B * kLaneBytes;
+  const int64_t g = b / B;
+  return plain_bound(cb.cell_box_lo.data() + g * group_bytes, cb.cell_box_hi.data() + g * group_bytes, B,
+                     static_cast<int>(b % B), q);
+}
+
+void force_plain_cell_kernel(bool plain) noexcept { g_plain = plain; }
+
+const char* cell_kernel(int block) noexcept {
+  if (!g_plain && block == 16 && g_avx512) return "avx512bw";
+  if (!g_plain && block == 8 && g_avx2) return "avx2";
+  return "plain";
+}
+
+void build_cell_codes(Codebook& cb) {
+  const int D = cb.search_dims(), Q = cb.cell_quads(), B = cb.block, order = cb.lsf_order;
+  const int64_t n = cb.n_codewords(), nb = cb.n_blocks(), ng = cb.n_groups();
+  auto value = [&](int64_t i, int k) -> double { return k < order ? cb.lsf_rad[i * order + k] : cb.energy[i]; };
+  cb.cell_origin.assign(D, 0.0);
+  cb.cell_width.assign(D, 1.0);
+  for (int k = 0; k < D; ++k) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (int64_t i = 0; i < n; ++i) {
+      const double v = value(i, k);
+      if (std::fabs(v) <= kMaxAbsValue) lo = std::min(lo, v), hi = std::max(hi, v);  // not NaN, not corrupt
+    }
+    if (hi > lo) {
+      cb.cell_origin[k] = lo;
+      cb.cell_width[k] = (hi - lo) / 256.0;  // the highest value on the last cell's upper edge
+    } else if (hi == lo) {
+      cb.cell_origin[k] = lo;
+    }
+  }
+  const size_t block_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  cb.cell_codes.assign(static_cast<size_t>(nb) * block_bytes, 0);
+  cb.cell_box_lo.assign(static_cast<size_t>(ng) * block_bytes, 255);
+  cb.cell_box_hi.assign(cb.cell_box_lo.size(), 0);
+  for (int64_t p = 0; p < n; ++p) {
+    const int32_t cw = cb.search_order[p];
+    if (cw < 0) continue;
+    const int64_t b = p / B, j = p % B, g = b / B, jb = b % B;
+    for (int k = 0; k < 4 * Q; ++k) {
+      const uint8_t c =
+          k < D ? static_cast<uint8_t>(cell_of(value(cw, k), cb.cell_origin[k], cb.cell_width[k], 0.0, 255.0)) : 0;
+      cb.cell_codes[b * block_bytes + ((k / 4) * B + j) * kLaneBytes + k % 4] = c;
+      const size_t box = g * block_bytes + ((k / 4) * B + jb) * kLaneBytes + k % 4;
+      cb.cell_box_lo[box] = std::min(cb.cell_box_lo[box], c);
+      cb.cell_box_hi[box] = std::max(cb.cell_box_hi[box], c);
+    }
+  }
+}
+
+}  // namespace speechface::models
