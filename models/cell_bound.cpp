@@ -39,10 +39,12 @@ constexpr bool g_avx512 = false, g_avx2 = false;
 #endif
 bool g_plain = false;
 
-// The plain kernel, for any block: pmaddubsw's arithmetic (pairs of byte products summed with signed
-// 16-bit saturation, then pairs of those), so its masks equal the SIMD kernels'. Lane j of `lanes`.
+// The plain kernel, for any block, with the SIMD kernels' arithmetic so that its masks equal theirs:
+// per 32-bit lane, pairs of byte products summed with signed 16-bit saturation (pmaddubsw), each pair's
+// sums over the quads added with saturation (paddsw), then the two pairs added (pmaddwd). Saturation
+// only lowers the sum: still a bound. Lane j of `lanes`.
 int32_t plain_bound(const uint8_t* lo, const uint8_t* hi, int lanes, int j, const CellQuery& q) {
-  int32_t sum = 0;
+  int32_t pair_sum[2] = {0, 0};
   for (int quad = 0; quad < q.quads; ++quad) {
     const int at = (quad * lanes + j) * kLaneBytes;
     for (int pair = 0; pair < 2; ++pair) {
@@ -52,10 +54,10 @@ int32_t plain_bound(const uint8_t* lo, const uint8_t* hi, int lanes, int j, cons
         const int x = std::max(lo[at + r] - q.above[qi], 0) | std::max(q.below[qi] - hi[at + r], 0);
         s16 += x * q.weight[qi];
       }
-      sum += std::min(s16, 32767);
+      pair_sum[pair] = std::min(pair_sum[pair] + std::min(s16, 32767), 32767);
     }
   }
-  return sum;
+  return pair_sum[0] + pair_sum[1];
 }
 uint32_t plain_bounds(const uint8_t* lo, const uint8_t* hi, int lanes, const CellQuery& q, int32_t thr) {
   uint32_t mask = 0;
@@ -83,84 +85,103 @@ int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr,
 #define SF_AVX512 __attribute__((target("avx512f,avx512bw")))
 #define SF_AVX2 __attribute__((target("avx2")))
 
-// Four dimensions' bound terms for 16 lanes of [lo, hi] cells, summed per lane: max(lo - above, 0)
-// | max(below - hi, 0) (at most one is nonzero), times hq, four to a 32-bit lane.
-SF_AVX512 __attribute__((always_inline)) inline __m512i terms512(const uint8_t* lo, const uint8_t* hi, const CellQuery& q,
-                                                                 int quad) {
-  const __m512i l = _mm512_loadu_si512(lo), h = _mm512_loadu_si512(hi);
-  const __m512i above = _mm512_load_si512(q.above + quad * kQuadBytes);
-  const __m512i below = _mm512_load_si512(q.below + quad * kQuadBytes);
-  const __m512i x = _mm512_or_si512(_mm512_subs_epu8(l, above), _mm512_subs_epu8(below, h));
-  const __m512i w = _mm512_load_si512(q.weight + quad * kQuadBytes);
-  return _mm512_madd_epi16(_mm512_maddubs_epi16(x, w), _mm512_set1_epi16(1));
-}
-
+// The kernels are built per number of quads Q (the search dimensions / 4, rounded up), so that the
+// frame's constants stay in registers across a group's blocks. Per quad: the cells' distance beyond
+// one, max(lo - above, 0) | max(below - hi, 0) (at most one is nonzero), times hq, pairs summed
+// (pmaddubsw) and accumulated with saturation (paddsw); at the end the pairs summed to 32-bit lanes.
+template <int Q>
 SF_AVX512 int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
                        int* n_boxed) {
   constexpr int B = 16;
-  const int Q = q.quads;
-  const size_t group_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
-  const __m512i t = _mm512_set1_epi32(thr);
-  const uint8_t* lo = cb.cell_box_lo.data() + g * group_bytes;
-  const uint8_t* hi = cb.cell_box_hi.data() + g * group_bytes;
+  constexpr size_t kGroupBytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  __m512i above[Q], below[Q], weight[Q];
+  for (int i = 0; i < Q; ++i) {
+    above[i] = _mm512_load_si512(q.above + i * kQuadBytes);
+    below[i] = _mm512_load_si512(q.below + i * kQuadBytes);
+    weight[i] = _mm512_load_si512(q.weight + i * kQuadBytes);
+  }
+  const __m512i t = _mm512_set1_epi32(thr), ones = _mm512_set1_epi16(1);
+  const uint8_t* lo = cb.cell_box_lo.data() + g * kGroupBytes;
+  const uint8_t* hi = cb.cell_box_hi.data() + g * kGroupBytes;
   __m512i acc = _mm512_setzero_si512();
-  for (int quad = 0; quad < Q; ++quad) acc = _mm512_add_epi32(acc, terms512(lo + quad * kQuadBytes, hi + quad * kQuadBytes, q, quad));
-  uint32_t boxed = _mm512_cmple_epi32_mask(acc, t) & keep;
+  for (int i = 0; i < Q; ++i) {
+    const __m512i l = _mm512_loadu_si512(lo + i * kQuadBytes), h = _mm512_loadu_si512(hi + i * kQuadBytes);
+    const __m512i x = _mm512_or_si512(_mm512_subs_epu8(l, above[i]), _mm512_subs_epu8(below[i], h));
+    acc = _mm512_adds_epi16(acc, _mm512_maddubs_epi16(x, weight[i]));
+  }
+  uint32_t boxed = _mm512_cmple_epi32_mask(_mm512_madd_epi16(acc, ones), t) & keep;
   *n_boxed = __builtin_popcount(boxed);
   int n = 0;
   for (; boxed; boxed &= boxed - 1) {
     const int64_t b = g * B + __builtin_ctz(boxed);
-    const uint8_t* codes = cb.cell_codes.data() + b * group_bytes;
+    const uint8_t* codes = cb.cell_codes.data() + b * kGroupBytes;
     __m512i a = _mm512_setzero_si512();
-    for (int quad = 0; quad < Q; ++quad) {
-      const uint8_t* c = codes + quad * kQuadBytes;
-      a = _mm512_add_epi32(a, terms512(c, c, q, quad));
+    for (int i = 0; i < Q; ++i) {
+      const __m512i c = _mm512_loadu_si512(codes + i * kQuadBytes);
+      const __m512i x = _mm512_or_si512(_mm512_subs_epu8(c, above[i]), _mm512_subs_epu8(below[i], c));
+      a = _mm512_adds_epi16(a, _mm512_maddubs_epi16(x, weight[i]));
     }
     out[n] = static_cast<int32_t>(b);
-    n += _mm512_cmple_epi32_mask(a, t) != 0;
+    n += _mm512_cmple_epi32_mask(_mm512_madd_epi16(a, ones), t) != 0;
   }
   return n;
 }
 
-SF_AVX2 __attribute__((always_inline)) inline __m256i terms256(const uint8_t* lo, const uint8_t* hi, const CellQuery& q,
-                                                               int quad) {
-  const __m256i l = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lo));
-  const __m256i h = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(hi));
-  const __m256i above = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.above + quad * kQuadBytes));
-  const __m256i below = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.below + quad * kQuadBytes));
-  const __m256i x = _mm256_or_si256(_mm256_subs_epu8(l, above), _mm256_subs_epu8(below, h));
-  const __m256i w = _mm256_load_si256(reinterpret_cast<const __m256i*>(q.weight + quad * kQuadBytes));
-  return _mm256_madd_epi16(_mm256_maddubs_epi16(x, w), _mm256_set1_epi16(1));
-}
-SF_AVX2 __attribute__((always_inline)) inline uint32_t within256(__m256i acc, __m256i t) {
+SF_AVX2 __attribute__((always_inline)) inline uint32_t within256(__m256i acc16, __m256i t) {
+  const __m256i acc = _mm256_madd_epi16(acc16, _mm256_set1_epi16(1));
   return ~static_cast<uint32_t>(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(acc, t)))) & 0xffu;
 }
 
+template <int Q>
 SF_AVX2 int filter8(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
                     int* n_boxed) {
   constexpr int B = 8;
-  const int Q = q.quads;
-  const size_t group_bytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  constexpr size_t kGroupBytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  auto load = [](const void* p) SF_AVX2 { return _mm256_loadu_si256(static_cast<const __m256i*>(p)); };
+  __m256i above[Q], below[Q], weight[Q];
+  for (int i = 0; i < Q; ++i) {
+    above[i] = load(q.above + i * kQuadBytes);
+    below[i] = load(q.below + i * kQuadBytes);
+    weight[i] = load(q.weight + i * kQuadBytes);
+  }
   const __m256i t = _mm256_set1_epi32(thr);
-  const uint8_t* lo = cb.cell_box_lo.data() + g * group_bytes;
-  const uint8_t* hi = cb.cell_box_hi.data() + g * group_bytes;
+  const uint8_t* lo = cb.cell_box_lo.data() + g * kGroupBytes;
+  const uint8_t* hi = cb.cell_box_hi.data() + g * kGroupBytes;
   __m256i acc = _mm256_setzero_si256();
-  for (int quad = 0; quad < Q; ++quad) acc = _mm256_add_epi32(acc, terms256(lo + quad * 32, hi + quad * 32, q, quad));
+  for (int i = 0; i < Q; ++i) {
+    const __m256i x = _mm256_or_si256(_mm256_subs_epu8(load(lo + i * 32), above[i]), _mm256_subs_epu8(below[i], load(hi + i * 32)));
+    acc = _mm256_adds_epi16(acc, _mm256_maddubs_epi16(x, weight[i]));
+  }
   uint32_t boxed = within256(acc, t) & keep;
   *n_boxed = __builtin_popcount(boxed);
   int n = 0;
   for (; boxed; boxed &= boxed - 1) {
     const int64_t b = g * B + __builtin_ctz(boxed);
-    const uint8_t* codes = cb.cell_codes.data() + b * group_bytes;
+    const uint8_t* codes = cb.cell_codes.data() + b * kGroupBytes;
     __m256i a = _mm256_setzero_si256();
-    for (int quad = 0; quad < Q; ++quad) {
-      const uint8_t* c = codes + quad * 32;
-      a = _mm256_add_epi32(a, terms256(c, c, q, quad));
+    for (int i = 0; i < Q; ++i) {
+      const __m256i c = load(codes + i * 32);
+      const __m256i x = _mm256_or_si256(_mm256_subs_epu8(c, above[i]), _mm256_subs_epu8(below[i], c));
+      a = _mm256_adds_epi16(a, _mm256_maddubs_epi16(x, weight[i]));
     }
     out[n] = static_cast<int32_t>(b);
     n += within256(a, t) != 0;
   }
   return n;
+}
+
+using FilterFn = int (*)(const Codebook&, int64_t, const CellQuery&, int32_t, uint32_t, int32_t*, int*);
+template <int Q>
+struct Filter16 { static constexpr FilterFn fn = &filter16<Q>; };
+template <int Q>
+struct Filter8 { static constexpr FilterFn fn = &filter8<Q>; };
+// The kernel for Q quads (1..kMaxQuads).
+template <template <int> class K>
+FilterFn by_quads(int quads) {
+  static constexpr FilterFn table[] = {K<1>::fn, K<2>::fn, K<3>::fn, K<4>::fn, K<5>::fn,
+                                       K<6>::fn, K<7>::fn, K<8>::fn, K<9>::fn};
+  static_assert(sizeof table / sizeof table[0] == CellQuery::kMaxQuads);
+  return table[quads - 1];
 }
 #endif
 
@@ -185,19 +206,23 @@ void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQue
     else hs[k] = 0.0;
   }
   q->scale = h_max > 0.0 ? h_max / 127.0 : 0.0;
-  for (int k = 0; k < 4 * Q; ++k) {
-    int above = 0, below = 0, weight = 0;
-    if (k < D && hs[k] > 0.0 && q->scale > 0.0) {
-      const int cell = static_cast<int>(cell_of(w[k], cb.cell_origin[k], cb.cell_width[k], -1.0, 256.0));
-      above = std::min(cell + 1, 255);
-      below = std::max(cell - 1, 0);
-      weight = std::clamp(static_cast<int>(std::floor(hs[k] / q->scale)), 0, 127);
+  for (int quad = 0; quad < Q; ++quad) {
+    uint8_t above[kLaneBytes] = {}, below[kLaneBytes] = {};
+    int8_t weight[kLaneBytes] = {};
+    for (int r = 0; r < kLaneBytes; ++r) {
+      const int k = 4 * quad + r;
+      if (k < D && hs[k] > 0.0 && q->scale > 0.0) {
+        const int cell = static_cast<int>(cell_of(w[k], cb.cell_origin[k], cb.cell_width[k], -1.0, 256.0));
+        above[r] = static_cast<uint8_t>(std::min(cell + 1, 255));
+        below[r] = static_cast<uint8_t>(std::max(cell - 1, 0));
+        weight[r] = static_cast<int8_t>(std::clamp(static_cast<int>(std::floor(hs[k] / q->scale)), 0, 127));
+      }
     }
-    for (int lane = 0; lane < 16; ++lane) {
-      const int at = (k / 4) * kQuadBytes + lane * kLaneBytes + k % 4;
-      q->above[at] = static_cast<uint8_t>(above);
-      q->below[at] = static_cast<uint8_t>(below);
-      q->weight[at] = static_cast<int8_t>(weight);
+    for (int lane = 0; lane < 16; ++lane) {  // the four bytes in every lane
+      const int at = quad * kQuadBytes + lane * kLaneBytes;
+      std::memcpy(q->above + at, above, kLaneBytes);
+      std::memcpy(q->below + at, below, kLaneBytes);
+      std::memcpy(q->weight + at, weight, kLaneBytes);
     }
   }
 }
@@ -209,8 +234,8 @@ int cell_filter_group(const Codebook& cb, int64_t g, const CellQuery& q, int32_t
   const uint32_t keep = ~skip & (n_real >= 32 ? ~0u : ((1u << n_real) - 1u));
 #ifdef SF_CELL_X86
   if (!g_plain) {
-    if (B == 16 && g_avx512) return filter16(cb, g, q, thr, keep, out, n_boxed);
-    if (B == 8 && g_avx2) return filter8(cb, g, q, thr, keep, out, n_boxed);
+    if (B == 16 && g_avx512) return by_quads<Filter16>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
+    if (B == 8 && g_avx2) return by_quads<Filter8>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
   }
 #endif
   return plain_filter(cb, g, q, thr, keep, out, n_boxed);
