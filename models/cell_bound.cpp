@@ -188,10 +188,11 @@ FilterFn by_quads(int quads) {
 }  // namespace
 
 int32_t CellQuery::threshold(double thr) const noexcept {
-  if (!(scale > 0.0)) return std::numeric_limits<int32_t>::max();
-  const double v = std::floor(thr / scale);
+  // thr / scale by a multiplication, rounded up by far more than its rounding error: a threshold one
+  // too high only keeps more, one too low could drop a codeword at the boundary.
+  const double v = thr * inv_scale * (1.0 + 1e-12);
   if (!(v < static_cast<double>(std::numeric_limits<int32_t>::max()))) return std::numeric_limits<int32_t>::max();
-  return v < 0.0 ? -1 : static_cast<int32_t>(v);
+  return v < 0.0 ? -1 : static_cast<int32_t>(v);  // truncation: floor for v >= 0
 }
 
 void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQuery* q) noexcept {
@@ -206,16 +207,20 @@ void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQue
     else hs[k] = 0.0;
   }
   q->scale = h_max > 0.0 ? h_max / 127.0 : 0.0;
+  q->inv_scale = h_max > 0.0 ? 127.0 / h_max : std::numeric_limits<double>::infinity();
   for (int quad = 0; quad < Q; ++quad) {
     uint8_t above[kLaneBytes] = {}, below[kLaneBytes] = {};
     int8_t weight[kLaneBytes] = {};
     for (int r = 0; r < kLaneBytes; ++r) {
       const int k = 4 * quad + r;
       if (k < D && hs[k] > 0.0 && q->scale > 0.0) {
-        const int cell = static_cast<int>(cell_of(w[k], cb.cell_origin[k], cb.cell_width[k], -1.0, 256.0));
+        // The cell by a multiplication (the codewords' by a division): the two can differ by one cell
+        // only within rounding of a cell's edge, where the bound's "- 1" covers it.
+        const double at = (w[k] - cb.cell_origin[k]) * cb.cell_inv_width[k];
+        const int cell = at < 0.0 ? -1 : at < 256.0 ? static_cast<int>(at) : 256;
         above[r] = static_cast<uint8_t>(std::min(cell + 1, 255));
         below[r] = static_cast<uint8_t>(std::max(cell - 1, 0));
-        weight[r] = static_cast<int8_t>(std::clamp(static_cast<int>(std::floor(hs[k] / q->scale)), 0, 127));
+        weight[r] = static_cast<int8_t>(std::min(static_cast<int>(hs[k] * q->inv_scale), 127));  // >= 0: truncation is floor
       }
     }
     for (int lane = 0; lane < 16; ++lane) {  // the four bytes in every lane
@@ -270,6 +275,7 @@ void build_cell_codes(Codebook& cb) {
   auto value = [&](int64_t i, int k) -> double { return k < order ? cb.lsf_rad[i * order + k] : cb.energy[i]; };
   cb.cell_origin.assign(D, 0.0);
   cb.cell_width.assign(D, 1.0);
+  cb.cell_inv_width.assign(D, 1.0);
   for (int k = 0; k < D; ++k) {
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
     for (int64_t i = 0; i < n; ++i) {
@@ -279,6 +285,7 @@ void build_cell_codes(Codebook& cb) {
     if (hi > lo) {
       cb.cell_origin[k] = lo;
       cb.cell_width[k] = (hi - lo) / 256.0;  // the highest value on the last cell's upper edge
+      cb.cell_inv_width[k] = 1.0 / cb.cell_width[k];
     } else if (hi == lo) {
       cb.cell_origin[k] = lo;
     }

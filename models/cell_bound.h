@@ -35,7 +35,7 @@ struct CellQuery {
   alignas(64) uint8_t above[kMaxQuads * 64];  // min(q_k + 1, 255)
   alignas(64) uint8_t below[kMaxQuads * 64];  // max(q_k - 1, 0)
   alignas(64) int8_t weight[kMaxQuads * 64];  // hq_k, 0..127
-  double scale = 0.0;                         // Eq. 5 units per integer unit of the bound
+  double scale = 0.0, inv_scale = 0.0;        // Eq. 5 units per integer unit of the bound, and 1 / it
   int quads = 0;
   // The integer bound at or below which a codeword may lie within distance `thr` (the k-th so far,
   // with slack): bound_int <= threshold(thr) iff scale * bound_int <= thr. INT32_MAX for +inf or NaN.

@@ -67,7 +67,7 @@ struct Codebook {
   std::vector<int32_t> search_order, search_pos;
   std::vector<float> lsf_blocked;
   std::vector<float> group_lo, group_hi;
-  std::vector<double> cell_origin, cell_width;
+  std::vector<double> cell_origin, cell_width, cell_inv_width;
   std::vector<uint8_t> cell_codes, cell_box_lo, cell_box_hi;
   int cell_quads() const { return (search_dims() + 3) / 4; }  // four dimensions to a 32-bit lane
   void build_search_layout(int block_codewords = 0);  // 0: preferred_block(); else 8 or 16
