@@ -13,8 +13,8 @@
 // codeword per SIMD lane, and is the only part whose cost grows with the codebook. Up to 64
 // candidates it is bounded (exact; WeighterConfig::bounded_search): a best-first search that keeps
 // the max_candidates nearest so far, starting from the blocks of the previous frame's nearest, and
-// never reads a block whose bounding box (or whose partial Eq. 5 sums, plus the box over the rest)
-// lies beyond the max_candidates-th of them. The softmax of
+// never computes Eq. 5 for a block whose group's bounding box, or whose 8-bit cell bound
+// (cell_bound.h: of its box, then of each codeword) lies beyond the max_candidates-th of them. The softmax of
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
 // same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
 // gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
@@ -45,7 +45,7 @@ struct WeighterConfig {
   // output (causal: no look-ahead). Makes process() depend on the previous call.
   double continuity_weight = 0.0;
   // Exact speed-up of the text-free search when max_candidates (up to 64) selects: Eq. 5 only in the
-  // blocks of the k-d ordered codebook whose bounding box could hold a codeword within the
+  // blocks of the k-d ordered codebook whose bounds could hold a codeword within the
   // max_candidates-th nearest found so far (starting from the previous frame's nearest). Same
   // candidates, same output; false: every distance in full (distances() then holds them all).
   bool bounded_search = true;
