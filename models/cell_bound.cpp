@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
+#include <string>
 
 #include "model.h"
 
@@ -271,6 +273,7 @@ const char* cell_kernel(int block) noexcept {
 
 void build_cell_codes(Codebook& cb) {
   const int D = cb.search_dims(), Q = cb.cell_quads(), B = cb.block, order = cb.lsf_order;
+  if (Q > CellQuery::kMaxQuads) throw std::invalid_argument("codebook: too many dimensions for the cell bound");
   const int64_t n = cb.n_codewords(), nb = cb.n_blocks(), ng = cb.n_groups();
   auto value = [&](int64_t i, int k) -> double { return k < order ? cb.lsf_rad[i * order + k] : cb.energy[i]; };
   cb.cell_origin.assign(D, 0.0);

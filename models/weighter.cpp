@@ -462,6 +462,9 @@ void Codebook::build_search_layout(int block_codewords) {
   if (block_codewords == 0) block_codewords = preferred_block();
   if (block_codewords != 8 && block_codewords != 16)
     throw std::invalid_argument("codebook: search blocks of 8 or 16 codewords, not " + std::to_string(block_codewords));
+  if (lsf_order < 1 || lsf_order > dsp::kMaxLpcOrder)  // a frame's arrays hold kMaxLpcOrder + 1 dimensions
+    throw std::invalid_argument("codebook: " + std::to_string(lsf_order) + " LSFs, not 1 to " +
+                                std::to_string(dsp::kMaxLpcOrder));
   block = block_codewords;
   const int B = block;
   const int64_t n = n_codewords(), nb = n_blocks(), ng = n_groups();

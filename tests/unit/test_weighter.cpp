@@ -554,6 +554,18 @@ TEST(CellBound, LowerBoundsEq5OnRealSpeech) {
   }
 }
 
+// A codebook with more LSFs than the analysis makes (kMaxLpcOrder) has no search layout: a clear
+// error, not a frame's arrays overrun.
+TEST(CellBound, RefusesMoreDimensionsThanTheAnalysisMakes) {
+  std::mt19937 rng(5);
+  models::Codebook cb = random_codebook(40, dsp::kMaxLpcOrder + 1, 3, rng);
+  EXPECT_THROW(cb.build_search_layout(), std::invalid_argument);
+  models::Weighter w;
+  EXPECT_THROW(w.prepare(cb, {}), std::invalid_argument);
+  models::Codebook ok = random_codebook(40, dsp::kMaxLpcOrder, 3, rng);
+  EXPECT_NO_THROW(ok.build_search_layout());
+}
+
 // The SIMD kernels (AVX-512BW for blocks of 16, AVX2 for blocks of 8, where the CPU has them) list the
 // same blocks as the plain one, group by group, at thresholds from none kept to all, with probed
 // blocks skipped.
