@@ -478,18 +478,23 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
     std::vector<RecordingSink> sinks(kStreams);
     std::vector<std::unique_ptr<io::Source>> sources;
     std::vector<int> slots;
-    for (int s = 0; s < kStreams; ++s) {  // added while the workers run
+    // Each stream's whole input queued first (125 blocks; the queue holds 512), then the streams added
+    // while the workers run: a worker's streams (slot i on worker i mod 2, so one model each) then
+    // have frames ready together, and at K = 256 share passes whatever the scheduling. (Fed after
+    // their add, a stream's burst could be weighed alone before the next one's began: 1 run in 30.)
+    for (int s = 0; s < kStreams; ++s) {
       pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
       pipes.back()->start(16000, &sinks[s]);
-      slots.push_back(pool.add(pipes.back().get()));
-      ASSERT_GE(slots.back(), 0);
       sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
       sources.back()->start();
     }
-    for (int s = 0; s < kStreams; ++s) {
+    for (int s = 0; s < kStreams; ++s)
       while (!sources[s]->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      pool.close(slots[s]);
+    for (int s = 0; s < kStreams; ++s) {
+      slots.push_back(pool.add(pipes[s].get()));
+      ASSERT_GE(slots.back(), 0);
     }
+    for (int s = 0; s < kStreams; ++s) pool.close(slots[s]);
     for (int s = 0; s < kStreams; ++s) {
       while (!pool.closed(slots[s])) std::this_thread::sleep_for(std::chrono::milliseconds(2));
       pool.release(slots[s]);
