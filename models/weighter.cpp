@@ -250,16 +250,16 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     }
   };
   auto term = [&](const float* p, int kk) SF_INLINE { return eq5_term<KB>(p, kk, w, h); };
-  // Eq. 5 terms [k0, k1) added to acc[j] for blocks list[j], four at a time (independent chains).
-  auto advance = [&](const int32_t* list, int n, vf* acc, int k0, int k1) SF_INLINE {
+  // Eq. 5 of blocks list[j] into acc[j], term by term in k order, four blocks at a time (independent chains).
+  auto distances = [&](const int32_t* list, int n, vf* acc) SF_INLINE {
     int j = 0;
     for (; j + 4 <= n; j += 4) {
       const float* p0 = blocked + static_cast<int64_t>(list[j]) * D * kB;
       const float* p1 = blocked + static_cast<int64_t>(list[j + 1]) * D * kB;
       const float* p2 = blocked + static_cast<int64_t>(list[j + 2]) * D * kB;
       const float* p3 = blocked + static_cast<int64_t>(list[j + 3]) * D * kB;
-      vf a0 = acc[j], a1 = acc[j + 1], a2 = acc[j + 2], a3 = acc[j + 3];
-      for (int kk = k0; kk < k1; ++kk) {
+      vf a0 = zero, a1 = zero, a2 = zero, a3 = zero;
+      for (int kk = 0; kk < D; ++kk) {
         a0 += term(p0, kk);
         a1 += term(p1, kk);
         a2 += term(p2, kk);
@@ -269,8 +269,8 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     }
     for (; j < n; ++j) {
       const float* p = blocked + static_cast<int64_t>(list[j]) * D * kB;
-      vf a = acc[j];
-      for (int kk = k0; kk < k1; ++kk) a += term(p, kk);
+      vf a = zero;
+      for (int kk = 0; kk < D; ++kk) a += term(p, kk);
       acc[j] = a;
     }
   };
@@ -298,8 +298,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     float* block_min = s.group_lb;  // free until the group bounds below
     for (int64_t s0 = 0; s0 < s.n_probe; s0 += kStep) {
       const int n = static_cast<int>(std::min<int64_t>(kStep, s.n_probe - s0));
-      for (int j = 0; j < n; ++j) acc[j] = zero;
-      advance(s.probe + s0, n, acc, 0, D);
+      distances(s.probe + s0, n, acc);
       for (int j = 0; j < n; ++j) {
         const int64_t b = s.probe[s0 + j];
         std::memcpy(s.distance + b * kB, &acc[j], sizeof acc[j]);
@@ -369,8 +368,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   int n = 0;
   auto run_batch = [&]() SF_INLINE {
     started += n;
-    for (int j = 0; j < n; ++j) acc[j] = zero;
-    advance(list, n, acc, 0, D);
+    distances(list, n, acc);
     for (int j = 0; j < n; ++j) offer(list[j], acc[j]);
     n = 0;
   };
