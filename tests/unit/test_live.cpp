@@ -233,10 +233,13 @@ TEST(Live, PooledStreamsAllocateNothing) {
   g_rt_allocs = 0;
   g_rt_sections = 0;
   engine::g_rt_probe = &probe;
-  pool.start();
+  // Every stream's whole input queued before the workers start (125 blocks; the queue holds 512), so
+  // a worker's streams have frames ready together and at K = 256 share passes whatever the
+  // scheduling; stop() drains them.
   for (auto& src : sources) src->start();
   for (auto& src : sources)
     while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  pool.start();
   pool.stop();
   engine::g_rt_probe = nullptr;
   EXPECT_GT(g_rt_sections.load(), kStreams * 240u);  // ~125 blocks pushed + 120 frames analysed each
@@ -440,10 +443,12 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
     pool.add(pipes.back().get());
     sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
   }
-  pool.start();
+  // Every stream's whole input queued before the workers start (as in PooledStreamsAllocateNothing):
+  // shared passes at K = 256 whatever the scheduling; stop() drains them.
   for (auto& src : sources) src->start();
   for (auto& src : sources)
     while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  pool.start();
   pool.stop();
   for (int s = 0; s < kStreams; ++s) {
     EXPECT_TRUE(pipes[s]->done());
