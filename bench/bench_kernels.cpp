@@ -202,15 +202,17 @@ void BM_WeighterPlain(benchmark::State& st) {
   set_counters(st, fx.cb);
 }
 
-// A live pool worker's tick at K = 256: kFrames streams (weighters sharing one scratch, as in the
-// pool), one frame each, weighed together (models::WeighterBatch: one pass over the codebook, tile by
-// tile); kFrames = 1: each alone, as BM_WeighterOptimised. Per iteration: one frame per stream;
-// frames_per_s counts frames.
+// A live pool worker's tick at K = 256 searched in full (bounded_search off: the frames that share
+// passes): kFrames streams (weighters sharing one scratch, as in the pool), one frame each, weighed
+// together (models::WeighterBatch: one pass over the codebook, tile by tile); kFrames = 1: each alone.
+// The bounded search (the K = 256 default, BM_WeighterOptimised) runs alone. Per iteration: one frame
+// per stream; frames_per_s counts frames.
 template <int kFrames>
 void BM_WeighterBatched(benchmark::State& st) {
   const auto& fx = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)));
   models::WeighterConfig cfg;
   cfg.max_candidates = 256;
+  cfg.bounded_search = false;
   models::WeighterScratch scratch;
   scratch.fit(fx.cb, cfg);
   std::vector<std::unique_ptr<models::Weighter>> ws;

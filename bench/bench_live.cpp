@@ -6,8 +6,9 @@
 //     16 ms per stream, as N microphones or network streams would deliver it). Prints drops,
 //     newest-sample-to-emit latency (block fill + compute + queues) and service latency (arrival
 //     of the completing block -> emit: compute + queues) p50/p99/max over all streams, CPU, RSS.
-//     --batch B: frames of full-pass streams (K > 64) weighed per shared codebook pass (default
-//     engine::kPoolBatchFrames; 1 = each alone, as before the pool batched).
+//     --batch B: frames of full-pass streams (K > 64, or --full-search) weighed per shared codebook
+//     pass (default engine::kPoolBatchFrames; 1 = each alone: at 64 < K <= 256 the bounded search).
+//     --full-search: every Eq. 5 distance (WeighterConfig::bounded_search off).
 //     --phases P: streams fall into P groups whose blocks arrive P-th of a block period apart.
 //     1 (default) = every stream's block in the same instant, the worst case; 16 = independent
 //     sources (microphones, calls), whose callbacks are not in step.
@@ -61,11 +62,17 @@ std::string arg(int argc, char** argv, const std::string& name, const std::strin
     if (argv[i] == name) return argv[i + 1];
   return def;
 }
+
+bool has_flag(int argc, char** argv, const std::string& name) {
+  for (int i = 1; i < argc; ++i)
+    if (name == argv[i]) return true;
+  return false;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--phases P] [--candidates K] [--batch B] [--model M] [--audio WAV]\n");
+    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--phases P] [--candidates K] [--batch B] [--full-search] [--model M] [--audio WAV]\n");
     return 2;
   }
   const std::string mode = argv[1];
@@ -84,6 +91,7 @@ int main(int argc, char** argv) {
   engine::LiveConfig cfg;
   cfg.external_threads = true;
   cfg.weighter.max_candidates = std::stoi(arg(argc, argv, "--candidates", "256"));
+  cfg.weighter.bounded_search = !has_flag(argc, argv, "--full-search");
   cfg.audio_queue_blocks = 64;   // 1 s of 256-sample blocks
   cfg.frame_queue_frames = 64;   // ~1 s of frames
   const auto calibration = models::calibrate_controls(model);  // one per model, shared by every stream
@@ -144,11 +152,11 @@ int main(int argc, char** argv) {
   std::vector<const engine::LivePipeline*> all;
   for (auto& p : pipes) all.push_back(p.get());
   const auto service_all = engine::LivePipeline::merged_service_latency(all);
-  std::printf("mode=scale candidates=%d batch=%d batched_frames=%lld phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
+  std::printf("mode=scale candidates=%d search=%s batch=%d batched_frames=%lld phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
               "latency_p50_ms=%.2f latency_p99_mean_ms=%.2f latency_p99_worst_ms=%.2f latency_max_ms=%.2f "
               "service_p50_ms=%.2f service_p99_all_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "
               "cpu_cores=%.3f cpu_per_stream_pct=%.3f rss_mb=%.1f\n",
-              cfg.weighter.max_candidates, batch, static_cast<long long>(pool.batched_frames()), n_phases, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
+              cfg.weighter.max_candidates, cfg.weighter.bounded_search ? "bounded" : "full", batch, static_cast<long long>(pool.batched_frames()), n_phases, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
               static_cast<unsigned long long>(frame_drops), p50, p99_sum, p99_max, max_ms, s_p50, service_all.p99_ms, s_p99_max, s_max, cpu / wall,
               100.0 * cpu / wall / n_streams, rss_run);
   return 0;

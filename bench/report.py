@@ -82,8 +82,9 @@ md += ["## 1. Weighter against the floor", "",
        "blocks and codewords, best-first from the previous frame's nearest with the 20 nearest so far in a heap; the same",
        "candidates and output as computing every distance, tested), the queries consecutive real frames. 'blocks searched':",
        "the share whose Eq. 5 pass began.",
-       "K=20 full: every distance (`bounded_search = false`). K=256: the blocked SIMD pass over every codeword +",
-       "exact selection of the 256 nearest + Eq. 6-8 (the bounded search runs only up to K = 64). Whole softmax: Eq. 6-8 over",
+       "K=20 full: every distance (`bounded_search = false`). K=256: the same bounded search (up to K = 256; past 64 the",
+       "keys within the 256th so far are buffered and cut to the 256 nearest a few times a frame, not kept in a heap) +",
+       "Eq. 6-8 over the 256 in codeword order. Whole softmax: Eq. 6-8 over",
        "every codeword within the exact 40-nat bound. Plain: `models::reference_weigh`, a double-precision transcription of",
        "Eq. 5-8. Codebooks are real LSF frames of STEM-E2VA (jittered repeats past the frames there are).", timing, "",
        "| codewords | order | bytes | floor us | K=256 floor us | default (K=20) us | blocks searched | K=20 full us | K=256 us | whole softmax us | plain us | default / K=256 floor | default / K=20 full | K=256 / K=256 floor |",
@@ -114,8 +115,9 @@ md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
 batched = [(int(m.group(1)), b) for name, b in bench.items() for m in [re.match(r"BM_WeighterBatched(\d+)/16384/20$", name)] if m]
 if batched:
     one = next((ns(b) for f, b in batched if f == 1), float("nan"))
-    md += ["### 1b. Shared passes at K = 256 (a live pool worker's tick)", "",
-           "Streams (weighters sharing one scratch, as in a pool worker) weigh one frame each; with more than one frame per",
+    md += ["### 1b. Shared passes at K = 256 searched in full (a live pool worker's tick)", "",
+           "With the bounded search off (`bounded_search = false`; the K = 256 default is the bounded search, each frame alone:",
+           "K=256 in section 1), streams (weighters sharing one scratch, as in a pool worker) weigh one frame each; with more than one frame per",
            "pass they go through `models::WeighterBatch`: one Eq. 5 pass over the codebook, tile by tile (24 KB tiles, in L1",
            "while every frame of the batch reads them), then each frame's selection and softmax as alone. 16k codewords,",
            "order 20; the same results bit for bit (tests `WeighterBatch.EqualsOneByOne`).", timing, "",
@@ -191,13 +193,16 @@ if ab:
     md.append("")
 bab = [r for r in live_all if "batch_ab" in r]
 if bab:
-    md += ["### 4c. Shared passes in the pool at K = 256, side by side in this run", "",
-           "bench_live at K = 256 with each worker's frames weighed in shared passes of up to 8 (`--batch 8`, the default) and",
-           "each alone (`--batch 1`), run by run interleaved. 'shared': frames weighed in a shared pass.", "",
-           "| streams | frames per pass | shared | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores |",
-           "|---|---|---|---|---|---|---|---|"]
+    md += ["### 4c. Shared passes and the bounded search in the pool at K = 256, side by side in this run", "",
+           "bench_live at K = 256 three ways, run by run interleaved: each worker's frames weighed in shared passes of every",
+           "distance, up to 8 a pass (`--batch 8`, the default: the pool sets `Weighter::prefer_shared_passes`), and each frame",
+           "alone (`--batch 1`) by the bounded search or by every distance (`--full-search`). 'shared': frames weighed in a",
+           "shared pass.", "",
+           "| streams | search | frames per pass | shared | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in bab:
-        md.append(f"| {r['streams']} | {r['batch_ab']} | {r.get('batched_frames', '-')} | {r['audio_drops']} | {r['frame_drops']} | "
+        search = "full" if r['batch_ab'] != '1' else r.get('search', '-')
+        md.append(f"| {r['streams']} | {search} | {r['batch_ab']} | {r.get('batched_frames', '-')} | {r['audio_drops']} | {r['frame_drops']} | "
                   f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} |")
     md.append("")
 

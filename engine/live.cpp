@@ -501,7 +501,9 @@ void LivePool::start() {
   for (int t = 0; t < n_threads_; ++t) batches_.push_back(batch_frames_ > 1 ? std::make_unique<PoolBatch>(batch_frames_) : nullptr);
   for (size_t i = 0; i < pipes_.size(); ++i) {
     PoolBatch* b = batches_[i % static_cast<size_t>(n_threads_)].get();
-    if (!b || !pipes_[i]->weighter_.full_pass()) continue;
+    if (!b) continue;
+    pipes_[i]->weighter_.prefer_shared_passes(true);  // large K: the same result, cheaper shared
+    if (!pipes_[i]->weighter_.full_pass()) continue;
     b->fit(pipes_[i]->model_.codebook);
     pipes_[i]->batch_ = b;
   }

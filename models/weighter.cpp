@@ -11,6 +11,11 @@
 #include "cell_bound.h"
 #include "dsp/analysis.h"
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define SF_GATHER_X86 1
+#endif
+
 namespace speechface::models {
 namespace {
 // GCC: one build for x86-64-v4 (AVX-512: the same 8-lane vectors, with 32 registers and masked
@@ -30,7 +35,9 @@ namespace {
 #define SF_INLINE __attribute__((always_inline))
 constexpr int64_t kChunk = 256;  // candidates per gamma-search chunk
 constexpr size_t kEdgeKeys = 4096;  // selection scratch: keys of the histogram bin holding the k-th
-constexpr int kMaxBoundedCandidates = 64;  // bounded search: up to this max_candidates
+constexpr int kMaxBoundedCandidates = 256;  // bounded search: up to this max_candidates
+constexpr int64_t kMaxHeapCandidates = 64;  // its k nearest so far in a heap up to this; beyond, buffered
+constexpr int64_t kBufferTimes = 4;  // buffered: keys gathered, in multiples of k, before a cut
 constexpr size_t kHistBins = 1024;  // selection histogram bins
 constexpr size_t kFewKeys = 256;  // selection: this few collected keys are partitioned directly
 
@@ -56,6 +63,54 @@ void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* c
   for (int64_t c = 0; c < k; ++c) {
     cand[c] = static_cast<int32_t>(keys[c] & 0xffffffffu);
     cand_d[c] = static_cast<double>(key_distance(keys[c])) - d_min;
+  }
+}
+
+// keys[0, k) in codeword order (their low 32 bits; distinct): an LSD radix sort, a byte a pass, as
+// many passes as the largest index has bytes. tmp: room for k keys. The order the softmax sums a
+// large selection in, the same whichever search found it (a sort by distance costs more).
+void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
+  uint32_t top = 0;
+  for (int64_t c = 0; c < k; ++c) top |= static_cast<uint32_t>(keys[c]);
+  for (int shift = 0; shift < 32 && (top >> shift) != 0; shift += 8) {
+    uint32_t count[257] = {};
+    for (int64_t c = 0; c < k; ++c) ++count[((keys[c] >> shift) & 0xff) + 1];
+    for (int d = 1; d <= 256; ++d) count[d] += count[d - 1];
+    for (int64_t c = 0; c < k; ++c) tmp[count[(keys[c] >> shift) & 0xff]++] = keys[c];
+    std::copy(tmp, tmp + k, keys);
+  }
+}
+
+// The softmax's candidate rows from the blocked layout (whose blocks the bounded search just read):
+// row c = codeword cand[c]'s `order` LSFs, as doubles (exact). Blocks of 16 (chosen only where the CPU
+// has AVX-512): a gather of 16 values a vector; else one value at a time.
+#ifdef SF_GATHER_X86
+__attribute__((target("avx512f,avx512vl"))) void blocked_rows16(const Codebook& cb, const int32_t* cand, int64_t m,
+                                                                 double* rows) noexcept {
+  const int order = cb.lsf_order, D = cb.search_dims();
+  const __m256i lanes = _mm256_setr_epi32(0, 16, 32, 48, 64, 80, 96, 112);  // a value every 16 floats
+  for (int64_t c = 0; c < m; ++c) {
+    const int64_t pos = cb.search_pos[cand[c]];
+    const float* li = cb.lsf_blocked.data() + (pos >> 4) * D * 16 + (pos & 15);
+    double* row = rows + c * order;
+    for (int k0 = 0; k0 < order; k0 += 8) {
+      const __mmask8 mask = static_cast<__mmask8>((1u << std::min(8, order - k0)) - 1);
+      const __m256 v = _mm256_mmask_i32gather_ps(_mm256_setzero_ps(), mask, lanes, li + k0 * 16, 4);
+      _mm512_mask_storeu_pd(row + k0, mask, _mm512_maskz_cvtps_pd(mask, v));  // maskz: GCC 12 warns of cvtps_pd's undefined source
+    }
+  }
+}
+#endif
+void blocked_rows(const Codebook& cb, const int32_t* cand, int64_t m, double* rows) noexcept {
+#ifdef SF_GATHER_X86
+  if (cb.block == 16) return blocked_rows16(cb, cand, m, rows);
+#endif
+  const int order = cb.lsf_order, shift = cb.block_shift();
+  const int64_t stride = static_cast<int64_t>(cb.search_dims()) * cb.block;
+  for (int64_t c = 0; c < m; ++c) {
+    const int64_t pos = cb.search_pos[cand[c]];
+    const float* li = cb.lsf_blocked.data() + (pos >> shift) * stride + (pos & (cb.block - 1));
+    for (int k = 0; k < order; ++k) rows[c * order + k] = li[k << shift];
   }
 }
 
@@ -191,13 +246,14 @@ float all_distances16(const float* blocked, int64_t n_blocks, int order, const f
 //   float rounding, which the slack kBoundSlack covers).
 // - The cell bound (cell_bound.h): the same on 8-bit cells of each dimension, of a block's box and of
 //   each codeword, in integers.
-// The search keeps the k best (distance, index) keys found so far in a max-heap; the k-th of them
-// bounds what is still wanted. First the probe's blocks (those holding the previous frame's nearest
+// The search keeps the k best (distance, index) keys found so far in a max-heap (up to
+// kMaxHeapCandidates; beyond, BUFFERED: every key within the k-th so far appended, cut to the k best
+// when kBufferTimes * k have gathered); the k-th of them bounds what is still wanted. First the probe's blocks (those holding the previous frame's nearest
 // and their successors: speech moves on, and k-d neighbours are alike) in full, then the groups of
 // kBlock blocks nearest first (bucketed by their box bound), and in each group the blocks whose cell
 // bound (of the box, then of some codeword) is within the k-th, in full: Eq. 5's sum in its order, the
-// full pass's bits. Nothing within the k-th is dropped, so the heap ends with the k a full sort would
-// give.
+// full pass's bits. Nothing within the k-th is dropped, so the heap (buffer) ends with the k a full
+// sort would give.
 constexpr float kBoundSlack = 1.0f + 2e-4f;
 constexpr int kGroupBuckets = 64;
 
@@ -210,12 +266,13 @@ struct BoundedSearch {
   int32_t* group_order;       // 2 x n_groups
   float* distance;            // per position: the distances finished in full
   const CellQuery* cells;     // the frame's side of the cell bound
+  uint32_t* hist;             // kHistBins (large k: the probe's threshold)
 };
 
-// Returns the number of keys (<= k; fewer only when fewer distances are finite), sorted ascending in
-// s.heap. *n_started: blocks whose Eq. 5 pass began; *n_offered: keys offered to the heap. Real-time
+// Returns the number of keys (<= k; fewer only when fewer distances are finite) in s.heap: sorted
+// ascending up to kMaxHeapCandidates, beyond it in no order. *n_started: blocks whose Eq. 5 pass began; *n_offered: keys offered to the heap. Real-time
 // safe; cloned like the above.
-template <int KB>
+template <int KB, bool BUFFERED>
 SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w, const float* h, int64_t k,
                                               const BoundedSearch& s, int64_t* n_started, int64_t* n_offered) noexcept {
   using vf = typename Lanes<KB>::F;
@@ -226,13 +283,40 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   const int32_t* order = cb.search_order.data();
   const vf zero{};
   int64_t n_heap = 0, started = 0, offered = 0;
+  // BUFFERED (large k): the keys within the k-th so far are appended to s.heap, and only when
+  // kBufferTimes * k of them have gathered are they cut to the k smallest (nth_element), which sets
+  // the k-th anew: a few partitions a frame instead of a sift per key.
+  const int64_t cap = std::min<int64_t>(kBufferTimes * k, cb.n_blocks() * kB);  // > k: the search selects
+  float t_buf = std::numeric_limits<float>::infinity();  // BUFFERED: the k-th at the last cut
+  auto cut = [&]() SF_INLINE {
+    if (n_heap < k) return;
+    std::nth_element(s.heap, s.heap + (k - 1), s.heap + n_heap);
+    n_heap = k;
+    t_buf = key_distance(s.heap[k - 1]);
+  };
   auto kth = [&]() SF_INLINE {
+    if constexpr (BUFFERED) return t_buf;
     return n_heap < k ? std::numeric_limits<float>::infinity() : key_distance(s.heap[0]);
   };
   // A finished block: its distances stored, and those within the k-th offered to the heap.
   auto offer = [&](int64_t b, vf d) SF_INLINE {
     std::memcpy(s.distance + b * kB, &d, sizeof d);
     if (!(lane_minimum<KB>(d) <= kth())) return;
+    if constexpr (BUFFERED) {  // branch-free: every key written, the count advancing for those within
+      const float t = t_buf;
+      for (int j = 0; j < kB; ++j) {
+        const int32_t cw = order[b * kB + j];
+        const float dj = d[j];
+        uint32_t bits;
+        std::memcpy(&bits, &dj, 4);
+        s.heap[n_heap] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
+        const bool in = (dj <= t) & (cw >= 0);  // NaN and padding never enter
+        n_heap += in;
+        offered += in;
+      }
+      if (n_heap >= cap) cut();
+      return;
+    }
     for (int j = 0; j < kB; ++j) {
       const int32_t cw = order[b * kB + j];
       if (!(d[j] <= kth()) || cw < 0) continue;  // NaN and padding never enter
@@ -308,7 +392,38 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       }
     }
     float t = std::numeric_limits<float>::infinity();
-    if (s.n_probe >= k) {
+    if constexpr (BUFFERED) {
+      // Large k: more than the probe's block count, or too many keys within the k-th block minimum.
+      // T = the upper edge of the histogram bin holding the k-th smallest probe distance (bins: the
+      // top 16 bits of the float, 0.8 % wide, from the probe's nearest; the last open-ended).
+      float lo = std::numeric_limits<float>::infinity();
+      for (int64_t j = 0; j < s.n_probe; ++j) lo = std::min(lo, block_min[j]);
+      if (s.n_probe * kB >= k && lo < std::numeric_limits<float>::infinity()) {
+        std::fill_n(s.hist, kHistBins, 0u);
+        uint32_t lo_bits;
+        std::memcpy(&lo_bits, &lo, 4);
+        lo_bits >>= 16;
+        const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
+        for (int64_t j = 0; j < s.n_probe; ++j) {
+          const int64_t b = s.probe[j];
+          for (int l = 0; l < kB; ++l) {
+            uint32_t bits;
+            std::memcpy(&bits, s.distance + b * kB + l, 4);
+            s.hist[std::min((bits >> 16) - lo_bits, last)] += order[b * kB + l] >= 0;  // NaN: the last bin
+          }
+        }
+        int64_t seen = 0;
+        uint32_t bin = 0;
+        for (; bin < last; ++bin) {
+          seen += s.hist[bin];
+          if (seen >= k) break;
+        }
+        if (bin < last) {
+          const uint32_t edge = ((lo_bits + bin + 1) << 16) - 1;  // the largest float in that bin
+          std::memcpy(&t, &edge, 4);
+        }
+      }
+    } else if (s.n_probe >= k) {
       std::nth_element(block_min, block_min + (k - 1), block_min + s.n_probe);
       t = block_min[k - 1];
     }
@@ -325,11 +440,16 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     }
     started += s.n_probe;
     offered += n_heap;
-    const int64_t n_keys = n_heap;
-    n_heap = std::min(n_heap, k);
-    std::make_heap(s.heap, s.heap + n_heap);
-    for (int64_t j = n_heap; j < n_keys; ++j)
-      if (s.heap[j] < s.heap[0]) replace_top(s.heap, n_heap, s.heap[j]);
+    if constexpr (BUFFERED) {
+      t_buf = t;  // k keys or more lie within it
+      if (n_heap >= cap) cut();
+    } else {
+      const int64_t n_keys = n_heap;
+      n_heap = std::min(n_heap, k);
+      std::make_heap(s.heap, s.heap + n_heap);
+      for (int64_t j = n_heap; j < n_keys; ++j)
+        if (s.heap[j] < s.heap[0]) replace_top(s.heap, n_heap, s.heap[j]);
+    }
   }
   // Every group's box bound; those within the k-th so far, bucketed nearest first.
   for (int64_t sg = 0; sg * kB < n_groups; ++sg) {
@@ -383,7 +503,11 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     if (n >= kBatch) run_batch();
   }
   run_batch();
-  std::sort_heap(s.heap, s.heap + n_heap);
+  if constexpr (BUFFERED) {
+    cut();  // the k nearest, in no order
+  } else {
+    std::sort_heap(s.heap, s.heap + n_heap);
+  }
   *n_started = started;
   *n_offered = offered;
   return n_heap;
@@ -391,12 +515,14 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
 SF_SIMD_CLONES
 int64_t bounded_nearest8(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
                          int64_t* n_started, int64_t* n_offered) noexcept {
-  return bounded_nearest_impl<8>(cb, w, h, k, s, n_started, n_offered);
+  return k > kMaxHeapCandidates ? bounded_nearest_impl<8, true>(cb, w, h, k, s, n_started, n_offered)
+                                 : bounded_nearest_impl<8, false>(cb, w, h, k, s, n_started, n_offered);
 }
 SF_SIMD_CLONES16
 int64_t bounded_nearest16(const Codebook& cb, const float* w, const float* h, int64_t k, const BoundedSearch& s,
                           int64_t* n_started, int64_t* n_offered) noexcept {
-  return bounded_nearest_impl<16>(cb, w, h, k, s, n_started, n_offered);
+  return k > kMaxHeapCandidates ? bounded_nearest_impl<16, true>(cb, w, h, k, s, n_started, n_offered)
+                                 : bounded_nearest_impl<16, false>(cb, w, h, k, s, n_started, n_offered);
 }
 
 // For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
@@ -404,22 +530,37 @@ int64_t bounded_nearest16(const Codebook& cb, const float* w, const float* h, in
 // one gamma at a time with its 20 sums held in registers (measured 20 % faster); a fixed order of 16
 // measured slower than the generic loop, so other orders use the generic loop. Real-time safe;
 // cloned like the above.
-template <int ORDER>
-inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf,
-                                double* out, double* wsum) noexcept {
-  for (int g = 0; g < n_g; ++g) {
-    const double* vg = v + g * v_stride;
-    double acc[ORDER] = {};
-    double ws = 0.0;
-    for (int64_t c = 0; c < m; ++c) {
-      const double x = vg[c];
-      const double* lc = lsf + c * ORDER;
-      ws += x;
-      for (int k = 0; k < ORDER; ++k) acc[k] += x * lc[k];
+// G gammas at a time: each gamma's sums in candidate order as alone (the same bits), G independent
+// chains (one gamma's are as long as the candidates: latency-bound at K = 256).
+template <int ORDER, int G>
+SF_INLINE inline void weighted_sums_gammas(const double* v, int64_t v_stride, int64_t m, const double* lsf, double* out,
+                                 double* wsum) noexcept {
+  static_assert(G == 1 || G == 2);
+  double acc[G][ORDER] = {};
+  double ws0 = 0.0, ws1 = 0.0;  // scalars: as an array GCC kept them in memory, a store in the chain
+  for (int64_t c = 0; c < m; ++c) {
+    const double* lc = lsf + c * ORDER;
+    const double x0 = v[c];
+    ws0 += x0;
+    for (int k = 0; k < ORDER; ++k) acc[0][k] += x0 * lc[k];
+    if constexpr (G == 2) {
+      const double x1 = v[v_stride + c];
+      ws1 += x1;
+      for (int k = 0; k < ORDER; ++k) acc[G - 1][k] += x1 * lc[k];
     }
-    for (int k = 0; k < ORDER; ++k) out[g * ORDER + k] += acc[k];
-    wsum[g] += ws;
   }
+  for (int g = 0; g < G; ++g)
+    for (int k = 0; k < ORDER; ++k) out[g * ORDER + k] += acc[g][k];
+  wsum[0] += ws0;
+  if constexpr (G == 2) wsum[1] += ws1;
+}
+template <int ORDER>
+SF_INLINE inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf,
+                                double* out, double* wsum) noexcept {
+  int g = 0;
+  for (; g + 2 <= n_g; g += 2)
+    weighted_sums_gammas<ORDER, 2>(v + g * v_stride, v_stride, m, lsf, out + g * ORDER, wsum + g);
+  for (; g < n_g; ++g) weighted_sums_gammas<ORDER, 1>(v + g * v_stride, v_stride, m, lsf, out + g * ORDER, wsum + g);
 }
 
 SF_SIMD_CLONES
@@ -756,9 +897,11 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const 
       std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
     }
   }
-  // Up to kMaxBoundedCandidates, in (distance, index) order, as the bounded search gives them: the
-  // softmax's sums then run in the same order either way (bit-identical output).
-  if (k <= kMaxBoundedCandidates) std::sort(s_->keys.begin(), s_->keys.begin() + k);
+  // In the bounded search's order (up to kMaxHeapCandidates by (distance, index), then to
+  // kMaxBoundedCandidates by index): the softmax's sums then run in the same order either way
+  // (bit-identical output).
+  if (k <= kMaxHeapCandidates) std::sort(s_->keys.begin(), s_->keys.begin() + k);
+  else if (k <= kMaxBoundedCandidates) sort_by_codeword(s_->keys.data(), k, s_->edge.data());
   keys_to_candidates(s_->keys.data(), k, d_min, s_->cand.data(), s_->cand_d.data());
   return k;  // fewer than asked when distances were not finite
 }
@@ -823,7 +966,8 @@ bool Weighter::full_pass() const noexcept {
   if (!codebook_) return false;
   const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
   const bool select = config_.max_candidates > 0 && cb.n_codewords() > config_.max_candidates;
-  return !(select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates);
+  const bool shared = prefer_shared_ && config_.max_candidates > kMaxHeapCandidates;
+  return !(select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates && !shared);
 }
 
 WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
@@ -845,20 +989,28 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   int64_t n_kept = 0;
   if (!subset) {
     const int64_t n_blocks = cb.n_blocks();
-    // Bounded only for small K: at K = 256 its bound and heap cost more than they save
-    // (bench_kernels BM_Weighter*).
+    // Bounded up to K = 256 (bench_kernels BM_WeighterOptimised: below the full pass), unless off or
+    // a pool prefers shared passes.
     if (!full_pass()) {
       const int64_t n_probe = probe_blocks(cb);
       CellQuery cells;
       make_cell_query(cb, wf, hf, &cells);
       const BoundedSearch search{s_->probe.data(), n_probe,  s_->probe_mark.data(),    s_->keys.data(),
-                                 s_->group_lb.data(),    s_->group_order.data(), s_->distance.data(), &cells};
+                                 s_->group_lb.data(),    s_->group_order.data(), s_->distance.data(), &cells,
+                                 s_->hist.data()};
       int64_t offered = 0;
       n_bounded = cb.block == 16 ? bounded_nearest16(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered)
                                  : bounded_nearest8(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
       for (int64_t s = 0; s < n_probe; ++s) s_->probe_mark[static_cast<size_t>(s_->probe[s]) >> 3] = 0;
       collected_ += offered;
-      if (n_bounded > 0) d_min = std::min(key_distance(s_->keys[0]), FLT_MAX);
+      if (n_bounded > kMaxHeapCandidates) {
+        uint64_t nearest = s_->keys[0];
+        for (int64_t c = 1; c < n_bounded; ++c) nearest = std::min(nearest, s_->keys[c]);
+        d_min = std::min(key_distance(nearest), FLT_MAX);
+        sort_by_codeword(s_->keys.data(), n_bounded, s_->edge.data());
+      } else if (n_bounded > 0) {
+        d_min = std::min(key_distance(s_->keys[0]), FLT_MAX);
+      }
       keys_to_candidates(s_->keys.data(), n_bounded, d_min, s_->cand.data(), s_->cand_d.data());
     } else {
       n_kept = n_blocks;
@@ -887,7 +1039,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
 WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int32_t* subset, int64_t n_search,
                                 int64_t n_bounded, const float* distance, const float* block_min, WeighterResult res,
                                 double* pcs) noexcept {
-  const int order = cb.lsf_order, n_pcs = cb.n_pcs, D = cb.search_dims();
+  const int order = cb.lsf_order, n_pcs = cb.n_pcs;
   const float* L = cb.lsf_rad.data();
   const float d_min = static_cast<float>(res.min_distance);
   const bool select = config_.max_candidates > 0 && n_search > config_.max_candidates;
@@ -953,7 +1105,6 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
       __builtin_prefetch(li + order - 1);
     }
   }
-  const int block_shift = cb.block_shift();
   const int n_g = static_cast<int>(gammas_.size());
   const double g_step = n_g > 1 ? gammas_[1] - gammas_[0] : 0.0;
   std::fill_n(s_->g_lsf_sum.begin(), n_g * order, 0.0);
@@ -961,16 +1112,14 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
   double run[kChunk], step[kChunk];  // per candidate of a chunk: its v at the next gamma, and the step
   for (int64_t c0 = 0; c0 < n_cand; c0 += kChunk) {
     const int64_t m = std::min<int64_t>(kChunk, n_cand - c0);
+    if (n_bounded >= 0)  // the same values from the blocked layout, whose candidate blocks the search just read
+      blocked_rows(cb, &s_->cand[c0], m, s_->chunk_lsf.data());
     for (int64_t c = 0; c < m; ++c) {
       const double dd = s_->cand_d[c0 + c];
-      double* row = &s_->chunk_lsf[c * order];
       if (n_bounded < 0) {  // codeword rows (prefetched above)
+        double* row = &s_->chunk_lsf[c * order];
         const float* li = L + static_cast<int64_t>(s_->cand[c0 + c]) * order;
         for (int k = 0; k < order; ++k) row[k] = li[k];
-      } else {  // the same values from the blocked layout, whose candidate blocks the search just read
-        const int64_t pos = cb.search_pos[s_->cand[c0 + c]];
-        const float* li = cb.lsf_blocked.data() + (pos >> block_shift) * D * cb.block + (pos & (cb.block - 1));
-        for (int k = 0; k < order; ++k) row[k] = li[k << block_shift];
       }
       run[c] = std::exp(-gammas_.front() * dd);
       step[c] = step_is_first_ ? run[c] : std::exp(-g_step * dd);

@@ -10,9 +10,10 @@
 // Eq. 8 PCs p^ = sum v_i F_i with that gamma.
 //
 // Design: the Eq. 5 pass runs over the codewords (all 5L when text-free) on a blocked layout, one
-// codeword per SIMD lane, and is the only part whose cost grows with the codebook. Up to 64
+// codeword per SIMD lane, and is the only part whose cost grows with the codebook. Up to 256
 // candidates it is bounded (exact; WeighterConfig::bounded_search): a best-first search that keeps
-// the max_candidates nearest so far, starting from the blocks of the previous frame's nearest, and
+// the max_candidates nearest so far (in a heap up to 64, beyond in a buffer cut to them a few times a
+// frame), starting from the blocks of the previous frame's nearest, and
 // never computes Eq. 5 for a block whose group's bounding box, or whose 8-bit cell bound
 // (cell_bound.h: of its box, then of each codeword) lies beyond the max_candidates-th of them. The softmax of
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
@@ -44,7 +45,7 @@ struct WeighterConfig {
   // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
   // output (causal: no look-ahead). Makes process() depend on the previous call.
   double continuity_weight = 0.0;
-  // Exact speed-up of the text-free search when max_candidates (up to 64) selects: Eq. 5 only in the
+  // Exact speed-up of the text-free search when max_candidates (up to 256) selects: Eq. 5 only in the
   // blocks of the k-d ordered codebook whose bounds could hold a codeword within the
   // max_candidates-th nearest found so far (starting from the previous frame's nearest). Same
   // candidates, same output; false: every distance in full (distances() then holds them all).
@@ -124,9 +125,15 @@ class Weighter {
   // After a WeighterBatch's shared pass, distances() is not current (the batch held them).
   const int32_t* candidates() const { return s_->cand.data(); }
   const float* distances() const { return s_->distance.data(); }
-  // Its text-free frames run the full Eq. 5 pass (max_candidates 0 or over 64, bounded_search off, or a
-  // codebook of at most max_candidates): the frames a WeighterBatch can weigh together.
+  // Its text-free frames run the full Eq. 5 pass (max_candidates 0 or over 256, bounded_search off, a
+  // codebook of at most max_candidates, or prefer_shared_passes at over 64): the frames a WeighterBatch
+  // can weigh together.
   bool full_pass() const noexcept;
+  // Over 64 candidates, search in full (sharing a WeighterBatch's passes) instead of bounded: the same
+  // result bit for bit (tested), and where a pool worker weighs many streams' frames a tick the cheaper
+  // (bench/RESULTS.md section 4c: the bounded search of many streams' frames reads their scattered
+  // blocks from beyond the cache). Set by the live pools; not real-time safe (between frames only).
+  void prefer_shared_passes(bool on) noexcept { prefer_shared_ = on; }
   const Codebook* searched_codebook() const { return own_.lsf_order ? &own_ : codebook_; }
 
  private:
@@ -147,7 +154,8 @@ class Weighter {
   WeighterScratch own_scratch_;
   WeighterScratch* s_ = &own_scratch_;
   std::vector<double> gammas_;
-  bool step_is_first_ = false;        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
+  bool step_is_first_ = false;
+  bool prefer_shared_ = false;        // prefer_shared_passes()        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:
   int64_t collected_ = 0;  // pairs collected for the final selection (or offered to the bounded search's heap)
   int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them whose Eq. 5 pass began

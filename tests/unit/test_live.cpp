@@ -205,24 +205,37 @@ models::Model half_model(const models::Model& full) {
 }
 }  // namespace
 
+// The weighter settings the pool tests run: the default K = 20 (the bounded search, never shared);
+// K = 256, whose frames the pool's workers weigh in shared passes (Weighter::prefer_shared_passes);
+// K = 256 in a pool without batches (each frame alone: the bounded search).
+struct SearchCase {
+  int k;
+  int batch;  // frames per shared pass
+  bool shared;  // frames are expected in shared passes
+  const char* what;
+};
+constexpr SearchCase kSearchCases[] = {{20, 8, false, "K 20"}, {256, 8, true, "K 256, shared passes"},
+                                       {256, 1, false, "K 256, each alone (the bounded search)"}};
+
 // A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
-// straight to the sink): nothing allocates in the real-time sections either, at the default K = 20
-// and at K = 256 (frames weighed in the workers' shared passes, models::WeighterBatch).
+// straight to the sink): nothing allocates in the real-time sections either, at the default K = 20,
+// at K = 256 in the workers' shared passes (models::WeighterBatch) and at K = 256 each frame alone
+// (the bounded search, buffered).
 TEST(Live, PooledStreamsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
-  for (int k : {20, 256}) {
-  SCOPED_TRACE("K " + std::to_string(k));
+  for (const SearchCase c : kSearchCases) {
+  SCOPED_TRACE(c.what);
   engine::LiveConfig cfg;
   cfg.external_threads = true;
   cfg.lossless = true;
-  cfg.weighter.max_candidates = k;
+  cfg.weighter.max_candidates = c.k;
   constexpr int kStreams = 4;
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   std::vector<CountingSink> sinks(kStreams);
   std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2);
+  engine::LivePool pool(2, c.batch);
   const auto speech = test_speech(2.0);
   for (int s = 0; s < kStreams; ++s) {
     pipes.push_back(std::make_unique<engine::LivePipeline>(s % 2 ? half : full, cfg));
@@ -248,7 +261,8 @@ TEST(Live, PooledStreamsAllocateNothing) {
     EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
     EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
   }
-  if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+  if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
   }
 }
 
@@ -414,18 +428,19 @@ size_t run_alone(const models::Model& model, const engine::LiveConfig& cfg, cons
 // A pool of streams of two different models (the built-in one and a model of half its codebook:
 // other sizes, another k-d layout), serviced together: each stream's frames equal that model's
 // stream run alone, bit for bit (each stream's weighter reads only its own model). At the default
-// K = 20 and at K = 256, where each worker weighs its streams' frames in shared passes over each
-// model's codebook (models::WeighterBatch), never one model's frames in another's pass.
+// K = 20, at K = 256 where each worker weighs its streams' frames in shared passes over each model's
+// codebook (models::WeighterBatch), never one model's frames in another's pass, and at K = 256 in a
+// pool without batches (the bounded search).
 TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
   const models::Model* models_[2] = {&full, &half};
   const auto speech = test_speech(2.0);
-  for (int k : {20, 256}) {
-  SCOPED_TRACE("K " + std::to_string(k));
+  for (const SearchCase c : kSearchCases) {
+  SCOPED_TRACE(c.what);
   engine::LiveConfig own;
   own.lossless = true;
-  own.weighter.max_candidates = k;
+  own.weighter.max_candidates = c.k;
   RecordingSink alone[2];
   for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
   ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
@@ -436,7 +451,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   std::vector<RecordingSink> sinks(kStreams);
   std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2);
+  engine::LivePool pool(2, c.batch);
   for (int s = 0; s < kStreams; ++s) {
     pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
     pipes.back()->start(16000, &sinks[s]);
@@ -455,30 +470,31 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
     EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
   }
-  if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search (K = 20) runs alone";
+  if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
   }
 }
 
 // Streams that come and go (serve's StreamPool): streams of two models added to a running pool of two
 // workers, closed at the end of their input, drained and released give exactly the frames each gives
-// alone, at K = 20 and at K = 256 (frames weighed in the workers' shared passes, one codebook per pass).
+// alone, at K = 20, at K = 256 (frames weighed in the workers' shared passes, one codebook per pass)
+// and at K = 256 without batches (the bounded search).
 TEST(Live, StreamPoolEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
   const models::Model* models_[2] = {&full, &half};
   const auto speech = test_speech(2.0);
-  for (int k : {20, 256}) {
-    SCOPED_TRACE("K " + std::to_string(k));
+  for (const SearchCase c : kSearchCases) {
+    SCOPED_TRACE(c.what);
     engine::LiveConfig own;
     own.lossless = true;
-    own.weighter.max_candidates = k;
-    RecordingSink alone[2];
+    own.weighter.max_candidates = c.k;
+      RecordingSink alone[2];
     for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
     constexpr int kStreams = 6;
     engine::LiveConfig pooled = own;
     pooled.external_threads = true;
-    engine::StreamPool pool(2, 8, &full, pooled.weighter);
+    engine::StreamPool pool(2, 8, &full, pooled.weighter, c.batch);
     std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
     std::vector<RecordingSink> sinks(kStreams);
     std::vector<std::unique_ptr<io::Source>> sources;
@@ -506,8 +522,8 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
       EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     }
     pool.stop();
-    if (k == 256) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search (K = 20) runs alone";
+    if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
+    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
   }
 }
 

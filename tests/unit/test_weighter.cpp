@@ -463,21 +463,23 @@ bool speech_frames(const models::Model& model, std::vector<std::vector<double>>*
   }
 
 // Real data: the built-in model's codebook and real speech from each speaker, at K = 1, 20 (the
-// default) and 64 (the largest it runs at), with and without the energy term. The bound must also do its job: most blocks
-// skipped at the default.
+// default), 64 (the largest with the heap), 65 and 100 (buffered, codeword order) and 256 (the largest
+// it runs at), with and without the energy term. The bound must also do its job: most blocks skipped
+// at the default, and at K = 256 still most.
 TEST(Weighter, BoundedSearchEqualsFullSearchOnRealSpeech) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> queries;
   std::vector<double> energy;
   SPEECH_FRAMES_OR_SKIP(model, queries, energy);
   ASSERT_GT(queries.size(), 500u);
-  for (int k : {1, 20, 64}) {
+  for (int k : {1, 20, 64, 65, 100, 256}) {
     models::WeighterConfig cfg;
     cfg.max_candidates = k;
     const double kept = expect_bounded_equals_full(model.codebook, cfg, queries, energy, "K " + std::to_string(k));
     std::printf("K %d: %.1f %% of %lld blocks searched over %zu frames\n", k, 100.0 * kept,
                 static_cast<long long>(model.codebook.n_blocks()), queries.size());
     if (k == 20) EXPECT_LT(kept, 0.5) << "the bound skipped too little";
+    if (k == 256) EXPECT_LT(kept, 0.5) << "the bound skipped too little at K = 256";
     cfg.energy_weight = 0.0;
     expect_bounded_equals_full(model.codebook, cfg, queries, {}, "no energy, K " + std::to_string(k));
   }
@@ -617,7 +619,10 @@ TEST(Weighter, BoundedSearchEqualsFullSearchOnEdgeShapes) {
   struct Shape { int n, k, repeats; float corrupt; int n_corrupt; };
   for (const Shape sh : {Shape{1003, 20, 1, 0.0f, 0}, Shape{4000, 64, 4, 0.0f, 0}, Shape{65, 64, 1, 0.0f, 0},
                          Shape{2049, 1, 1, 0.0f, 0}, Shape{3000, 20, 3, NAN, 1}, Shape{3000, 20, 3, 3e38f, 70},
-                         Shape{640, 20, 640, 0.0f, 0}}) {
+                         Shape{640, 20, 640, 0.0f, 0},
+                         // K past the heap's 64 (buffered, codeword order), up to one less than the codebook
+                         Shape{1003, 256, 1, 0.0f, 0}, Shape{4000, 100, 4, 0.0f, 0}, Shape{257, 256, 1, 0.0f, 0},
+                         Shape{3000, 256, 3, NAN, 1}, Shape{3000, 256, 3, 3e38f, 70}, Shape{640, 200, 640, 0.0f, 0}}) {
     const auto base = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
     models::Codebook cb;
     cb.lsf_order = order;
@@ -701,11 +706,11 @@ TEST(Weighter, SharedScratchEqualsOwnScratch) {
 
 // The search layout's blocks of 8 and of 16 codewords (16 where the CPU has AVX-512) give the same
 // results: real speech on the built-in codebook and a random codebook that is not a whole number of
-// either block, with repeated (tied) codewords. Up to K = 64 (the bounded search, candidates in
-// (distance, index) order) bit for bit. At K = 256 and over the whole codebook the same candidates,
-// the same smallest distance and Eq. 7 criterion within float rounding (the softmax sums in another
-// candidate order), so the same gamma and PCs but where two gammas' criteria tie within rounding (at
-// most 1 % of frames). Each layout's bounded search also equals its own full search.
+// either block, with repeated (tied) codewords. Up to K = 256 (the bounded search, candidates in
+// (distance, index) order to 64, in codeword order beyond) bit for bit. Over the whole codebook the
+// same candidates, the same smallest distance and Eq. 7 criterion within float rounding (the softmax
+// sums in another candidate order), so the same gamma and PCs but where two gammas' criteria tie
+// within rounding (at most 1 % of frames). Each layout's bounded search also equals its own full search.
 TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> speech;
@@ -725,11 +730,11 @@ TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
     ASSERT_EQ(b8.block, 8);
     ASSERT_EQ(b16.block, 16);
     ASSERT_TRUE(b8.has_search_layout() && b16.has_search_layout());
-    for (int k : {1, 20, 64, 256, 0}) {
+    for (int k : {1, 20, 64, 100, 256, 0}) {
       const std::string what = c.what + " K " + std::to_string(k);
       models::WeighterConfig cfg;
       cfg.max_candidates = k;
-      if (k >= 1 && k <= 64) {
+      if (k >= 1 && k <= 256) {  // the bounded search
         expect_bounded_equals_full(b8, cfg, *c.q, *c.e, what + " blocks of 8");
         expect_bounded_equals_full(b16, cfg, *c.q, *c.e, what + " blocks of 16");
       }
@@ -745,7 +750,7 @@ TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
         std::vector<int32_t> c8(w8.candidates(), w8.candidates() + r8.n_candidates);
         std::vector<int32_t> c16(w16.candidates(), w16.candidates() + r16.n_candidates);
         ASSERT_EQ(r8.min_distance, r16.min_distance) << what << " frame " << t;
-        if (k >= 1 && k <= 64) {
+        if (k >= 1 && k <= 256) {  // candidates in the same order: the same bits
           ASSERT_EQ(r8.gamma, r16.gamma) << what << " frame " << t;
           ASSERT_EQ(c8, c16) << what << " frame " << t;
           ASSERT_EQ(p8, p16) << what << " frame " << t;
@@ -762,7 +767,7 @@ TEST(Weighter, BlocksOf8And16GiveTheSameResults) {
             ASSERT_NEAR(p8[j], p16[j], 1e-9 * (1.0 + std::fabs(p8[j]))) << what << " frame " << t << " pc " << j;
         }
       }
-      if (k == 0 || k > 64) std::printf("%s: gamma differs in %d of %zu frames\n", what.c_str(), flips, c.q->size());
+      if (k == 0) std::printf("%s: gamma differs in %d of %zu frames\n", what.c_str(), flips, c.q->size());
       EXPECT_LE(flips, static_cast<int>(c.q->size() / 100)) << what;
     }
   }
@@ -820,9 +825,10 @@ int64_t expect_batch_equals_one_by_one(const std::vector<const models::Codebook*
 
 // One pass over the codebook for many streams' frames (a live pool's tick) gives each frame exactly
 // what Weighter::process gives it: real speech on the built-in codebook and a random codebook with
-// ties at both block sizes; K = 256, the whole codebook, K larger than the codebook (all of it
-// selected); batches split across runs (7 streams, capacity 3); two codebooks in one batch, never in
-// one pass; the bounded search (K = 20), never shared.
+// ties at both block sizes; K = 256 with the bounded search off, K = 512 (past the bounded search's
+// 256), the whole codebook, K larger than the codebook (all of it selected); batches split across
+// runs (7 streams, capacity 3); two codebooks in one batch, never in one pass; the bounded search
+// (K = 20 and 256), never shared.
 TEST(WeighterBatch, EqualsOneByOne) {
   const auto& model = models::builtin_model();
   std::vector<std::vector<double>> speech;
@@ -837,17 +843,21 @@ TEST(WeighterBatch, EqualsOneByOne) {
     models::Codebook b = ties;
     b.build_search_layout(block);
     const std::string at = " blocks of " + std::to_string(block);
-    for (int k : {256, 0, 5000}) {
+    for (int k : {256, 512, 0, 5000}) {
       models::WeighterConfig cfg;
       cfg.max_candidates = k;
+      cfg.bounded_search = k != 256;
       const int64_t shared = expect_batch_equals_one_by_one({&b}, cfg, walk, none, 7, 3, 40, "ties K " + std::to_string(k) + at);
       EXPECT_EQ(shared, 6 * 40) << "groups of 3, 3 and 1 per frame: the 1 is weighed alone";
     }
-    models::WeighterConfig bounded;  // K = 20: the bounded search, never shared, still exact
+    models::WeighterConfig bounded;  // K = 20 and 256: the bounded search, never shared, still exact
     EXPECT_EQ(expect_batch_equals_one_by_one({&b}, bounded, walk, none, 5, 4, 20, "ties K 20" + at), 0);
+    bounded.max_candidates = 256;
+    EXPECT_EQ(expect_batch_equals_one_by_one({&b}, bounded, walk, none, 5, 4, 20, "ties K 256 bounded" + at), 0);
   }
   models::WeighterConfig k256;
   k256.max_candidates = 256;
+  k256.bounded_search = false;  // shared passes
   EXPECT_EQ(expect_batch_equals_one_by_one({&model.codebook}, k256, speech, speech_e, 9, 8, 120, "speech K 256"), 8 * 120);  // 8 + 1 a frame
   models::WeighterConfig no_energy = k256;
   no_energy.energy_weight = 0.0;
