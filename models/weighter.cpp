@@ -82,9 +82,14 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
 }
 
 // The softmax's candidate rows from the blocked layout (whose blocks the bounded search just read):
-// row c = codeword cand[c]'s `order` LSFs, as doubles (exact). Blocks of 16 (chosen only where the CPU
-// has AVX-512): a gather of 16 values a vector; else one value at a time.
+// row c = codeword cand[c]'s `order` LSFs, as doubles (exact). Blocks of 16 on a CPU with AVX-512
+// (where they are chosen; a test may build them anywhere): a gather of 8 values a vector; else one
+// value at a time.
 #ifdef SF_GATHER_X86
+const bool g_gather16 = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+}();
 __attribute__((target("avx512f,avx512vl"))) void blocked_rows16(const Codebook& cb, const int32_t* cand, int64_t m,
                                                                  double* rows) noexcept {
   const int order = cb.lsf_order, D = cb.search_dims();
@@ -103,7 +108,7 @@ __attribute__((target("avx512f,avx512vl"))) void blocked_rows16(const Codebook& 
 #endif
 void blocked_rows(const Codebook& cb, const int32_t* cand, int64_t m, double* rows) noexcept {
 #ifdef SF_GATHER_X86
-  if (cb.block == 16) return blocked_rows16(cb, cand, m, rows);
+  if (cb.block == 16 && g_gather16) return blocked_rows16(cb, cand, m, rows);
 #endif
   const int order = cb.lsf_order, shift = cb.block_shift();
   const int64_t stride = static_cast<int64_t>(cb.search_dims()) * cb.block;
