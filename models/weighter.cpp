@@ -923,8 +923,10 @@ bool Weighter::uses_energy() const {
 }
 
 // The bounded search's probe: every block holding one of the previous frame's nearest or its
-// successor (the next codeword of its segment: speech moves on), listed in s_->probe and marked in
-// s_->probe_mark (cleared by the caller). None before a frame that selected max_candidates.
+// successor (the next codeword of its segment: speech moves on; up to kMaxHeapCandidates only: past
+// it the nearest alone make the probe large enough, and synth at K = 256 ran 0.85x as long without
+// the successors), listed in s_->probe and marked in s_->probe_mark (cleared by the caller). None
+// before a frame that selected max_candidates.
 int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   const int64_t n = cb.n_codewords();
   int64_t n_probe = 0;
@@ -940,7 +942,7 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   };
   for (int64_t c = 0; c < n_prev_; ++c) {
     add(prev_[c]);
-    if (prev_[c] + 1 < n) add(prev_[c] + 1);
+    if (prev_[c] + 1 < n && config_.max_candidates <= kMaxHeapCandidates) add(prev_[c] + 1);
   }
   return n_probe;
 }
