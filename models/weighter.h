@@ -130,9 +130,8 @@ class Weighter {
   // can weigh together.
   bool full_pass() const noexcept;
   // Over 64 candidates, search in full (sharing a WeighterBatch's passes) instead of bounded: the same
-  // result bit for bit (tested), and where a pool worker weighs many streams' frames a tick the cheaper
-  // (bench/RESULTS.md section 4c: the bounded search of many streams' frames reads their scattered
-  // blocks from beyond the cache). Set by the live pools; not real-time safe (between frames only).
+  // result bit for bit (tested). Set by the live pools, whose workers weigh many streams' frames a tick
+  // (bench/RESULTS.md section 4c compares the two there). Not real-time safe (between frames only).
   void prefer_shared_passes(bool on) noexcept { prefer_shared_ = on; }
   const Codebook* searched_codebook() const { return own_.lsf_order ? &own_ : codebook_; }
 
