@@ -253,8 +253,9 @@ float all_distances16(const float* blocked, int64_t n_blocks, int order, const f
 //   each codeword, in integers.
 // The search keeps the k best (distance, index) keys found so far in a max-heap (up to
 // kMaxHeapCandidates; beyond, BUFFERED: every key within the k-th so far appended, cut to the k best
-// when kBufferTimes * k have gathered); the k-th of them bounds what is still wanted. First the probe's blocks (those holding the previous frame's nearest
-// and their successors: speech moves on, and k-d neighbours are alike) in full, then the groups of
+// when kBufferTimes * k have gathered); the k-th of them bounds what is still wanted. First the
+// probe's blocks (those holding the previous frame's nearest, and up to kMaxHeapCandidates their
+// successors: speech moves on, and k-d neighbours are alike) in full, then the groups of
 // kBlock blocks nearest first (bucketed by their box bound), and in each group the blocks whose cell
 // bound (of the box, then of some codeword) is within the k-th, in full: Eq. 5's sum in its order, the
 // full pass's bits. Nothing within the k-th is dropped, so the heap (buffer) ends with the k a full
@@ -275,8 +276,8 @@ struct BoundedSearch {
 };
 
 // Returns the number of keys (<= k; fewer only when fewer distances are finite) in s.heap: sorted
-// ascending up to kMaxHeapCandidates, beyond it in no order. *n_started: blocks whose Eq. 5 pass began; *n_offered: keys offered to the heap. Real-time
-// safe; cloned like the above.
+// ascending up to kMaxHeapCandidates, beyond it in no order. *n_started: blocks whose Eq. 5 pass
+// began; *n_offered: keys offered to the heap. Real-time safe; cloned like the above.
 template <int KB, bool BUFFERED>
 SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w, const float* h, int64_t k,
                                               const BoundedSearch& s, int64_t* n_started, int64_t* n_offered) noexcept {
