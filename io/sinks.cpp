@@ -226,7 +226,8 @@ class VmcSink : public FrameSink {
     if (set_ != "vrm0" && set_ != "vrm1" && set_ != "arkit")
       throw std::invalid_argument("--vmc-names must be vrm0, vrm1 or arkit, got '" + set_ + "'");
     std::string rest = spec.substr(6), host, port;
-    if (rest.find(':') == std::string::npos) rest += ":" + std::to_string(kVmcDefaultPort);
+    // (append, not ":" + std::to_string(): GCC 12 warns of a false -Wrestrict overlap in that operator+)
+    if (rest.find(':') == std::string::npos) rest.append(":").append(std::to_string(kVmcDefaultPort));
     split_host_port(rest, spec, &host, &port);
     peer_ = std::make_unique<LoPeer>(host, port, spec);
     target_ = host + ":" + port;
