@@ -58,6 +58,33 @@ inline float key_distance(uint64_t key) noexcept {
   std::memcpy(&d, &bits, 4);
   return d;
 }
+// Selection histograms of non-negative distances: a bin is the top 16 bits of the float (8 of
+// exponent, 7 of mantissa: 0.8 % wide) counted from lo_top (the smallest's top bits); the last bin,
+// kHistBins - 1, is open-ended (and takes NaN).
+SF_INLINE inline uint32_t hist_top(float v) noexcept {
+  uint32_t bits;
+  std::memcpy(&bits, &v, 4);
+  return bits >> 16;
+}
+SF_INLINE inline uint32_t hist_bin(float v, uint32_t lo_top) noexcept {
+  return std::min(hist_top(v) - lo_top, static_cast<uint32_t>(kHistBins) - 1);
+}
+// The upper edge (the largest float) of the bin holding the k-th smallest counted value: >= it. +inf
+// when that is the open-ended last bin.
+float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
+  const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
+  int64_t seen = 0;
+  uint32_t bin = 0;
+  for (; bin < last; ++bin) {
+    seen += hist[bin];
+    if (seen >= k) break;
+  }
+  if (bin == last) return std::numeric_limits<float>::infinity();
+  const uint32_t edge = ((lo_top + bin + 1) << 16) - 1;
+  float t;
+  std::memcpy(&t, &edge, 4);
+  return t;
+}
 // The k keys as candidates: codeword indices and distances - d_min.
 void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* cand, double* cand_d) noexcept {
   for (int64_t c = 0; c < k; ++c) {
@@ -406,28 +433,12 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       for (int64_t j = 0; j < s.n_probe; ++j) lo = std::min(lo, block_min[j]);
       if (s.n_probe * kB >= k && lo < std::numeric_limits<float>::infinity()) {
         std::fill_n(s.hist, kHistBins, 0u);
-        uint32_t lo_bits;
-        std::memcpy(&lo_bits, &lo, 4);
-        lo_bits >>= 16;
-        const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
+        const uint32_t lo_top = hist_top(lo);
         for (int64_t j = 0; j < s.n_probe; ++j) {
           const int64_t b = s.probe[j];
-          for (int l = 0; l < kB; ++l) {
-            uint32_t bits;
-            std::memcpy(&bits, s.distance + b * kB + l, 4);
-            s.hist[std::min((bits >> 16) - lo_bits, last)] += order[b * kB + l] >= 0;  // NaN: the last bin
-          }
+          for (int l = 0; l < kB; ++l) s.hist[hist_bin(s.distance[b * kB + l], lo_top)] += order[b * kB + l] >= 0;
         }
-        int64_t seen = 0;
-        uint32_t bin = 0;
-        for (; bin < last; ++bin) {
-          seen += s.hist[bin];
-          if (seen >= k) break;
-        }
-        if (bin < last) {
-          const uint32_t edge = ((lo_bits + bin + 1) << 16) - 1;  // the largest float in that bin
-          std::memcpy(&t, &edge, 4);
-        }
+        t = kth_bin_edge(s.hist, lo_top, k);
       }
     } else if (s.n_probe >= k) {
       std::nth_element(block_min, block_min + (k - 1), block_min + s.n_probe);
@@ -824,29 +835,12 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const 
   const int64_t n_blocks = (n + kB - 1) / kB;
   float threshold = std::numeric_limits<float>::infinity();
   if (n_blocks > k) {
-    // T: the upper edge of the histogram bin holding the k-th smallest block minimum (>= it, so the
-    // guarantee holds). Non-negative floats order as their bit patterns; bins are the top 16 bits
-    // (8 of exponent, 7 of mantissa: 0.8 % wide) counted from d_min's, the last one open-ended.
+    // T: the upper edge of the histogram bin (from d_min) holding the k-th smallest block minimum
+    // (>= it, so the guarantee holds).
     std::fill_n(s_->hist.begin(), kHistBins, 0u);
-    uint32_t lo;
-    std::memcpy(&lo, &d_min, 4);
-    lo >>= 16;
-    const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
-    for (int64_t b = 0; b < n_blocks; ++b) {
-      uint32_t bits;
-      std::memcpy(&bits, &block_min[b], 4);
-      ++s_->hist[std::min((bits >> 16) - lo, last)];
-    }
-    int64_t seen = 0;
-    uint32_t bin = 0;
-    for (; bin < last; ++bin) {
-      seen += s_->hist[bin];
-      if (seen >= k) break;
-    }
-    if (bin < last) {
-      const uint32_t edge = ((lo + bin + 1) << 16) - 1;  // largest float in that bin
-      std::memcpy(&threshold, &edge, 4);
-    }
+    const uint32_t lo_top = hist_top(d_min);
+    for (int64_t b = 0; b < n_blocks; ++b) ++s_->hist[hist_bin(block_min[b], lo_top)];
+    threshold = kth_bin_edge(s_->hist.data(), lo_top, k);
   }
   // Collected as 64-bit keys (distance bits, index): non-negative floats order as their bits, so
   // integer order is (distance, index) order.
