@@ -193,15 +193,14 @@ if ab:
     md.append("")
 bab = [r for r in live_all if "batch_ab" in r]
 if bab:
-    md += ["### 4c. Shared passes and the bounded search in the pool at K = 256, side by side in this run", "",
-           "bench_live at K = 256 three ways, run by run interleaved: each worker's frames weighed in shared passes of every",
-           "distance, up to 8 a pass (`--batch 8`, the default: the pool sets `Weighter::prefer_shared_passes`), and each frame",
-           "alone (`--batch 1`) by the bounded search or by every distance (`--full-search`). 'shared': frames weighed in a",
-           "shared pass.", "",
+    md += ["### 4c. The bounded search and shared passes in the pool at K = 256, side by side in this run", "",
+           "bench_live at K = 256 three ways, run by run interleaved: each frame alone by the bounded search (the default), and",
+           "with every distance (`--full-search`) either in each worker's shared passes, up to 8 frames a pass (`--batch 8`,",
+           "the pool's default), or each frame alone (`--batch 1`). 'shared': frames weighed in a shared pass.", "",
            "| streams | search | frames per pass | shared | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in bab:
-        search = "full" if r['batch_ab'] != '1' else r.get('search', '-')
+        search = r.get('search', '-')
         md.append(f"| {r['streams']} | {search} | {r['batch_ab']} | {r.get('batched_frames', '-')} | {r['audio_drops']} | {r['frame_drops']} | "
                   f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} |")
     md.append("")

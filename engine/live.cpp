@@ -502,7 +502,6 @@ void LivePool::start() {
   for (size_t i = 0; i < pipes_.size(); ++i) {
     PoolBatch* b = batches_[i % static_cast<size_t>(n_threads_)].get();
     if (!b) continue;
-    pipes_[i]->weighter_.prefer_shared_passes(true);  // large K: the same result (bench/RESULTS.md 4c: which is cheaper is open)
     if (!pipes_[i]->weighter_.full_pass()) continue;
     b->fit(pipes_[i]->model_.codebook);
     pipes_[i]->batch_ = b;

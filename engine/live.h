@@ -199,7 +199,7 @@ class LivePipeline {
 };
 
 // A pool worker's frames in flight: streams whose weighter runs the full Eq. 5 pass (max_candidates
-// over 64, or 0) queue a frame at a time here, up to the analysis of its LSFs; run() weighs them with
+// over 256 or 0, or bounded_search off) queue a frame at a time here, up to the analysis of its LSFs; run() weighs them with
 // one pass over the codebook (models::WeighterBatch: bit for bit what each would get alone), then
 // completes each stream's frame (smoother, pose, sink), which may queue its next. The worker runs it
 // when full and at the end of each round. fit() allocates; run() is real-time safe.

@@ -46,10 +46,8 @@ int StreamPool::add(LivePipeline* pipe) {
     if (!slots_[i].state.compare_exchange_strong(expected, kAdding)) continue;
     pipe->pooled_ = true;
     pipe->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());  // or keeps its own
-    // Batched when it runs the full pass (a stream of another codebook is then weighed alone in it);
-    // at large K it does when batches run (the same result; bench/RESULTS.md 4c: which is cheaper is open).
+    // Batched when it runs the full pass (a stream of another codebook is then weighed alone in it).
     PoolBatch* batch = batches_[i % static_cast<size_t>(n_threads_)].get();
-    pipe->weighter_.prefer_shared_passes(batch != nullptr);
     pipe->batch_ = batch && pipe->weighter_.full_pass() ? batch : nullptr;
     slots_[i].pipe = pipe;
     slots_[i].state.store(kActive, std::memory_order_release);

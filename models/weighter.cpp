@@ -968,8 +968,7 @@ bool Weighter::full_pass() const noexcept {
   if (!codebook_) return false;
   const Codebook& cb = own_.lsf_order ? own_ : *codebook_;
   const bool select = config_.max_candidates > 0 && cb.n_codewords() > config_.max_candidates;
-  const bool shared = prefer_shared_ && config_.max_candidates > kMaxHeapCandidates;
-  return !(select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates && !shared);
+  return !(select && config_.bounded_search && config_.max_candidates <= kMaxBoundedCandidates);
 }
 
 WeighterResult Weighter::process(const double* lsf, double energy_norm, const int32_t* subset, int64_t n_subset,
@@ -991,8 +990,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
   int64_t n_kept = 0;
   if (!subset) {
     const int64_t n_blocks = cb.n_blocks();
-    // Bounded up to K = 256 (bench_kernels BM_WeighterOptimised: below the full pass), unless off or
-    // a pool prefers shared passes.
+    // Bounded up to K = 256 (bench_kernels BM_WeighterOptimised: below the full pass), unless off.
     if (!full_pass()) {
       const int64_t n_probe = probe_blocks(cb);
       CellQuery cells;

@@ -125,14 +125,10 @@ class Weighter {
   // After a WeighterBatch's shared pass, distances() is not current (the batch held them).
   const int32_t* candidates() const { return s_->cand.data(); }
   const float* distances() const { return s_->distance.data(); }
-  // Its text-free frames run the full Eq. 5 pass (max_candidates 0 or over 256, bounded_search off, a
-  // codebook of at most max_candidates, or prefer_shared_passes at over 64): the frames a WeighterBatch
-  // can weigh together.
+  // Its text-free frames run the full Eq. 5 pass (max_candidates 0 or over 256, bounded_search off, or
+  // a codebook of at most max_candidates): the frames a WeighterBatch can weigh together. (Up to 256
+  // the bounded search alone costs a live pool less than shared full passes: bench/RESULTS.md 4c.)
   bool full_pass() const noexcept;
-  // Over 64 candidates, search in full (sharing a WeighterBatch's passes) instead of bounded: the same
-  // result bit for bit (tested). Set by the live pools, whose workers weigh many streams' frames a tick
-  // (bench/RESULTS.md section 4c compares the two there). Not real-time safe (between frames only).
-  void prefer_shared_passes(bool on) noexcept { prefer_shared_ = on; }
   const Codebook* searched_codebook() const { return own_.lsf_order ? &own_ : codebook_; }
 
  private:
@@ -153,8 +149,7 @@ class Weighter {
   WeighterScratch own_scratch_;
   WeighterScratch* s_ = &own_scratch_;
   std::vector<double> gammas_;
-  bool step_is_first_ = false;
-  bool prefer_shared_ = false;        // prefer_shared_passes()        // grid gamma_min * (1, 2, 3, ...): one exp per candidate
+  bool step_is_first_ = false;  // grid gamma_min * (1, 2, 3, ...): one exp per candidate
  public:
   int64_t collected_ = 0;  // pairs collected for the final selection (or offered to the bounded search's heap)
   int64_t searched_blocks_ = 0, kept_blocks_ = 0;  // blocks of the whole-codebook searches, and of them whose Eq. 5 pass began

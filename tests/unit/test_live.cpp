@@ -205,22 +205,22 @@ models::Model half_model(const models::Model& full) {
 }
 }  // namespace
 
-// The weighter settings the pool tests run: the default K = 20 (the bounded search, never shared);
-// K = 256, whose frames the pool's workers weigh in shared passes (Weighter::prefer_shared_passes);
-// K = 256 in a pool without batches (each frame alone: the bounded search).
+// The weighter settings the pool tests run, each in a pool with batches: the default K = 20 and
+// K = 256 (the bounded search, each frame alone), and K = 256 with every distance (bounded_search
+// off), whose frames the workers weigh in shared passes.
 struct SearchCase {
   int k;
-  int batch;  // frames per shared pass
+  bool bounded;  // WeighterConfig::bounded_search
   bool shared;  // frames are expected in shared passes
   const char* what;
 };
-constexpr SearchCase kSearchCases[] = {{20, 8, false, "K 20"}, {256, 8, true, "K 256, shared passes"},
-                                       {256, 1, false, "K 256, each alone (the bounded search)"}};
+constexpr SearchCase kSearchCases[] = {{20, true, false, "K 20"}, {256, true, false, "K 256, the bounded search"},
+                                       {256, false, true, "K 256, every distance in shared passes"}};
 
 // A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
 // straight to the sink): nothing allocates in the real-time sections either, at the default K = 20,
-// at K = 256 in the workers' shared passes (models::WeighterBatch) and at K = 256 each frame alone
-// (the bounded search, buffered).
+// at K = 256 each frame alone (the bounded search, buffered) and at K = 256 with every distance in
+// the workers' shared passes (models::WeighterBatch).
 TEST(Live, PooledStreamsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto full = models::load_model(kModel);
@@ -231,11 +231,12 @@ TEST(Live, PooledStreamsAllocateNothing) {
   cfg.external_threads = true;
   cfg.lossless = true;
   cfg.weighter.max_candidates = c.k;
+  cfg.weighter.bounded_search = c.bounded;
   constexpr int kStreams = 4;
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   std::vector<CountingSink> sinks(kStreams);
   std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2, c.batch);
+  engine::LivePool pool(2, engine::kPoolBatchFrames);
   const auto speech = test_speech(2.0);
   for (int s = 0; s < kStreams; ++s) {
     pipes.push_back(std::make_unique<engine::LivePipeline>(s % 2 ? half : full, cfg));
@@ -262,7 +263,7 @@ TEST(Live, PooledStreamsAllocateNothing) {
     EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
   }
   if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
+  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
   }
 }
 
@@ -428,9 +429,9 @@ size_t run_alone(const models::Model& model, const engine::LiveConfig& cfg, cons
 // A pool of streams of two different models (the built-in one and a model of half its codebook:
 // other sizes, another k-d layout), serviced together: each stream's frames equal that model's
 // stream run alone, bit for bit (each stream's weighter reads only its own model). At the default
-// K = 20, at K = 256 where each worker weighs its streams' frames in shared passes over each model's
-// codebook (models::WeighterBatch), never one model's frames in another's pass, and at K = 256 in a
-// pool without batches (the bounded search).
+// K = 20, at K = 256 (the bounded search), and at K = 256 with every distance, where each worker
+// weighs its streams' frames in shared passes over each model's codebook (models::WeighterBatch),
+// never one model's frames in another's pass.
 TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
@@ -441,6 +442,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   engine::LiveConfig own;
   own.lossless = true;
   own.weighter.max_candidates = c.k;
+  own.weighter.bounded_search = c.bounded;
   RecordingSink alone[2];
   for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
   ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
@@ -451,7 +453,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
   std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
   std::vector<RecordingSink> sinks(kStreams);
   std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2, c.batch);
+  engine::LivePool pool(2, engine::kPoolBatchFrames);
   for (int s = 0; s < kStreams; ++s) {
     pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
     pipes.back()->start(16000, &sinks[s]);
@@ -459,7 +461,7 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
     sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
   }
   // Every stream's whole input queued before the workers start (as in PooledStreamsAllocateNothing):
-  // shared passes at K = 256 whatever the scheduling; stop() drains them.
+  // shared passes whatever the scheduling; stop() drains them.
   for (auto& src : sources) src->start();
   for (auto& src : sources)
     while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -471,14 +473,14 @@ TEST(Live, PoolOfStreamsEqualsSingleStreams) {
     EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
   }
   if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
+  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
   }
 }
 
 // Streams that come and go (serve's StreamPool): streams of two models added to a running pool of two
 // workers, closed at the end of their input, drained and released give exactly the frames each gives
-// alone, at K = 20, at K = 256 (frames weighed in the workers' shared passes, one codebook per pass)
-// and at K = 256 without batches (the bounded search).
+// alone, at K = 20, at K = 256 (the bounded search) and at K = 256 with every distance (frames weighed
+// in the workers' shared passes, one codebook per pass).
 TEST(Live, StreamPoolEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
@@ -489,19 +491,20 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
     engine::LiveConfig own;
     own.lossless = true;
     own.weighter.max_candidates = c.k;
-      RecordingSink alone[2];
+    own.weighter.bounded_search = c.bounded;
+    RecordingSink alone[2];
     for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
     constexpr int kStreams = 6;
     engine::LiveConfig pooled = own;
     pooled.external_threads = true;
-    engine::StreamPool pool(2, 8, &full, pooled.weighter, c.batch);
+    engine::StreamPool pool(2, 8, &full, pooled.weighter, engine::kPoolBatchFrames);
     std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
     std::vector<RecordingSink> sinks(kStreams);
     std::vector<std::unique_ptr<io::Source>> sources;
     std::vector<int> slots;
     // Each stream's whole input queued first (125 blocks; the queue holds 512), then the streams added
     // while the workers run: a worker's streams (slot i on worker i mod 2, so one model each) then
-    // have frames ready together, and at K = 256 share passes whatever the scheduling. (Fed after
+    // have frames ready together, and with every distance share passes whatever the scheduling. (Fed after
     // their add, a stream's burst could be weighed alone before the next one's began: 1 run in 30.)
     for (int s = 0; s < kStreams; ++s) {
       pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
@@ -523,7 +526,7 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
     }
     pool.stop();
     if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search / no batches: each frame alone";
+    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
   }
 }
 
