@@ -85,6 +85,46 @@ float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
   std::memcpy(&t, &edge, 4);
   return t;
 }
+// keys[0, k) made the k smallest of keys[0, n) (0 < k < n; in no order). Few keys: partitioned
+// directly. More: a histogram of their distances' bits (kHistBins bins spanning [smallest, largest])
+// finds the bin holding the k-th; keys below it are in, keys above it out, and only that bin's few
+// (up to edge_cap; edge has room for one more) are partitioned. hist: kHistBins counters.
+void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64_t* edge, size_t edge_cap) noexcept {
+  if (n <= kFewKeys) {
+    std::nth_element(keys, keys + (k - 1), keys + n);
+    return;
+  }
+  uint32_t lo_bits = UINT32_MAX, hi_bits = 0;
+  for (size_t j = 0; j < n; ++j) {
+    const auto bits = static_cast<uint32_t>(keys[j] >> 32);
+    lo_bits = std::min(lo_bits, bits);
+    hi_bits = std::max(hi_bits, bits);
+  }
+  int shift = 0;
+  while (((hi_bits - lo_bits) >> shift) >= kHistBins) ++shift;
+  std::fill_n(hist, kHistBins, 0u);
+  for (size_t j = 0; j < n; ++j) ++hist[(static_cast<uint32_t>(keys[j] >> 32) - lo_bits) >> shift];
+  int64_t below = 0;
+  uint32_t bin = 0;
+  while (below + hist[bin] < k) below += hist[bin++];
+  if (hist[bin] > edge_cap) {  // an edge bin too crowded for the scratch (mass ties): partition everything
+    std::nth_element(keys, keys + (k - 1), keys + n);
+    return;
+  }
+  // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
+  size_t n_front = 0, n_edge = 0;
+  for (size_t j = 0; j < n; ++j) {
+    const uint64_t key = keys[j];
+    const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
+    keys[n_front] = key;
+    n_front += kb < bin;
+    edge[n_edge] = key;
+    n_edge += kb == bin;
+  }
+  std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
+  std::copy(edge, edge + (k - below), keys + below);
+}
+
 // The k keys as candidates: codeword indices and distances - d_min.
 void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* cand, double* cand_d) noexcept {
   for (int64_t c = 0; c < k; ++c) {
@@ -299,7 +339,9 @@ struct BoundedSearch {
   int32_t* group_order;       // 2 x n_groups
   float* distance;            // per position: the distances finished in full
   const CellQuery* cells;     // the frame's side of the cell bound
-  uint32_t* hist;             // kHistBins (large k: the probe's threshold)
+  uint32_t* hist;             // kHistBins (large k: the probe's threshold, and the cuts)
+  uint64_t* edge;             // n_edge + 1 keys (large k: the cuts' scratch)
+  size_t n_edge;
 };
 
 // Returns the number of keys (<= k; fewer only when fewer distances are finite) in s.heap: sorted
@@ -323,7 +365,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   float t_buf = std::numeric_limits<float>::infinity();  // BUFFERED: the k-th at the last cut
   auto cut = [&]() SF_INLINE {
     if (n_heap < k) return;
-    std::nth_element(s.heap, s.heap + (k - 1), s.heap + n_heap);
+    if (n_heap > k) k_smallest_keys(s.heap, static_cast<size_t>(n_heap), k, s.hist, s.edge, s.n_edge);
     n_heap = k;
     t_buf = key_distance(s.heap[k - 1]);
   };
@@ -863,40 +905,8 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const 
   }
   collected_ += static_cast<int64_t>(n_keys);
   k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));  // fewer only if distances were not finite
-  if (static_cast<int64_t>(n_keys) > k && k > 0 && n_keys <= kFewKeys) {
-    std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
-  } else if (static_cast<int64_t>(n_keys) > k && k > 0) {
-    // The k smallest keys: a histogram of the collected distances' bits (1024 bins spanning
-    // [d_min, largest collected]) finds the bin holding the k-th; keys below it are in, keys above it
-    // out, and only that bin's few are partially sorted.
-    uint32_t lo_bits, hi_bits = 0;
-    std::memcpy(&lo_bits, &d_min, 4);
-    for (size_t j = 0; j < n_keys; ++j) hi_bits = std::max(hi_bits, static_cast<uint32_t>(s_->keys[j] >> 32));
-    int shift = 0;
-    while (((hi_bits - lo_bits) >> shift) >= kHistBins) ++shift;
-    std::fill_n(s_->hist.begin(), kHistBins, 0u);
-    for (size_t j = 0; j < n_keys; ++j) ++s_->hist[(static_cast<uint32_t>(s_->keys[j] >> 32) - lo_bits) >> shift];
-    int64_t below = 0;
-    uint32_t bin = 0;
-    while (below + s_->hist[bin] < k) below += s_->hist[bin++];
-    if (s_->hist[bin] + static_cast<size_t>(kB) <= s_->edge.size()) {
-      // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
-      size_t n_front = 0, n_edge = 0;
-      uint64_t* edge = s_->edge.data();
-      for (size_t j = 0; j < n_keys; ++j) {
-        const uint64_t key = s_->keys[j];
-        const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
-        s_->keys[n_front] = key;
-        n_front += kb < bin;
-        edge[n_edge] = key;
-        n_edge += kb == bin;
-      }
-      std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
-      std::copy(edge, edge + (k - below), s_->keys.begin() + below);
-    } else {  // an edge bin too crowded for the scratch (mass ties): partial sort of everything
-      std::nth_element(s_->keys.begin(), s_->keys.begin() + (k - 1), s_->keys.begin() + static_cast<int64_t>(n_keys));
-    }
-  }
+  if (static_cast<int64_t>(n_keys) > k && k > 0)
+    k_smallest_keys(s_->keys.data(), n_keys, k, s_->hist.data(), s_->edge.data(), s_->edge.size() - kB);
   // In the bounded search's order (up to kMaxHeapCandidates by (distance, index), then to
   // kMaxBoundedCandidates by index): the softmax's sums then run in the same order either way
   // (bit-identical output).
@@ -997,7 +1007,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       make_cell_query(cb, wf, hf, &cells);
       const BoundedSearch search{s_->probe.data(), n_probe,  s_->probe_mark.data(),    s_->keys.data(),
                                  s_->group_lb.data(),    s_->group_order.data(), s_->distance.data(), &cells,
-                                 s_->hist.data()};
+                                 s_->hist.data(),        s_->edge.data(),       s_->edge.size() - 1};
       int64_t offered = 0;
       n_bounded = cb.block == 16 ? bounded_nearest16(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered)
                                  : bounded_nearest8(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
