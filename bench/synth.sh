@@ -27,9 +27,12 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ]; then
   cmake --build "$OUT/baseline" --target speechface >/dev/null
   BASE_BIN="$OUT/baseline/engine/cli/speechface"
   BASE_REV=$(git rev-parse --short "$SYNTH_BASELINE_REV")
+  # Its own model of the same corpus (an older build may not read this one's file format).
+  $BASE_BIN train --manifest "$SPEECHFACE_DATA/stem-e2va/CXY-all.tsv" --out "$OUT/cxy-baseline.sfm" >/dev/null 2>&1
 fi
 time_process() {  # mode bin rep [rev]
-  /usr/bin/time -f "%e %U %S" -o "$OUT/time.txt" "$2" synth --model "$OUT/cxy.sfm" --audio "$OUT/long.wav" --out "$OUT/long-$1.csv" 2>/dev/null
+  local model="$OUT/cxy.sfm"; [ -n "${4:-}" ] && model="$OUT/cxy-baseline.sfm"
+  /usr/bin/time -f "%e %U %S" -o "$OUT/time.txt" "$2" synth --model "$model" --audio "$OUT/long.wav" --out "$OUT/long-$1.csv" 2>/dev/null
   read -r WALL USR SYS < "$OUT/time.txt"
   echo "mode=$1 rep=$3 ${4:+rev=$4 }audio_s=$LONG_S codewords=$CW wall_s=$WALL cpu_s=$(python3 -c "print($USR + $SYS)") x_realtime_cpu=$(python3 -c "print('%.0f' % ($LONG_S / ($USR + $SYS)))")" >> "$OUT/synth.txt"
 }

@@ -44,11 +44,12 @@ struct Codebook {
   // Dimensions of the search layout: the LSFs, then e_c when the codebook has energy.
   int search_dims() const { return lsf_order + (has_energy() ? 1 : 0); }
 
-  // Derived search layout (not stored in the file; built by build_search_layout(), which load_model
-  // and train call). Shared read-only by every weighter of this model.
-  // - The codewords in search order: a k-d order (recursive halving on the dimension of widest
-  //   weighted spread), so that neighbouring codewords are alike. search_order[pos] = codeword,
-  //   search_pos[codeword] = pos; positions n_codewords() and up are padding.
+  // Derived search layout (built by build_search_layout(), which load_model and train call; model
+  // files from format 3 store its k-d order, the costly part). Shared read-only by every weighter of
+  // this model.
+  // - The codewords in search order: a k-d order (kd_order()), so that neighbouring codewords are
+  //   alike. search_order[pos] = codeword, search_pos[codeword] = pos; positions n_codewords() and up
+  //   are padding.
   // - lsf_blocked: the LSFs (and e_c as one more dimension) transposed in blocks of block positions so
   //   that one SIMD lane holds one codeword, lsf_blocked[(b * D + k) * block + j] = L_{order[b * block
   //   + j], k} with D = search_dims() and L_{i, lsf_order} = e_i. Padding lanes hold kPadLsfRad, far
@@ -70,7 +71,16 @@ struct Codebook {
   std::vector<double> cell_origin, cell_width, cell_inv_width;
   std::vector<uint8_t> cell_codes, cell_box_lo, cell_box_hi;
   int cell_quads() const { return (search_dims() + 3) / 4; }  // four dimensions to a 32-bit lane
-  void build_search_layout(int block_codewords = 0);  // 0: preferred_block(); else 8 or 16
+  // The k-d order: a permutation of the codewords, by recursive halving at multiples of 16 positions
+  // on the dimension of widest weighted spread, and last each 16's halves (so that blocks of 8 and of
+  // 16 both take it). Deterministic. It never changes a selection; past 256 candidates (and with the
+  // whole codebook) the softmax sums them in search order, so there the order is in the last bits.
+  std::vector<int32_t> kd_order() const;
+  // The layout from a k-d order (kd_order(), or the one a model file stored). block_codewords 0:
+  // preferred_block(); else 8 or 16. Throws std::invalid_argument, naming it, when `order` is not a
+  // permutation of the codewords.
+  void build_search_layout(const std::vector<int32_t>& order, int block_codewords = 0);
+  void build_search_layout(int block_codewords = 0) { build_search_layout(kd_order(), block_codewords); }
   int64_t n_blocks() const { return (n_codewords() + block - 1) / block; }
   int block_shift() const { return block == 16 ? 4 : 3; }  // log2(block)
   int64_t n_groups() const { return (n_blocks() + block - 1) / block; }
@@ -90,7 +100,9 @@ struct TrainInfo {
 
 struct Model {
   // 2: + the energy term (codebook energy, energy_ref_db). Version 1 files load without it.
-  static constexpr uint32_t kVersion = 2;
+  // 3: + the codewords' k-d order (Codebook::kd_order()), so that load skips computing it. Versions
+  // 1 and 2 compute it at load.
+  static constexpr uint32_t kVersion = 3;
   uint32_t file_version = kVersion;    // the version it was read from (not stored)
   dsp::AnalysisConfig analysis;
   std::vector<std::string> point_columns;  // e.g. UL_x, UL_y, UL_z, ...

@@ -120,6 +120,9 @@ std::string serialize_model(const Model& m) {
   w.pod<int64_t>(m.info.n_frames);
   w.vec(m.codebook.energy);  // version 2: the energy term (empty: none)
   w.pod<double>(m.energy_ref_db);
+  const auto& cb = m.codebook;  // version 3: the k-d order (the layout's, when built)
+  w.vec(cb.has_search_layout() ? std::vector<int32_t>(cb.search_order.begin(), cb.search_order.begin() + cb.n_codewords())
+                               : cb.kd_order());
 
   const uint32_t crc = static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
@@ -174,8 +177,8 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
     header.fail("has no speechface magic number (not a model file)");
   for (size_t i = 0; i < sizeof kMagic; ++i) header.pod<char>("magic");
   const auto version = header.pod<uint32_t>("version");
-  if (version != Model::kVersion && version != 1)
-    header.fail("version " + std::to_string(version) + ", this build reads versions 1 and " +
+  if (version < 1 || version > Model::kVersion)
+    header.fail("version " + std::to_string(version) + ", this build reads versions 1 to " +
                 std::to_string(Model::kVersion) + " (retrain the model)");
   const auto size = header.pod<uint64_t>("header");
   const size_t header_bytes = sizeof kMagic + 4 + 8;
@@ -241,6 +244,8 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
       if (!std::isfinite(v)) r.fail("has a non-finite codeword energy");
     if (!std::isfinite(m.energy_ref_db)) r.fail("has a non-finite energy reference");
   }
+  std::vector<int32_t> kd_order;
+  if (version >= 3) kd_order = r.vec<int32_t>("codebook search order", n_cw);
   if (!r.at_end()) r.fail("has trailing bytes after the payload");
   for (float v : m.codebook.lsf_rad)
     if (!(v > 0.0f && v < 3.1416f)) r.fail("has a codeword LSF outside (0, pi)");
@@ -254,7 +259,15 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
   for (const auto& c : m.contexts)
     for (int32_t id : c)
       if (id < kNoPhone || id >= static_cast<int32_t>(n_phones)) r.fail("has a bad phone index");
-  m.codebook.build_search_layout();
+  if (version < 3) {
+    m.codebook.build_search_layout();
+  } else {
+    try {
+      m.codebook.build_search_layout(kd_order);
+    } catch (const std::invalid_argument& e) {
+      r.fail(std::string("has a bad search order (") + e.what() + ")");
+    }
+  }
   return m;
 }
 

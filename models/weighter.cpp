@@ -656,21 +656,15 @@ int Codebook::preferred_block() {
   return 8;
 }
 
-void Codebook::build_search_layout(int block_codewords) {
-  if (block_codewords == 0) block_codewords = preferred_block();
-  if (block_codewords != 8 && block_codewords != 16)
-    throw std::invalid_argument("codebook: search blocks of 8 or 16 codewords, not " + std::to_string(block_codewords));
+std::vector<int32_t> Codebook::kd_order() const {
   if (lsf_order < 1 || lsf_order > dsp::kMaxLpcOrder)  // a frame's arrays hold kMaxLpcOrder + 1 dimensions
     throw std::invalid_argument("codebook: " + std::to_string(lsf_order) + " LSFs, not 1 to " +
                                 std::to_string(dsp::kMaxLpcOrder));
-  block = block_codewords;
-  const int B = block;
-  const int64_t n = n_codewords(), nb = n_blocks(), ng = n_groups();
+  const int64_t n = n_codewords();
   const int D = search_dims();
-  const int64_t n_supers = (ng + B - 1) / B;
   auto value = [&](int64_t i, int k) { return k < lsf_order ? lsf_rad[i * lsf_order + k] : energy[i]; };
-  // The k-d order. Spread is weighed by typical Eq. 5 weights: the codewords' own (they are frames of
-  // speech), the energy dimension at beta 0.25. The order changes only the speed, never a result.
+  // Spread is weighed by typical Eq. 5 weights: the codewords' own (they are frames of speech), the
+  // energy dimension at beta 0.25.
   std::vector<double> typical(D, 0.0), lsf(lsf_order), h(lsf_order);
   for (int64_t i = 0; i < n; ++i) {
     for (int k = 0; k < lsf_order; ++k) lsf[k] = lsf_rad[i * lsf_order + k];
@@ -682,22 +676,23 @@ void Codebook::build_search_layout(int block_codewords) {
     }
     if (D > lsf_order) typical[lsf_order] += 0.25 * h_mean;
   }
-  search_order.assign(static_cast<size_t>(nb * B), -1);
-  for (int64_t i = 0; i < n; ++i) search_order[i] = static_cast<int32_t>(i);
-  // Halve [lo, hi) (lo a multiple of B) at a block boundary, on the dimension of largest weighted
-  // variance, down to single blocks. Ties broken by index: the order is deterministic.
+  std::vector<int32_t> order(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) order[i] = static_cast<int32_t>(i);
+  // Halve [lo, hi) (lo a multiple of 16) at a multiple of 16 positions, or of 8 once it holds 16 or
+  // fewer, on the dimension of largest weighted variance, down to eight. Ties broken by index.
   std::vector<std::pair<int64_t, int64_t>> todo{{0, n}};
   while (!todo.empty()) {
     const auto [lo, hi] = todo.back();
     todo.pop_back();
-    if (hi - lo <= B) continue;
+    if (hi - lo <= 8) continue;
+    const int64_t unit = hi - lo > 16 ? 16 : 8;
     int best = 0;
     double best_spread = -1.0;
     for (int k = 0; k < D; ++k) {
       double sum = 0.0, sum2 = 0.0;
       int64_t count = 0;
       for (int64_t p = lo; p < hi; ++p) {
-        const double v = value(search_order[p], k);
+        const double v = value(order[p], k);
         if (!std::isfinite(v)) continue;  // a corrupt codeword: ordered last, never searched
         sum += v;
         sum2 += v * v;
@@ -709,19 +704,47 @@ void Codebook::build_search_layout(int block_codewords) {
         best = k;
       }
     }
-    const int64_t mid = lo + ((hi - lo + B - 1) / B / 2) * B;
-    std::nth_element(search_order.begin() + lo, search_order.begin() + mid, search_order.begin() + hi,
-                     [&](int32_t a, int32_t b) {
-                       auto key = [&](int32_t i) {  // NaN last: a strict weak order
-                         const float v = value(i, best);
-                         return std::isnan(v) ? std::numeric_limits<float>::infinity() : v;
-                       };
-                       const float va = key(a), vb = key(b);
-                       return va < vb || (va == vb && a < b);
-                     });
+    const int64_t mid = lo + ((hi - lo + unit - 1) / unit / 2) * unit;
+    std::nth_element(order.begin() + lo, order.begin() + mid, order.begin() + hi, [&](int32_t a, int32_t b) {
+      auto key = [&](int32_t i) {  // NaN last: a strict weak order
+        const float v = value(i, best);
+        return std::isnan(v) ? std::numeric_limits<float>::infinity() : v;
+      };
+      const float va = key(a), vb = key(b);
+      return va < vb || (va == vb && a < b);
+    });
     todo.push_back({lo, mid});
     todo.push_back({mid, hi});
   }
+  return order;
+}
+
+void Codebook::build_search_layout(const std::vector<int32_t>& order, int block_codewords) {
+  if (block_codewords == 0) block_codewords = preferred_block();
+  if (block_codewords != 8 && block_codewords != 16)
+    throw std::invalid_argument("codebook: search blocks of 8 or 16 codewords, not " + std::to_string(block_codewords));
+  if (lsf_order < 1 || lsf_order > dsp::kMaxLpcOrder)  // a frame's arrays hold kMaxLpcOrder + 1 dimensions
+    throw std::invalid_argument("codebook: " + std::to_string(lsf_order) + " LSFs, not 1 to " +
+                                std::to_string(dsp::kMaxLpcOrder));
+  const int64_t n = n_codewords();
+  if (static_cast<int64_t>(order.size()) != n)
+    throw std::invalid_argument("codebook: a search order of " + std::to_string(order.size()) + " codewords for " +
+                                std::to_string(n));
+  std::vector<uint8_t> seen(static_cast<size_t>(n), 0);
+  for (int32_t i : order) {
+    if (i < 0 || i >= n || seen[static_cast<size_t>(i)])
+      throw std::invalid_argument("codebook: the search order is not a permutation of the codewords (entry " +
+                                  std::to_string(i) + ")");
+    seen[static_cast<size_t>(i)] = 1;
+  }
+  block = block_codewords;
+  const int B = block;
+  const int64_t nb = n_blocks(), ng = n_groups();
+  const int D = search_dims();
+  const int64_t n_supers = (ng + B - 1) / B;
+  auto value = [&](int64_t i, int k) { return k < lsf_order ? lsf_rad[i * lsf_order + k] : energy[i]; };
+  search_order.assign(static_cast<size_t>(nb * B), -1);
+  std::copy(order.begin(), order.end(), search_order.begin());
   search_pos.assign(static_cast<size_t>(n), 0);
   for (int64_t p = 0; p < n; ++p) search_pos[search_order[p]] = static_cast<int32_t>(p);
 

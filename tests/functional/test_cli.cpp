@@ -187,13 +187,13 @@ TEST(Cli, ModelOfAnotherVersionOrCorruptIsNamed) {
   REQUIRE_DATA("stem-e2va/audio/CXYFNE01.wav");
   std::ifstream in(small_model(), std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string bad = tmp("v3.sfm");
+  const std::string bad = tmp("v4.sfm");
   auto b = bytes;
-  b[8] = 3;  // a version from the future
+  b[8] = static_cast<char>(models::Model::kVersion + 1);  // a version from the future
   std::ofstream(bad, std::ios::binary | std::ios::trunc) << b;
   auto r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
   EXPECT_NE(r.code, 0);
-  EXPECT_NE(r.err.find("version 3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("version " + std::to_string(models::Model::kVersion + 1)), std::string::npos) << r.err;
   std::ofstream(bad, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
   r = run("synth --model " + bad + " --audio " + stem("audio/CXYFNE01.wav") + " --out " + tmp("o6.csv"));
   EXPECT_NE(r.code, 0);

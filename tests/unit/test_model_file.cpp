@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstring>
 #include <thread>
 #include <sys/stat.h>
 #include <fstream>
@@ -49,6 +50,19 @@ void spit(const std::string& p, const std::vector<char>& b) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);
   out.write(b.data(), static_cast<std::streamsize>(b.size()));
 }
+// A model file of `version` around `payload` (magic, version, size, payload, CRC-32).
+std::string wrap(const std::string& payload, uint32_t version) {
+  const uint32_t crc = static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(payload.data()), static_cast<uInt>(payload.size())));
+  const uint64_t size = payload.size();
+  std::string f = "SPFACEMD";
+  f.append(reinterpret_cast<const char*>(&version), 4);
+  f.append(reinterpret_cast<const char*>(&size), 8);
+  f += payload;
+  f.append(reinterpret_cast<const char*>(&crc), 4);
+  return f;
+}
+constexpr size_t kHeaderBytes = 8 + 4 + 8;
+std::string payload_of(const std::string& file) { return file.substr(kHeaderBytes, file.size() - kHeaderBytes - 4); }
 std::string error_of(const std::string& p) {
   try {
     load_model(p);
@@ -110,6 +124,7 @@ TEST(ModelFile, RoundTrips) {
   EXPECT_EQ(r.energy_ref_db, m.energy_ref_db);
   EXPECT_EQ(r.file_version, Model::kVersion);
   EXPECT_EQ(r.codebook.search_dims(), m.analysis.lpc_order + 1);
+  EXPECT_EQ(r.codebook.search_order, m.codebook.search_order) << "the stored k-d order";
   EXPECT_EQ(speechface::models::serialize_model(r), speechface::models::serialize_model(m)) << "byte-identical when saved again";
 }
 
@@ -118,24 +133,53 @@ TEST(ModelFile, Version1LoadsWithoutTheEnergyTerm) {
   Model m = small_model();
   m.codebook.energy.clear();
   m.energy_ref_db = 0.0;
-  const std::string v2 = speechface::models::serialize_model(m);
-  // Version 1 = version 2 without the trailing energy vector (its u64 count, 0 here) and E_ref double.
-  const size_t header = 8 + 4 + 8;
-  std::string payload = v2.substr(header, v2.size() - header - 4);
-  payload.resize(payload.size() - 16);
-  const uint32_t version = 1, crc = static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(payload.data()), static_cast<uInt>(payload.size())));
-  const uint64_t size = payload.size();
-  std::string v1 = v2.substr(0, 8);
-  v1.append(reinterpret_cast<const char*>(&version), 4);
-  v1.append(reinterpret_cast<const char*>(&size), 8);
-  v1 += payload;
-  v1.append(reinterpret_cast<const char*>(&crc), 4);
+  // Version 1 = version 3 without the trailing k-d order (its u64 count and the 10 indices), energy
+  // vector (its u64 count, 0 here) and E_ref double.
+  std::string payload = payload_of(speechface::models::serialize_model(m));
+  payload.resize(payload.size() - (8 + 10 * 4) - 16);
+  const std::string v1 = wrap(payload, 1);
   const Model r = speechface::models::parse_model(v1.data(), v1.size(), "old.sfm");
   EXPECT_EQ(r.file_version, 1u);
   EXPECT_FALSE(r.codebook.has_energy());
   EXPECT_EQ(r.codebook.lsf_rad, m.codebook.lsf_rad);
   EXPECT_NE(speechface::models::model_note(r, "old.sfm").find("without Eq. 5's energy term"), std::string::npos);
   EXPECT_EQ(speechface::models::model_note(small_model(), "new.sfm"), "");
+}
+
+// A version 2 file (before the stored k-d order): it loads, computing the order, and gives the
+// same layout as version 3 (which loads the order it stored).
+TEST(ModelFile, Version2ComputesTheSearchOrder) {
+  const Model m = small_model();
+  const std::string v3 = speechface::models::serialize_model(m);
+  std::string payload = payload_of(v3);
+  payload.resize(payload.size() - (8 + 10 * 4));
+  const std::string v2 = wrap(payload, 2);
+  const Model r2 = speechface::models::parse_model(v2.data(), v2.size(), "v2.sfm");
+  EXPECT_EQ(r2.file_version, 2u);
+  EXPECT_TRUE(r2.codebook.has_search_layout());
+  EXPECT_EQ(r2.codebook.search_order, m.codebook.search_order);
+  EXPECT_EQ(r2.codebook.lsf_blocked, m.codebook.lsf_blocked);
+  EXPECT_EQ(speechface::models::serialize_model(r2), v3) << "saved again: version 3, the order it computed";
+}
+
+// A stored order that is not a permutation of the codewords (out of range either way, or a
+// duplicate), behind a valid checksum: a clear error naming it, not a layout that lost a codeword.
+TEST(ModelFile, ABadSearchOrderIsNamed) {
+  const std::string payload = payload_of(speechface::models::serialize_model(small_model()));
+  const size_t order_at = payload.size() - 10 * 4;  // the 10 indices end the payload
+  int32_t second;
+  std::memcpy(&second, payload.data() + order_at + 4, 4);
+  for (const int32_t bad : {-1, 10, second}) {
+    std::string p = payload;
+    std::memcpy(p.data() + order_at, &bad, 4);
+    const std::string f = wrap(p, 3);
+    try {
+      speechface::models::parse_model(f.data(), f.size(), "bad.sfm");
+      ADD_FAILURE() << "a bad search order loaded (first entry " << bad << ")";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.sfm: model file has a bad search order"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(ModelFile, EveryTruncationIsAClearError) {
