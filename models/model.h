@@ -72,8 +72,8 @@ struct Codebook {
   std::vector<uint8_t> cell_codes, cell_box_lo, cell_box_hi;
   int cell_quads() const { return (search_dims() + 3) / 4; }  // four dimensions to a 32-bit lane
   // The k-d order: a permutation of the codewords, by recursive halving at multiples of 16 positions
-  // on the dimension of widest weighted spread, and last each 16's halves (so that blocks of 8 and of
-  // 16 both take it). Deterministic. It never changes a selection; past 256 candidates (and with the
+  // across the principal axis of the node's codewords, and last each 16's halves (so that blocks of 8
+  // and of 16 both take it). Deterministic. It never changes a selection; past 256 candidates (and with the
   // whole codebook) the softmax sums them in search order, so there the order is in the last bits.
   std::vector<int32_t> kd_order() const;
   // The layout from a k-d order (kd_order(), or the one a model file stored). block_codewords 0:

@@ -679,40 +679,75 @@ std::vector<int32_t> Codebook::kd_order() const {
   std::vector<int32_t> order(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) order[i] = static_cast<int32_t>(i);
   // Halve [lo, hi) (lo a multiple of 16) at a multiple of 16 positions, or of 8 once it holds 16 or
-  // fewer, on the dimension of largest weighted variance, down to eight. Ties broken by index.
+  // fewer, down to eight, across the principal axis of its codewords in the weighted space (value_k
+  // typical_k): LSFs are strongly correlated, and halves across their main direction are compact in
+  // every dimension, so that blocks hold fewer far codewords than halving one dimension gives (the
+  // bounded search computes Eq. 5 for about 10 % fewer blocks). The axis: power iterations, from the
+  // dimension of widest spread, on the covariance of a strided sample of the node. A value not finite
+  // or beyond kMaxAbsCoord (a corrupt codeword) takes no part and orders its codeword last. Ties
+  // broken by index: deterministic (a plain build: no fused arithmetic to differ between CPUs).
+  constexpr double kMaxAbsCoord = 1.0e3;
+  constexpr int kPowerSteps = 16, kDims = dsp::kMaxLpcOrder + 1;
+  constexpr int64_t kAxisSample = 256;
+  std::vector<double> x(static_cast<size_t>(n) * D);
+  std::vector<uint8_t> sane(static_cast<size_t>(n), 1);
+  for (int64_t i = 0; i < n; ++i)
+    for (int k = 0; k < D; ++k) {
+      const double v = value(i, k);
+      const bool ok = std::isfinite(v) && std::fabs(v) <= kMaxAbsCoord;
+      x[static_cast<size_t>(i * D + k)] = ok ? v * typical[k] : 0.0;
+      sane[static_cast<size_t>(i)] &= ok;
+    }
+  std::vector<double> key(static_cast<size_t>(n));
   std::vector<std::pair<int64_t, int64_t>> todo{{0, n}};
   while (!todo.empty()) {
     const auto [lo, hi] = todo.back();
     todo.pop_back();
     if (hi - lo <= 8) continue;
     const int64_t unit = hi - lo > 16 ? 16 : 8;
-    int best = 0;
-    double best_spread = -1.0;
-    for (int k = 0; k < D; ++k) {
-      double sum = 0.0, sum2 = 0.0;
-      int64_t count = 0;
-      for (int64_t p = lo; p < hi; ++p) {
-        const double v = value(order[p], k);
-        if (!std::isfinite(v)) continue;  // a corrupt codeword: ordered last, never searched
-        sum += v;
-        sum2 += v * v;
-        ++count;
+    const int64_t stride = std::max<int64_t>(1, (hi - lo) / kAxisSample);
+    double mean[kDims] = {}, cov[kDims * kDims] = {};
+    int64_t count = 0;
+    for (int64_t p = lo; p < hi; p += stride) {
+      const int32_t i = order[p];
+      if (!sane[i]) continue;
+      ++count;
+      for (int k = 0; k < D; ++k) mean[k] += x[static_cast<size_t>(i) * D + k];
+    }
+    for (int k = 0; k < D; ++k) mean[k] = count ? mean[k] / count : 0.0;
+    for (int64_t p = lo; p < hi; p += stride) {
+      const int32_t i = order[p];
+      if (!sane[i]) continue;
+      double c[kDims];
+      for (int k = 0; k < D; ++k) c[k] = x[static_cast<size_t>(i) * D + k] - mean[k];
+      for (int k = 0; k < D; ++k)
+        for (int l = 0; l <= k; ++l) cov[k * kDims + l] += c[k] * c[l];
+    }
+    for (int k = 0; k < D; ++k)
+      for (int l = 0; l < k; ++l) cov[l * kDims + k] = cov[k * kDims + l];
+    double axis[kDims] = {};
+    int widest = 0;
+    for (int k = 1; k < D; ++k) widest = cov[k * kDims + k] > cov[widest * kDims + widest] ? k : widest;
+    axis[widest] = 1.0;
+    for (int step = 0; step < kPowerSteps; ++step) {  // axis <- C axis, normalised
+      double next[kDims] = {}, norm = 0.0;
+      for (int k = 0; k < D; ++k) {
+        for (int l = 0; l < D; ++l) next[k] += cov[k * kDims + l] * axis[l];
+        norm += next[k] * next[k];
       }
-      const double var = count ? std::max(0.0, sum2 / count - (sum / count) * (sum / count)) : 0.0;
-      if (var * typical[k] * typical[k] > best_spread) {
-        best_spread = var * typical[k] * typical[k];
-        best = k;
-      }
+      if (!(norm > 0.0) || !std::isfinite(norm)) break;  // all alike: keep the axis
+      norm = std::sqrt(norm);
+      for (int k = 0; k < D; ++k) axis[k] = next[k] / norm;
+    }
+    for (int64_t p = lo; p < hi; ++p) {
+      const int32_t i = order[p];
+      double dot = 0.0;
+      for (int k = 0; k < D; ++k) dot += x[static_cast<size_t>(i) * D + k] * axis[k];
+      key[static_cast<size_t>(i)] = sane[i] ? dot : std::numeric_limits<double>::infinity();
     }
     const int64_t mid = lo + ((hi - lo + unit - 1) / unit / 2) * unit;
-    std::nth_element(order.begin() + lo, order.begin() + mid, order.begin() + hi, [&](int32_t a, int32_t b) {
-      auto key = [&](int32_t i) {  // NaN last: a strict weak order
-        const float v = value(i, best);
-        return std::isnan(v) ? std::numeric_limits<float>::infinity() : v;
-      };
-      const float va = key(a), vb = key(b);
-      return va < vb || (va == vb && a < b);
-    });
+    std::nth_element(order.begin() + lo, order.begin() + mid, order.begin() + hi,
+                     [&](int32_t a, int32_t b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
     todo.push_back({lo, mid});
     todo.push_back({mid, hi});
   }
