@@ -48,7 +48,8 @@ for n in $BSWEEP; do
   for b in 8 1; do $B/bench_live scale --streams $n --seconds $SECS --candidates 256 --batch $b --full-search | sed "s/^/batch_ab=$b /" >> "$OUT/live.txt"; done
 done
 # SYNTH_BASELINE_REV=<rev>: that revision's bench_live beside this one near the edge, run by run interleaved
-# (lines ab=baseline / ab=current; report.py section 4b).
+# (lines ab=baseline / ab=current; report.py section 4b), each with its own tree's built-in model (the
+# same codebook; an older build may not read this one's file format).
 if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
   LB="$OUT/baseline-live"; LBS="$OUT/baseline-live-src"
   git worktree remove --force "$LBS" 2>/dev/null || rm -rf "$LBS"
@@ -59,7 +60,7 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
   for point in "20 600" "20 800" "256 300" "256 500"; do
     set -- $point
     $LB/bench/bench_live scale --streams $2 --seconds $SECS --candidates $1 \
-      --model models/builtin/stem-pooled.sfm --audio "$SPEECHFACE_DATA/stem-e2va/audio/CXYFNE10.wav" | sed "s/^/ab=baseline rev=$REV /" >> "$OUT/live.txt"
+      --model "$LBS/models/builtin/stem-pooled.sfm" --audio "$SPEECHFACE_DATA/stem-e2va/audio/CXYFNE10.wav" | sed "s/^/ab=baseline rev=$REV /" >> "$OUT/live.txt"
     $B/bench_live scale --streams $2 --seconds $SECS --candidates $1 | sed "s/^/ab=current /" >> "$OUT/live.txt"
   done
   git worktree remove --force "$LBS" >/dev/null 2>&1 || true
