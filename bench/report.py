@@ -286,7 +286,7 @@ if os.path.exists(model_file):
     n = next((int(r["model_codewords"]) for r in live if r.get("mode") == "rss"), 0)
     if n:
         md.append(f"- model file: {os.path.getsize(model_file)} bytes for {n} codewords = {os.path.getsize(model_file)/n:.0f} bytes per codeword "
-                  "(order 20 LSF + 14 PCs as fp32 = 136 B, segment index 4 B; in memory the blocked search copy of the LSFs adds 80 B and the bounded search's 8-bit cells 24 B)")
+                  "(order 20 LSF + 14 PCs as fp32 = 136 B; segment index, energy and k-d search position 4 B each; in memory the blocked search copy of the LSFs adds 80 B and the bounded search's 8-bit cells 24 B)")
 md += ["", "## 8. Training the 14-minute corpus (all.tsv, 3 speakers)", "",
        "| rep | utterances | audio min | codewords | load s (decode, resample, analyse, read trajectories) | train s (PCA, codebook) | total s |", "|---|---|---|---|---|---|---|"]
 for r in off:
