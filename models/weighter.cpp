@@ -88,8 +88,9 @@ float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
 // keys[0, k) made the k smallest of keys[0, n) (0 < k < n; in no order). Few keys: partitioned
 // directly. More: a histogram of their distances' bits (kHistBins bins spanning [smallest, largest])
 // finds the bin holding the k-th; keys below it are in, keys above it out, and only that bin's few
-// (up to edge_cap; edge has room for one more) are partitioned. hist: kHistBins counters.
-void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64_t* edge, size_t edge_cap) noexcept {
+// are partitioned in edge (room for n_edge keys; a bin too crowded for it: everything is). hist:
+// kHistBins counters.
+void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64_t* edge, size_t n_edge_room) noexcept {
   if (n <= kFewKeys) {
     std::nth_element(keys, keys + (k - 1), keys + n);
     return;
@@ -107,7 +108,7 @@ void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64
   int64_t below = 0;
   uint32_t bin = 0;
   while (below + hist[bin] < k) below += hist[bin++];
-  if (hist[bin] > edge_cap) {  // an edge bin too crowded for the scratch (mass ties): partition everything
+  if (hist[bin] >= n_edge_room) {  // (the split below writes one past the bin's keys) mass ties: everything
     std::nth_element(keys, keys + (k - 1), keys + n);
     return;
   }
@@ -340,7 +341,7 @@ struct BoundedSearch {
   float* distance;            // per position: the distances finished in full
   const CellQuery* cells;     // the frame's side of the cell bound
   uint32_t* hist;             // kHistBins (large k: the probe's threshold, and the cuts)
-  uint64_t* edge;             // n_edge + 1 keys (large k: the cuts' scratch)
+  uint64_t* edge;             // n_edge keys (large k: the cuts' scratch)
   size_t n_edge;
 };
 
@@ -964,7 +965,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const 
   collected_ += static_cast<int64_t>(n_keys);
   k = std::min<int64_t>(k, static_cast<int64_t>(n_keys));  // fewer only if distances were not finite
   if (static_cast<int64_t>(n_keys) > k && k > 0)
-    k_smallest_keys(s_->keys.data(), n_keys, k, s_->hist.data(), s_->edge.data(), s_->edge.size() - kB);
+    k_smallest_keys(s_->keys.data(), n_keys, k, s_->hist.data(), s_->edge.data(), s_->edge.size());
   // In the bounded search's order (up to kMaxHeapCandidates by (distance, index), then to
   // kMaxBoundedCandidates by index): the softmax's sums then run in the same order either way
   // (bit-identical output).
@@ -1065,7 +1066,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
       make_cell_query(cb, wf, hf, &cells);
       const BoundedSearch search{s_->probe.data(), n_probe,  s_->probe_mark.data(),    s_->keys.data(),
                                  s_->group_lb.data(),    s_->group_order.data(), s_->distance.data(), &cells,
-                                 s_->hist.data(),        s_->edge.data(),       s_->edge.size() - 1};
+                                 s_->hist.data(),        s_->edge.data(),       s_->edge.size()};
       int64_t offered = 0;
       n_bounded = cb.block == 16 ? bounded_nearest16(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered)
                                  : bounded_nearest8(cb, wf, hf, config_.max_candidates, search, &n_kept, &offered);
