@@ -15,10 +15,15 @@ constexpr double kPi = 3.14159265358979323846;
 #else
 #define SF_DSP_INLINE
 #endif
+// GCC on x86-64 (not under TSan): kernels are also built for AVX2 and x86-64-v4, picked at load time.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+#define SF_DSP_WIDE 1
+#endif
 constexpr int kLsfGridPoints = 1024;   // fine root search grid in omega: pi/1024 = 3 mrad resolution
 constexpr int kCoarseStride = 4;       // first pass on every 4th point (12 mrad); the fine grid only
                                        // when it misses roots (two in one coarse cell)
 constexpr int kRefineSteps = 60;       // cap on Illinois steps per root (typically 5-8)
+constexpr int kEnergyLanes = 8;        // the frame energy's interleaved partial sums
 
 // Grid of x = cos(omega), omega uniform on [0, pi], shared by every analyzer (read-only). Built at
 // program start, not on first use: the first analysed frame must not allocate (found by the
@@ -52,14 +57,19 @@ struct SeriesAt {
 };
 
 // Clenshaw for one or two series (P's and Q's points in one pass); each point's arithmetic is
-// chebyshev()'s.
-inline void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
-  constexpr int kMax = 2 * (kMaxLpcOrder + 2);
+// chebyshev()'s, so the same bits at any vector width (x86-64-v4: contraction off).
+#ifdef SF_DSP_WIDE
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"), optimize("fp-contract=off")))
+#endif
+void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
+  constexpr int kMax = 2 * (kMaxLpcOrder + 2);  // points a series (the callers' most: 2m + 1, a chunk)
   double b1[2][kMax], b2[2][kMax];
-  int top = 0;
+  int count[2] = {0, 0}, top = 0;
+  n_series = std::min(n_series, 2);
   for (int q = 0; q < n_series; ++q) {
     top = std::max(top, s[q].n_terms);
-    for (int j = 0; j < s[q].count; ++j) b1[q][j] = b2[q][j] = 0.0;
+    count[q] = std::clamp(s[q].count, 0, kMax);
+    for (int j = 0; j < count[q]; ++j) b1[q][j] = b2[q][j] = 0.0;
   }
   for (int m = top - 1; m >= 1; --m) {
     for (int q = 0; q < n_series; ++q) {
@@ -68,7 +78,7 @@ inline void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
       const double* x = s[q].x;
       double* p1 = b1[q];
       double* p2 = b2[q];
-      for (int j = 0; j < s[q].count; ++j) {
+      for (int j = 0; j < count[q]; ++j) {
         const double b0 = 2.0 * x[j] * p1[j] - p2[j] + cm;
         p2[j] = p1[j];
         p1[j] = b0;
@@ -76,7 +86,7 @@ inline void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
     }
   }
   for (int q = 0; q < n_series; ++q)
-    for (int j = 0; j < s[q].count; ++j) s[q].f[j] = s[q].x[j] * b1[q][j] - b2[q][j] + s[q].c[0];
+    for (int j = 0; j < count[q]; ++j) s[q].f[j] = s[q].x[j] * b1[q][j] - b2[q][j] + s[q].c[0];
 }
 
 // A bracket [a, b] of one root, f(a) and f(b) of opposite signs (neither zero).
@@ -198,8 +208,7 @@ SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noe
 // Four lanes (AVX2's width: faster than a scalar loop with AVX2, slower without it, where they are
 // emulated), built for AVX2 without FMA and plain x86-64; eight lanes for x86-64-v4 with contraction
 // off (fused multiply-adds would change the bits). Picked at load time.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
-#define SF_DSP_WIDE 1
+#ifdef SF_DSP_WIDE
 __attribute__((target_clones("avx2", "default")))
 #endif
 void refine_roots4(const RootJob* jobs, int n_jobs) noexcept { refine_roots_impl<4>(jobs, n_jobs); }
@@ -371,6 +380,33 @@ __attribute__((target("arch=x86-64-v4"), optimize("fp-contract=off")))
 void autocorrelation8(const double* f, int n, int order, double* r) noexcept { autocorrelation_impl<8>(f, n, order, r); }
 #endif
 
+// Pre-emphasis, then the window, of samples[1..n] (samples[0]: the one before), into out; returns the
+// energy of the windowed samples (before pre-emphasis) as kEnergyLanes interleaved sums (i mod
+// kEnergyLanes: independent chains, vectorised) added pairwise at the end: the same bits at any width.
+// Non-finite samples count as 0.
+#ifdef SF_DSP_WIDE
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"), optimize("fp-contract=off")))
+#endif
+double window_frame(const float* samples, const double* win, double pre, int n, double* out) noexcept {
+  auto sample = [samples](int i) -> double {
+    const double v = samples[i];
+    return std::isfinite(v) ? v : 0.0;
+  };
+  double part[kEnergyLanes] = {};
+  for (int i0 = 0; i0 < n; i0 += kEnergyLanes) {
+    const int m = std::min(kEnergyLanes, n - i0);
+    for (int l = 0; l < m; ++l) {
+      const int i = i0 + l;
+      const double x = sample(i + 1), w = win[i];
+      part[l] += (w * x) * (w * x);
+      out[i] = w * (x - pre * sample(i));
+    }
+  }
+  for (int width = kEnergyLanes / 2; width >= 1; width /= 2)
+    for (int l = 0; l < width; ++l) part[l] += part[l + width];
+  return part[0];
+}
+
 }  // namespace
 
 void autocorrelation(const double* f, int n, int order, double* r) noexcept {
@@ -423,14 +459,18 @@ double levinson_durbin(const double* r, int order, double* a) noexcept {
   for (int j = 1; j <= order; ++j) a[j] = 0.0;
   double err = r[0];
   if (!(err > 0.0)) return 0.0;
-  double tmp[kMaxLpcOrder + 1];
   for (int i = 1; i <= order; ++i) {
-    double acc = r[i];
-    for (int j = 1; j < i; ++j) acc += a[j] * r[i - j];
+    // sum_{j<i} a_j r_{i-j} as four interleaved partial sums (j mod 4): independent chains.
+    double part[4] = {0.0, 0.0, 0.0, 0.0};
+    for (int j = 1; j < i; ++j) part[j & 3] += a[j] * r[i - j];
+    const double acc = r[i] + ((part[0] + part[1]) + (part[2] + part[3]));
     const double k = -acc / err;
     if (!(std::fabs(k) < 1.0)) break;  // keep the stable order-(i-1) filter
-    for (int j = 1; j < i; ++j) tmp[j] = a[j] + k * a[i - j];
-    for (int j = 1; j < i; ++j) a[j] = tmp[j];
+    for (int j = 1, l = i - 1; j <= l; ++j, --l) {  // a_j and a_{i-j} from the old pair
+      const double aj = a[j], al = a[l];
+      a[j] = aj + k * al;
+      a[l] = al + k * aj;  // j == l: the same value twice
+    }
     a[i] = k;
     err *= (1.0 - k * k);
   }
@@ -505,8 +545,8 @@ bool lpc_to_lsf(const double* a, int order, double* lsf_rad, LsfSeed* seed) noex
     std::copy(xp, xp + mp, seed->x_p);
     std::copy(xq, xq + mq, seed->x_q);
   }
-  std::sort(roots, roots + order);
-  for (int k = 0; k < order; ++k) lsf_rad[k] = roots[k];
+  // Each series' roots ascend in omega (x descended): the LSFs are their merge.
+  std::merge(roots, roots + mp, roots + mp, roots + order, lsf_rad);
   return true;
 }
 
@@ -523,7 +563,7 @@ void enforce_lsf_order(double* lsf_rad, int order, double min_gap_rad) noexcept 
   for (int k = 0; k < order; ++k) {
     if (!std::isfinite(lsf_rad[k])) lsf_rad[k] = kPi * (k + 1) / (order + 1);
   }
-  std::sort(lsf_rad, lsf_rad + order);
+  if (!std::is_sorted(lsf_rad, lsf_rad + order)) std::sort(lsf_rad, lsf_rad + order);
   double lo = min_gap_rad;
   for (int k = 0; k < order; ++k) {
     lsf_rad[k] = std::max(lsf_rad[k], lo);
@@ -566,20 +606,7 @@ void LsfAnalyzer::prepare(const AnalysisConfig& config) {
 bool LsfAnalyzer::analyze(const float* samples, double* lsf_rad, double* energy_db, double* lpc_energy_db) noexcept {
   const int n = static_cast<int>(window_.size());
   const int order = config_.lpc_order;
-  const double pre = config_.preemphasis;
-  auto sample = [samples](int i) -> double {
-    const double v = samples[i];
-    return std::isfinite(v) ? v : 0.0;
-  };
-  double energy = 0.0;
-  double prev = sample(0);
-  for (int i = 0; i < n; ++i) {
-    const double x = sample(i + 1);
-    const double w = window_[i];
-    energy += (w * x) * (w * x);
-    frame_[i] = w * (x - pre * prev);  // pre-emphasis, then Hamming
-    prev = x;
-  }
+  const double energy = window_frame(samples, window_.data(), config_.preemphasis, n, frame_.data());
   *energy_db = 10.0 * std::log10(energy / window_power_ + 1e-12);  // >= -120 dB, finite
   double r_raw[kMaxLpcOrder + 1];
   autocorrelation(frame_.data(), n, order, r_raw);
