@@ -68,6 +68,31 @@ bool parse_number(const std::string& field, double* v, bool* missing) {
 }
 
 constexpr float kMaxSample = 1000.0f;  // 60 dB over full scale
+
+// One channel's samples cleaned and counted (a chunk: n < 2^31): NaN/Inf -> 0, clamped to
+// +-kMaxSample, -0 -> +0; *n_nonfinite and *n_clipped (|v| >= 0.9999 once finite) advanced. On the
+// bits, in integers: float compares may trap, so the compiler keeps their branches, and this
+// branch-free form vectorises.
+void clean_samples(const float* in, size_t n, float* out, int64_t* n_nonfinite, int64_t* n_clipped) {
+  uint32_t max_bits, clip_bits;
+  const float max_v = kMaxSample, clip_v = 0.9999f;
+  std::memcpy(&max_bits, &max_v, 4);
+  std::memcpy(&clip_bits, &clip_v, 4);
+  int32_t bad = 0, clipped = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, in + i, 4);
+    const uint32_t mag = bits & 0x7fffffffu;  // |v|: ordered as the floats are
+    const int finite = mag < 0x7f800000u;     // not NaN, not +-Inf
+    bad += 1 - finite;
+    clipped += finite & (mag >= clip_bits);
+    const uint32_t clamped = mag > max_bits ? (bits & 0x80000000u) | max_bits : bits;
+    const uint32_t o = finite & (mag != 0) ? clamped : 0u;
+    std::memcpy(out + i, &o, 4);
+  }
+  *n_nonfinite += bad;
+  *n_clipped += clipped;
+}
 }  // namespace
 
 bool file_exists(const std::string& path) {
@@ -142,7 +167,7 @@ size_t MonoReader::read(std::vector<float>& mono) {
     return std::clamp(v, -kMaxSample, kMaxSample);
   };
   if (channels == 1) {  // the mixdown below with one channel: acc / 1 is v, and 0.0 + -0 is +0
-    for (sf_count_t i = 0; i < n; ++i) mono[static_cast<size_t>(i)] = clean(chunk_[static_cast<size_t>(i)]) + 0.0f;
+    clean_samples(chunk_.data(), static_cast<size_t>(n), mono.data(), &n_nonfinite, &n_clipped);
   } else {
     for (sf_count_t i = 0; i < n; ++i) {
       double acc = 0.0;
