@@ -28,24 +28,30 @@ double cell_of(double v, double origin, double width, double lo, double hi) {
 }
 
 #ifdef SF_CELL_X86
-const bool g_avx512 = [] {
+const bool g_vnni = [] {
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+         __builtin_cpu_supports("avx512vnni");
 }();
 const bool g_avx2 = [] {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2");
 }();
 #else
-constexpr bool g_avx512 = false, g_avx2 = false;
+constexpr bool g_vnni = false, g_avx2 = false;
 #endif
 bool g_plain = false;
 
-// The plain kernel, for any block, with the SIMD kernels' arithmetic so that its masks equal theirs:
-// per 32-bit lane, pairs of byte products summed with signed 16-bit saturation (pmaddubsw), each pair's
-// sums over the quads added with saturation (paddsw), then the two pairs added (pmaddwd). Saturation
-// only lowers the sum: still a bound. Lane j of `lanes`.
+// Blocks of 16 (AVX-512 VNNI's vpdpbusd) sum the bound exactly in 32 bits; blocks of 8 (AVX2) in
+// 16-bit pairs with saturation. Saturation only lowers a sum: either is a bound.
+bool exact_sums(int block) { return block == 16; }
+
+// The plain kernel, for any block, with the SIMD kernel's arithmetic for that block so that its masks
+// equal theirs: per 32-bit lane, exact (exact_sums), or pairs of byte products summed with signed
+// 16-bit saturation (pmaddubsw), each pair's sums over the quads added with saturation (paddsw), then
+// the two pairs added (pmaddwd). Lane j of `lanes`.
 int32_t plain_bound(const uint8_t* lo, const uint8_t* hi, int lanes, int j, const CellQuery& q) {
+  const bool exact = exact_sums(lanes);
   int32_t pair_sum[2] = {0, 0};
   for (int quad = 0; quad < q.quads; ++quad) {
     const int at = (quad * lanes + j) * kLaneBytes;
@@ -56,7 +62,7 @@ int32_t plain_bound(const uint8_t* lo, const uint8_t* hi, int lanes, int j, cons
         const int x = std::max(lo[at + r] - q.above[qi], 0) | std::max(q.below[qi] - hi[at + r], 0);
         s16 += x * q.weight[qi];
       }
-      pair_sum[pair] = std::min(pair_sum[pair] + std::min(s16, 32767), 32767);
+      pair_sum[pair] = exact ? pair_sum[pair] + s16 : std::min(pair_sum[pair] + std::min(s16, 32767), 32767);
     }
   }
   return pair_sum[0] + pair_sum[1];
@@ -84,16 +90,17 @@ int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr,
 }
 
 #ifdef SF_CELL_X86
-#define SF_AVX512 __attribute__((target("avx512f,avx512bw")))
+#define SF_AVX512_VNNI __attribute__((target("avx512f,avx512bw,avx512vnni")))
 #define SF_AVX2 __attribute__((target("avx2")))
 
 // The kernels are built per number of quads Q (the search dimensions / 4, rounded up), so that the
 // frame's constants stay in registers across a group's blocks. Per quad: the cells' distance beyond
-// one, max(lo - above, 0) | max(below - hi, 0) (at most one is nonzero), times hq, pairs summed
+// one, max(lo - above, 0) | max(below - hi, 0) (at most one is nonzero), times hq, the four products
+// of a lane added to it in 32 bits (vpdpbusd: exact). The AVX2 kernel (blocks of 8): pairs summed
 // (pmaddubsw) and accumulated with saturation (paddsw); at the end the pairs summed to 32-bit lanes.
 template <int Q>
-SF_AVX512 int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
-                       int* n_boxed) {
+SF_AVX512_VNNI int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
+                            int* n_boxed) {
   constexpr int B = 16;
   constexpr size_t kGroupBytes = static_cast<size_t>(Q) * B * kLaneBytes;
   __m512i above[Q], below[Q], weight[Q];
@@ -102,16 +109,16 @@ SF_AVX512 int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_
     below[i] = _mm512_load_si512(q.below + i * kQuadBytes);
     weight[i] = _mm512_load_si512(q.weight + i * kQuadBytes);
   }
-  const __m512i t = _mm512_set1_epi32(thr), ones = _mm512_set1_epi16(1);
+  const __m512i t = _mm512_set1_epi32(thr);
   const uint8_t* lo = cb.cell_box_lo.data() + g * kGroupBytes;
   const uint8_t* hi = cb.cell_box_hi.data() + g * kGroupBytes;
   __m512i acc = _mm512_setzero_si512();
   for (int i = 0; i < Q; ++i) {
     const __m512i l = _mm512_loadu_si512(lo + i * kQuadBytes), h = _mm512_loadu_si512(hi + i * kQuadBytes);
     const __m512i x = _mm512_or_si512(_mm512_subs_epu8(l, above[i]), _mm512_subs_epu8(below[i], h));
-    acc = _mm512_adds_epi16(acc, _mm512_maddubs_epi16(x, weight[i]));
+    acc = _mm512_dpbusd_epi32(acc, x, weight[i]);
   }
-  uint32_t boxed = _mm512_cmple_epi32_mask(_mm512_madd_epi16(acc, ones), t) & keep;
+  uint32_t boxed = _mm512_cmple_epi32_mask(acc, t) & keep;
   *n_boxed = __builtin_popcount(boxed);
   int n = 0;
   for (; boxed; boxed &= boxed - 1) {
@@ -121,10 +128,10 @@ SF_AVX512 int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_
     for (int i = 0; i < Q; ++i) {
       const __m512i c = _mm512_loadu_si512(codes + i * kQuadBytes);
       const __m512i x = _mm512_or_si512(_mm512_subs_epu8(c, above[i]), _mm512_subs_epu8(below[i], c));
-      a = _mm512_adds_epi16(a, _mm512_maddubs_epi16(x, weight[i]));
+      a = _mm512_dpbusd_epi32(a, x, weight[i]);
     }
     out[n] = static_cast<int32_t>(b);
-    n += _mm512_cmple_epi32_mask(_mm512_madd_epi16(a, ones), t) != 0;
+    n += _mm512_cmple_epi32_mask(a, t) != 0;
   }
   return n;
 }
@@ -241,7 +248,7 @@ int cell_filter_group(const Codebook& cb, int64_t g, const CellQuery& q, int32_t
   const uint32_t keep = ~skip & (n_real >= 32 ? ~0u : ((1u << n_real) - 1u));
 #ifdef SF_CELL_X86
   if (!g_plain) {
-    if (B == 16 && g_avx512) return by_quads<Filter16>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
+    if (B == 16 && g_vnni) return by_quads<Filter16>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
     if (B == 8 && g_avx2) return by_quads<Filter8>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
   }
 #endif
@@ -265,8 +272,10 @@ int32_t cell_box_bound_of(const Codebook& cb, int64_t b, const CellQuery& q) noe
 
 void force_plain_cell_kernel(bool plain) noexcept { g_plain = plain; }
 
+bool has_simd_cell_kernel(int block) noexcept { return block == 16 ? g_vnni : block == 8 && g_avx2; }
+
 const char* cell_kernel(int block) noexcept {
-  if (!g_plain && block == 16 && g_avx512) return "avx512bw";
+  if (!g_plain && block == 16 && g_vnni) return "avx512vnni";
   if (!g_plain && block == 8 && g_avx2) return "avx2";
   return "plain";
 }

@@ -9,8 +9,9 @@
 // (7 bits, per frame):
 //   bound_i = scale * sum_k hq_k max(|q_k - c_ik| - 1, 0) <= sum_k h_k |w_k - L_ik| = d_i (Eq. 5),
 // and a block's bound (its boxes' cells) is <= every bound_i in it. The bound reads a quarter of the
-// bytes of Eq. 5 in floats and sums 64 terms per AVX-512 instruction pair (pmaddubsw, whose saturation
-// only lowers it: still a bound). On the built-in test data, at the 20th nearest's distance it keeps
+// bytes of Eq. 5 in floats and sums 64 terms per AVX-512 VNNI instruction (vpdpbusd, exact in 32
+// bits; blocks of 8 by AVX2's pmaddubsw, whose saturation only lowers it: still a bound). On the
+// built-in test data, at the 20th nearest's distance it keeps
 // about 0.3 % of the codewords (tests/unit/test_weighter.cpp).
 //
 // Layout (Codebook::cell_codes): four dimensions per 32-bit lane, one lane per codeword of a block:
@@ -62,7 +63,9 @@ int32_t cell_box_bound_of(const Codebook& cb, int64_t b, const CellQuery& q) noe
 
 // Tests: 1 runs the plain C++ kernel whatever the CPU has, 0 (the default) the fastest it supports.
 void force_plain_cell_kernel(bool plain) noexcept;
-// Which cell_filter_group kernel runs for blocks of `block`: "avx512bw", "avx2" or "plain".
+// Which cell_filter_group kernel runs for blocks of `block`: "avx512vnni" (16), "avx2" (8) or "plain";
+// has_simd_cell_kernel: whether this CPU has the SIMD kernel for that block.
+bool has_simd_cell_kernel(int block) noexcept;
 const char* cell_kernel(int block) noexcept;
 
 }  // namespace speechface::models

@@ -651,8 +651,9 @@ int Codebook::preferred_block() {
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
   // Blocks of 16 fill an AVX-512 register: synth's CPU time 0.89x that of blocks of 8 on Zen 5 (min
   // of 15, interleaved), though their looser boxes start Eq. 5 on 28 % of the blocks instead of 20 %.
-  // Without AVX-512 a block of 16 is two registers and ran 6x slower (GCC's lowering), so 8.
-  if (dsp::cpu_runs_x86_64_v4()) return 16;
+  // Without AVX-512 a block of 16 is two registers and ran 6x slower (GCC's lowering), so 8; and
+  // without VNNI (the first AVX-512 CPUs) its cell bound has no SIMD kernel, so 8 there too.
+  if (dsp::cpu_runs_x86_64_v4() && has_simd_cell_kernel(16)) return 16;
 #endif
   return 8;
 }

@@ -568,7 +568,7 @@ TEST(CellBound, RefusesMoreDimensionsThanTheAnalysisMakes) {
   EXPECT_NO_THROW(ok.build_search_layout());
 }
 
-// The SIMD kernels (AVX-512BW for blocks of 16, AVX2 for blocks of 8, where the CPU has them) list the
+// The SIMD kernels (AVX-512 VNNI for blocks of 16, AVX2 for blocks of 8, where the CPU has them) list the
 // same blocks as the plain one, group by group, at thresholds from none kept to all, with probed
 // blocks skipped.
 TEST(CellBound, KernelsEqualThePlainKernel) {
