@@ -449,9 +449,13 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     return acc;
   };
 
-  // The probe, in full. T = the k-th smallest of its blocks' minima (when it has k blocks) bounds the
-  // k-th nearest (k distinct codewords lie within it); its keys within T are collected (branch-free)
-  // and the k smallest of them made the heap.
+  // The probe, in full. T = the upper edge of the histogram bin holding the k-th smallest of its
+  // distances (bins: the top 16 bits of the float, 0.8 % wide, from the probe's nearest, found from
+  // its blocks' minima; the last open-ended) bounds the k-th nearest (k distinct codewords lie within
+  // it); its keys within T are collected (branch-free) and the k smallest of them made the heap
+  // (buffered: kept). T sits within a bin of the probe's k-th. At K = 20 the heap is offered 45 keys a
+  // frame in all (bench_kernels' mean_collected, 16k codewords), where T = the k-th smallest block
+  // minimum let in 231.
   {
     constexpr int kStep = 2 * kB;
     vf acc[kStep];
@@ -468,10 +472,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       }
     }
     float t = std::numeric_limits<float>::infinity();
-    if constexpr (BUFFERED) {
-      // Large k: more than the probe's block count, or too many keys within the k-th block minimum.
-      // T = the upper edge of the histogram bin holding the k-th smallest probe distance (bins: the
-      // top 16 bits of the float, 0.8 % wide, from the probe's nearest; the last open-ended).
+    {
       float lo = std::numeric_limits<float>::infinity();
       for (int64_t j = 0; j < s.n_probe; ++j) lo = std::min(lo, block_min[j]);
       if (s.n_probe * kB >= k && lo < std::numeric_limits<float>::infinity()) {
@@ -483,9 +484,6 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
         }
         t = kth_bin_edge(s.hist, lo_top, k);
       }
-    } else if (s.n_probe >= k) {
-      std::nth_element(block_min, block_min + (k - 1), block_min + s.n_probe);
-      t = block_min[k - 1];
     }
     for (int64_t j = 0; j < s.n_probe; ++j) {
       const int64_t b = s.probe[j];
