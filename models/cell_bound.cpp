@@ -196,6 +196,24 @@ FilterFn by_quads(int quads) {
 
 }  // namespace
 
+namespace {
+// The kernel for blocks of `block` and `quads` quads on this CPU (plain when forced or missing).
+CellQuery::Filter filter_for(int block, int quads) noexcept {
+#ifdef SF_CELL_X86
+  if (!g_plain) {
+    if (block == 16 && g_vnni) return by_quads<Filter16>(quads);
+    if (block == 8 && g_avx2) return by_quads<Filter8>(quads);
+  }
+#endif
+  return &plain_filter;
+}
+// The group's blocks that exist (the last group may be short).
+uint32_t blocks_of(const Codebook& cb, int64_t g) noexcept {
+  const int64_t n_real = std::min<int64_t>(cb.block, cb.n_blocks() - g * cb.block);
+  return n_real >= 32 ? ~0u : ((1u << n_real) - 1u);
+}
+}  // namespace
+
 int32_t CellQuery::threshold(double thr) const noexcept {
   // thr / scale by a multiplication, rounded up by far more than its rounding error: a threshold one
   // too high only keeps more, one too low could drop a codeword at the boundary.
@@ -207,6 +225,10 @@ int32_t CellQuery::threshold(double thr) const noexcept {
 void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQuery* q) noexcept {
   const int D = cb.search_dims(), Q = cb.cell_quads();
   q->quads = Q;
+  q->filter = filter_for(cb.block, Q);
+  q->last_group = cb.n_groups() - 1;
+  q->all_blocks = blocks_of(cb, 0);
+  q->last_blocks = blocks_of(cb, q->last_group);
   double hs[4 * CellQuery::kMaxQuads] = {};
   double h_max = 0.0;
   for (int k = 0; k < D; ++k) {
@@ -243,16 +265,7 @@ void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQue
 
 int cell_filter_group(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t skip, int32_t* out,
                       int* n_boxed) noexcept {
-  const int B = cb.block;
-  const int64_t n_real = std::min<int64_t>(B, cb.n_blocks() - g * B);  // blocks of this group that exist
-  const uint32_t keep = ~skip & (n_real >= 32 ? ~0u : ((1u << n_real) - 1u));
-#ifdef SF_CELL_X86
-  if (!g_plain) {
-    if (B == 16 && g_vnni) return by_quads<Filter16>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
-    if (B == 8 && g_avx2) return by_quads<Filter8>(q.quads)(cb, g, q, thr, keep, out, n_boxed);
-  }
-#endif
-  return plain_filter(cb, g, q, thr, keep, out, n_boxed);
+  return filter_for(cb.block, q.quads)(cb, g, q, thr, ~skip & blocks_of(cb, g), out, n_boxed);
 }
 
 int32_t cell_bound_of(const Codebook& cb, int64_t pos, const CellQuery& q) noexcept {

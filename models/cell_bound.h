@@ -38,6 +38,12 @@ struct CellQuery {
   alignas(64) int8_t weight[kMaxQuads * 64];  // hq_k, 0..127
   double scale = 0.0, inv_scale = 0.0;        // Eq. 5 units per integer unit of the bound, and 1 / it
   int quads = 0;
+  // This CPU's cell_filter_group kernel for the codebook's blocks and these quads, and the masks of
+  // the blocks that exist in a group (the last may be short), for cell_filter().
+  using Filter = int (*)(const Codebook&, int64_t, const CellQuery&, int32_t, uint32_t, int32_t*, int*);
+  Filter filter = nullptr;
+  int64_t last_group = 0;
+  uint32_t all_blocks = 0, last_blocks = 0;
   // The integer bound at or below which a codeword may lie within distance `thr` (the k-th so far,
   // with slack): bound_int <= threshold(thr) iff scale * bound_int <= thr. INT32_MAX for +inf or NaN.
   int32_t threshold(double thr) const noexcept;
@@ -52,6 +58,12 @@ void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQue
 // Returns their count. *n_boxed: how many passed the box bound (for the search's counters).
 int cell_filter_group(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t skip, int32_t* out,
                       int* n_boxed) noexcept;
+
+// cell_filter_group by the kernel make_cell_query chose, inline (the bounded search's loop over groups).
+inline int cell_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t skip, int32_t* out,
+                       int* n_boxed) noexcept {
+  return q.filter(cb, g, q, thr, ~skip & (g == q.last_group ? q.last_blocks : q.all_blocks), out, n_boxed);
+}
 
 // Fills cb.cell_* from its search layout (search_order, block): Codebook::build_search_layout's last step.
 void build_cell_codes(Codebook& cb);

@@ -557,7 +557,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     unsigned probed = s.probe_mark[static_cast<size_t>(g) * (KB / 8)];  // the group's blocks' bits
     if constexpr (KB == 16) probed |= static_cast<unsigned>(s.probe_mark[static_cast<size_t>(g) * 2 + 1]) << 8;
     int boxed = 0;
-    n += cell_filter_group(cb, g, *s.cells, s.cells->threshold(thr), probed, list + n, &boxed);
+    n += cell_filter(cb, g, *s.cells, s.cells->threshold(thr), probed, list + n, &boxed);
     if (n >= kBatch) run_batch();
   }
   run_batch();
