@@ -11,6 +11,10 @@ namespace speechface::engine {
 
 namespace {
 constexpr double kPow10[] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10};
+constexpr int64_t kPow10Int[] = {1, 10, 100, 1000, 10000, 100000, 1000000, 10000000, 100000000, 1000000000,
+                                  10000000000, 100000000000, 1000000000000, 10000000000000, 100000000000000,
+                                  1000000000000000, 10000000000000000, 100000000000000000};
+constexpr double kPow10From4[] = {1e-4, 1e-3, 1e-2, 1e-1, 1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10};  // [e + 4]: 10^e
 
 // round(|v| * 10^p) as printf would round it (to nearest on the exact decimal value), or -1 when that is
 // not certain from the double product, or out of the exact-integer range. Below 2^52 the half-way
@@ -25,74 +29,84 @@ int64_t scaled_digits(double v, int p) {
 }
 
 // q / 10^p with p decimals ("%.<p>f" of a value whose scaled digits are q); trailing zeros of the
-// fraction (and then its point) dropped when `strip` ("%g").
-void append_fixed(std::string& s, bool negative, int64_t q, int p, bool strip) {
-  char buf[40];
-  char* end = buf + sizeof buf;
-  char* c = end;
-  int digits = 0;
-  for (; digits < p; ++digits) {
+// fraction (and then its point) dropped when `strip` ("%g"). Written at out (room for kNumberRoom);
+// returns the end.
+constexpr int kNumberRoom = 48;  // the fast path's longest: a sign, 16 digits, a point, 10 decimals
+char* put_fixed(char* out, bool negative, int64_t q, int p, bool strip) {
+  if (strip)
+    for (; p > 0 && q % 10 == 0; --p) q /= 10;  // the fraction's trailing zeros (all: no point either)
+  int n = 1;  // digits of q
+  while (n < 18 && q >= kPow10Int[n]) ++n;
+  const int len = static_cast<int>(negative) + std::max(n - p, 1) + (p > 0 ? 1 + p : 0);
+  char* c = out + len;  // written right to left
+  for (int i = 0; i < p; ++i) {
     *--c = static_cast<char>('0' + q % 10);
     q /= 10;
   }
-  if (p > 0) {
-    char* frac_end = end;
-    if (strip)
-      while (frac_end > c && frac_end[-1] == '0') --frac_end;
-    if (frac_end > c) {
-      *--c = '.';
-    } else {
-      end = c;  // no fraction left: no point either
-    }
-    if (frac_end > c) end = frac_end;
-  }
+  if (p > 0) *--c = '.';
   do {
     *--c = static_cast<char>('0' + q % 10);
     q /= 10;
   } while (q > 0);
   if (negative) *--c = '-';
-  s.append(c, end);
+  return out + len;
 }
 
 // "%.<p>f" (p <= 10) and "%.<P>g" (1 <= P <= 10) without the general formatter, where the digits are
-// certain (scaled_digits); false: the caller formats it another way.
-bool append_fast(std::string& s, double v, int precision, bool general) {
+// certain (scaled_digits), written at out (room for kNumberRoom); nullptr: the caller formats it
+// another way.
+char* put_fast(char* out, double v, int precision, bool general) {
   const bool negative = std::signbit(v);
   if (!general) {
-    if (precision > 10) return false;
+    if (precision > 10) return nullptr;
     const int64_t q = scaled_digits(v, precision);
-    if (q < 0) return false;
-    append_fixed(s, negative, q, precision, false);
-    return true;
+    if (q < 0) return nullptr;
+    return put_fixed(out, negative, q, precision, false);
   }
   // %g: X = the decimal exponent after rounding to P significant digits; fixed notation with P - 1 - X
   // decimals when -4 <= X < P (else exponent notation: not here), trailing zeros dropped.
   const int P = precision == 0 ? 1 : precision;
-  if (P > 10) return false;
+  if (P > 10) return nullptr;
   if (v == 0.0) {
-    s += negative ? "-0" : "0";
-    return true;
+    if (negative) *out++ = '-';
+    *out++ = '0';
+    return out;
   }
   const double a = std::fabs(v);
-  if (!(a >= 1e-4) || !(a < kPow10[P])) return false;
-  int X = static_cast<int>(std::floor(std::log10(a)));
+  if (!(a >= 1e-4) || !(a < kPow10[P])) return nullptr;
+  // floor(log10(a)) from the powers of ten (a first guess: corrected below, as log10's was).
+  int X = -4;
+  while (X < P - 1 && a >= kPow10From4[X + 5]) ++X;
   for (int attempt = 0; attempt < 3; ++attempt) {
     const int p = P - 1 - X;
-    if (X < -4 || X >= P || p > 10) return false;
+    if (X < -4 || X >= P || p > 10) return nullptr;
     const int64_t q = scaled_digits(v, p);
-    if (q < 0) return false;
+    if (q < 0) return nullptr;
     if (q >= static_cast<int64_t>(kPow10[P])) {  // rounded up to the next power of ten
       ++X;
       continue;
     }
-    if (q < static_cast<int64_t>(kPow10[P - 1])) {  // log10 overestimated the exponent
+    if (q < static_cast<int64_t>(kPow10[P - 1])) {  // the guess overestimated the exponent
       --X;
       continue;
     }
-    append_fixed(s, negative, q, p, true);
-    return true;
+    return put_fixed(out, negative, q, p, true);
   }
-  return false;
+  return nullptr;
+}
+
+// "%.<precision>f" or "%.<precision>g" of v at out (room for kNumberRoom): "nan" for non-finite
+// values, the fast path, else std::to_chars (specified as printf's output); nullptr when that needs
+// more room (a huge value in fixed notation).
+char* put_number(char* out, double v, int precision, bool general) {
+  if (!std::isfinite(v)) {
+    std::memcpy(out, "nan", 3);
+    return out + 3;
+  }
+  if (char* e = put_fast(out, v, precision, general)) return e;
+  const auto r = std::to_chars(out, out + kNumberRoom, v, general ? std::chars_format::general : std::chars_format::fixed,
+                               precision);
+  return r.ec == std::errc() ? r.ptr : nullptr;
 }
 }  // namespace
 
@@ -114,18 +128,21 @@ void append_number(std::string& s, double v, const char* fmt) {
       precision = precision * 10 + (fmt[i] - '0');
     }
     if (digits) {
-      const bool general = fmt[len - 1] == 'g';
-      if (append_fast(s, v, precision, general)) return;
-      const auto r = std::to_chars(buf, buf + sizeof buf, v, general ? std::chars_format::general : std::chars_format::fixed,
-                                   precision);
-      if (r.ec == std::errc()) {
-        s.append(buf, r.ptr);
+      if (char* e = put_number(buf, v, precision, fmt[len - 1] == 'g')) {
+        s.append(buf, e);
         return;
       }
     }
   }
-  std::snprintf(buf, sizeof buf, fmt, v);
-  s += buf;
+  const int n = std::snprintf(buf, sizeof buf, fmt, v);
+  if (n < 0) return;
+  if (static_cast<size_t>(n) < sizeof buf) {
+    s.append(buf, static_cast<size_t>(n));
+  } else {  // longer than buf (a huge value in fixed notation): whole, not cut
+    std::string big(static_cast<size_t>(n) + 1, '\0');
+    std::snprintf(big.data(), big.size(), fmt, v);
+    s.append(big.data(), static_cast<size_t>(n));
+  }
 }
 
 std::string format_number(double v, const char* fmt) {
@@ -142,16 +159,33 @@ std::string csv_header(const std::vector<std::string>& cols, int n_pcs) {
 }
 
 void append_csv_row(std::string& s, double time_s, const double* pcs, int n_pcs, const double* points, int n_dims) {
-  append_number(s, time_s, "%.6f");
+  // The row in one buffer, appended whenever it could not take another number (and at the end).
+  char row[1024];
+  char* at = row;
+  auto put = [&](double v, int precision, bool general, const char* fmt) {
+    if (at + 1 + kNumberRoom > row + sizeof row) {
+      s.append(row, at);
+      at = row;
+    }
+    if (char* e = put_number(at, v, precision, general)) {
+      at = e;
+    } else {  // longer than the fast path's room
+      s.append(row, at);
+      at = row;
+      append_number(s, v, fmt);
+    }
+  };
+  put(time_s, 6, false, "%.6f");
   for (int k = 0; k < n_pcs; ++k) {
-    s += ',';
-    append_number(s, pcs[k], "%.6g");
+    *at++ = ',';
+    put(pcs[k], 6, true, "%.6g");
   }
   for (int d = 0; d < n_dims; ++d) {
-    s += ',';
-    append_number(s, points[d], "%.4f");
+    *at++ = ',';
+    put(points[d], 4, false, "%.4f");
   }
-  s += '\n';
+  *at++ = '\n';
+  s.append(row, at);
 }
 
 std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* points, int n_dims) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "engine/frame.h"
 
@@ -48,7 +49,44 @@ TEST(Format, AppendNumberEqualsSnprintf) {
   EXPECT_EQ(engine::format_number(NAN, "%.4f"), "nan");
   EXPECT_EQ(engine::format_number(INFINITY), "nan");
   EXPECT_EQ(engine::format_number(1.5, "%8.3f"), "   1.500");  // not the fast path: snprintf
+  char huge[512];
+  std::snprintf(huge, sizeof huge, "%.4f", -1e300);
+  EXPECT_EQ(engine::format_number(-1e300, "%.4f"), huge);  // 306 characters: whole, not cut
   EXPECT_GT(compared, 100000);
+}
+
+// A CSV row (built in one buffer) against the same row by snprintf, for rows of random values with
+// the hard ones mixed in (half-way cases, NaN, -0, values too long for the fast path), and rows wide
+// enough to fill the buffer several times.
+TEST(Format, CsvRowEqualsSnprintf) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-300.0, 300.0);
+  const double hard[] = {NAN, INFINITY, -0.0, 0.00005, -2.5e-5, 1e21, -1e300, 123456.5, 9.99995, 1e-7};
+  int rows = 0;
+  for (int n_pcs : {0, 1, 14, 60}) {
+    for (int n_dims : {0, 3, 21, 200}) {
+      for (int rep = 0; rep < 20; ++rep) {
+        std::vector<double> pcs(static_cast<size_t>(n_pcs)), pts(static_cast<size_t>(n_dims));
+        for (double& v : pcs) v = rng() % 7 == 0 ? hard[rng() % 10] : u(rng) / std::pow(10.0, static_cast<int>(rng() % 6));
+        for (double& v : pts) v = rng() % 7 == 0 ? hard[rng() % 10] : u(rng);
+        const double t = rep * 0.0166666;
+        auto num = [](const char* fmt, double v) {
+          char b[512];
+          std::snprintf(b, sizeof b, fmt, v);
+          return std::isfinite(v) ? std::string(b) : std::string("nan");
+        };
+        std::string want = num("%.6f", t);
+        for (double v : pcs) want += "," + num("%.6g", v);
+        for (double v : pts) want += "," + num("%.4f", v);
+        want += "\n";
+        std::string got = "prefix,";
+        engine::append_csv_row(got, t, pcs.data(), n_pcs, pts.data(), n_dims);
+        ASSERT_EQ(got, "prefix," + want) << n_pcs << " PCs, " << n_dims << " points, rep " << rep;
+        ++rows;
+      }
+    }
+  }
+  EXPECT_EQ(rows, 320);
 }
 
 // A frame's JSON (the server's and the JSONL sink's message) against one built independently, value
