@@ -40,7 +40,7 @@ const double* cos_grid() { return g_cos_grid.data(); }
 inline double chebyshev(const double* c, int n_terms, double x) noexcept {
   double b1 = 0.0, b2 = 0.0;
   for (int m = n_terms - 1; m >= 1; --m) {
-    const double b0 = 2.0 * x * b1 - b2 + c[m];
+    const double b0 = 2.0 * x * b1 + (c[m] - b2);
     b2 = b1;
     b1 = b0;
   }
@@ -79,7 +79,7 @@ void chebyshev_many(const SeriesAt* s, int n_series) noexcept {
       double* p1 = b1[q];
       double* p2 = b2[q];
       for (int j = 0; j < count[q]; ++j) {
-        const double b0 = 2.0 * x[j] * p1[j] - p2[j] + cm;
+        const double b0 = 2.0 * x[j] * p1[j] + (cm - p2[j]);
         p2[j] = p1[j];
         p1[j] = b0;
       }
@@ -178,7 +178,7 @@ SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noe
     for (int g = 0; g < n_groups; ++g) b1[g] = b2[g] = vd{};
     for (int m = n_terms - 1; m >= 1; --m) {
       for (int g = 0; g < n_groups; ++g) {
-        const vd b0 = 2.0 * xm[g] * b1[g] - b2[g] + coef[m][g];
+        const vd b0 = 2.0 * xm[g] * b1[g] + (coef[m][g] - b2[g]);
         b2[g] = b1[g];
         b1[g] = b0;
       }
