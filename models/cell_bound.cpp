@@ -254,12 +254,15 @@ void make_cell_query(const Codebook& cb, const float* w, const float* h, CellQue
         weight[r] = static_cast<int8_t>(std::min(static_cast<int>(hs[k] * q->inv_scale), 127));  // >= 0: truncation is floor
       }
     }
-    for (int lane = 0; lane < 16; ++lane) {  // the four bytes in every lane
-      const int at = quad * kQuadBytes + lane * kLaneBytes;
-      std::memcpy(q->above + at, above, kLaneBytes);
-      std::memcpy(q->below + at, below, kLaneBytes);
-      std::memcpy(q->weight + at, weight, kLaneBytes);
-    }
+    uint32_t a4, b4, w4;  // the four bytes, then in every lane
+    std::memcpy(&a4, above, kLaneBytes);
+    std::memcpy(&b4, below, kLaneBytes);
+    std::memcpy(&w4, weight, kLaneBytes);
+    uint32_t a16[16], b16[16], w16[16];
+    for (int lane = 0; lane < 16; ++lane) a16[lane] = a4, b16[lane] = b4, w16[lane] = w4;
+    std::memcpy(q->above + quad * kQuadBytes, a16, sizeof a16);
+    std::memcpy(q->below + quad * kQuadBytes, b16, sizeof b16);
+    std::memcpy(q->weight + quad * kQuadBytes, w16, sizeof w16);
   }
 }
 

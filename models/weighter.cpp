@@ -995,13 +995,13 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   int64_t n_probe = 0;
   if (n_prev_ < config_.max_candidates) return 0;
   const int shift = cb.block_shift();  // a shift, not a division by the run-time block
-  auto add = [&](int32_t codeword) {
+  auto add = [&](int32_t codeword) {  // branch-free: whether a block is new is data (it mispredicted)
     const int32_t b = cb.search_pos[codeword] >> shift;
     uint8_t& byte = s_->probe_mark[static_cast<size_t>(b) >> 3];
     const uint8_t bit = static_cast<uint8_t>(1u << (b & 7));
-    if (byte & bit) return;
+    s_->probe[n_probe] = b;
+    n_probe += (byte & bit) == 0;
     byte |= bit;
-    s_->probe[n_probe++] = b;
   };
   for (int64_t c = 0; c < n_prev_; ++c) {
     add(prev_[c]);
