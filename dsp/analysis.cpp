@@ -124,24 +124,23 @@ struct DoubleLanes<8> {
   typedef int64_t L __attribute__((vector_size(64)));
 };
 template <int W>
-SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noexcept {
+constexpr int kMaxGroups = (2 * (kMaxLpcOrder + 2) + W - 1) / W;
+constexpr int kMaxTerms = kMaxLpcOrder / 2 + 2;
+// Lane l = W g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
+// NG > 0: exactly NG groups, a number known when compiled, so that the state lives in registers (with
+// a run-time count it lived in memory, and each Clenshaw step waited on a store and a load); NG = 0:
+// any number.
+template <int W, int NG>
+SF_DSP_INLINE inline void refine_lanes(const RootJob* jobs, const int* job_of, const int* index, int n_lanes,
+                                       int n_terms) noexcept {
   using vd = typename DoubleLanes<W>::D;
   using vl = typename DoubleLanes<W>::L;
-  constexpr int kMaxGroups = (2 * (kMaxLpcOrder + 2) + W - 1) / W;
-  constexpr int kMaxTerms = kMaxLpcOrder / 2 + 2;
-  // Lane l = W g + i holds bracket `index[l]` of job `job_of[l]`; the lanes past the last are idle.
-  vd a[kMaxGroups], fa[kMaxGroups], b[kMaxGroups], fb[kMaxGroups], root[kMaxGroups];
-  vd coef[kMaxTerms][kMaxGroups];  // each lane's series; zero above its degree (adds nothing)
-  vl live[kMaxGroups];
-  vd side[kMaxGroups];
-  int job_of[W * kMaxGroups], index[W * kMaxGroups];
-  int n_lanes = 0, n_terms = 0;
-  for (int q = 0; q < n_jobs; ++q) {
-    n_terms = std::max(n_terms, jobs[q].n_terms);
-    for (int j = 0; j < jobs[q].n; ++j) job_of[n_lanes] = q, index[n_lanes++] = j;
-  }
-  if (n_lanes == 0) return;
-  const int n_groups = (n_lanes + W - 1) / W;
+  constexpr int kG = NG > 0 ? NG : kMaxGroups<W>;
+  const int n_groups = NG > 0 ? NG : (n_lanes + W - 1) / W;
+  vd a[kG], fa[kG], b[kG], fb[kG], root[kG];
+  vd coef[kMaxTerms][kG];  // each lane's series; zero above its degree (adds nothing)
+  vl live[kG];
+  vd side[kG];
   for (int g = 0; g < n_groups; ++g) {
     for (int i = 0; i < W; ++i) {
       const int l = W * g + i;
@@ -159,7 +158,7 @@ SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noe
   auto sel = [](vl m, vd x, vd y) {
     return reinterpret_cast<vd>((m & reinterpret_cast<vl>(x)) | (~m & reinterpret_cast<vl>(y)));
   };
-  vd xm[kMaxGroups];
+  vd xm[kG];
   for (int it = 0; it < kRefineSteps; ++it) {
     vl any = vl{};
     for (int g = 0; g < n_groups; ++g) {
@@ -174,7 +173,7 @@ SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noe
     for (int i = 0; i < W; ++i) more |= any[i] != 0;
     if (!more) break;
     // Clenshaw (chebyshev()'s arithmetic) at every lane's xm.
-    vd b1[kMaxGroups], b2[kMaxGroups];
+    vd b1[kG], b2[kG];
     for (int g = 0; g < n_groups; ++g) b1[g] = b2[g] = vd{};
     for (int m = n_terms - 1; m >= 1; --m) {
       for (int g = 0; g < n_groups; ++g) {
@@ -203,6 +202,29 @@ SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noe
   }
   for (int g = 0; g < n_groups; ++g) root[g] = sel(live[g], 0.5 * (a[g] + b[g]), root[g]);  // capped
   for (int l = 0; l < n_lanes; ++l) jobs[job_of[l]].x_out[index[l]] = root[l / W][l % W];
+}
+// refine_lanes for n_groups: a fixed count up to the default order's (20 roots), else any.
+template <int W, int NG = 1>
+SF_DSP_INLINE inline void refine_groups(int n_groups, const RootJob* jobs, const int* job_of, const int* index,
+                                        int n_lanes, int n_terms) noexcept {
+  constexpr int kFixed = (20 + W - 1) / W;
+  if constexpr (NG <= kFixed) {
+    if (n_groups == NG) return refine_lanes<W, NG>(jobs, job_of, index, n_lanes, n_terms);
+    return refine_groups<W, NG + 1>(n_groups, jobs, job_of, index, n_lanes, n_terms);
+  } else {
+    return refine_lanes<W, 0>(jobs, job_of, index, n_lanes, n_terms);
+  }
+}
+template <int W>
+SF_DSP_INLINE inline void refine_roots_impl(const RootJob* jobs, int n_jobs) noexcept {
+  int job_of[W * kMaxGroups<W>], index[W * kMaxGroups<W>];
+  int n_lanes = 0, n_terms = 0;
+  for (int q = 0; q < n_jobs; ++q) {
+    n_terms = std::max(n_terms, jobs[q].n_terms);
+    for (int j = 0; j < jobs[q].n; ++j) job_of[n_lanes] = q, index[n_lanes++] = j;
+  }
+  if (n_lanes == 0) return;
+  refine_groups<W>((n_lanes + W - 1) / W, jobs, job_of, index, n_lanes, n_terms);
 }
 
 // Four lanes (AVX2's width: faster than a scalar loop with AVX2, slower without it, where they are
