@@ -26,9 +26,13 @@ namespace {
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
 #define SF_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #define SF_SIMD_CLONES16 __attribute__((target_clones("arch=x86-64-v4", "default")))
+// The same builds with contraction off: loops whose bits must be the plain build's (the softmax's).
+#define SF_EXACT_CLONES \
+  __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"), optimize("fp-contract=off")))
 #else
 #define SF_SIMD_CLONES
 #define SF_SIMD_CLONES16
+#define SF_EXACT_CLONES
 #endif
 // On a lambda inside a cloned function: a lambda not inlined is built once, for plain x86-64 (no FMA:
 // other bits than the clone's, and slower).
@@ -636,6 +640,45 @@ void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const 
   }
 }
 
+// Eq. 6's numerators of m candidates (distances dd, shifted by d_min) for each of n_g gammas into
+// v[g * kChunk + c]: run[c] (v at this gamma), 0 past the pruning bound; run advanced by step. Products
+// and compares only, unfused (contraction off): every build gives the plain build's bits.
+SF_EXACT_CLONES
+void numerators(const double* dd, int64_t m, const double* gammas, int n_g, double prune, double* run,
+                const double* step, double* v) noexcept {
+  for (int g = 0; g < n_g; ++g) {
+    double* vg = v + g * kChunk;
+    const double gamma = gammas[g];
+    for (int64_t c = 0; c < m; ++c) {
+      vg[c] = gamma * dd[c] > prune ? 0.0 : run[c];
+      run[c] *= step[c];
+    }
+  }
+}
+
+// Eq. 8's sums: pcs[k] += v[c] F[cand[c]][k] over the n candidates in order, W PCs at a time held in
+// registers (pcs[] in memory beside v[] kept them there, each add waiting on a store). Unfused
+// (contraction off): every build gives the plain build's bits.
+template <int W>
+SF_INLINE inline void pc_block(const double* v, const int32_t* cand, int64_t n, const float* F, int n_pcs, double* pcs) noexcept {
+  double acc[W];
+  for (int j = 0; j < W; ++j) acc[j] = pcs[j];
+  for (int64_t c = 0; c < n; ++c) {
+    const double vc = v[c];
+    const float* fi = F + static_cast<int64_t>(cand[c]) * n_pcs;
+    for (int j = 0; j < W; ++j) acc[j] += vc * fi[j];
+  }
+  for (int j = 0; j < W; ++j) pcs[j] = acc[j];
+}
+SF_EXACT_CLONES
+void pc_sums(const double* v, const int32_t* cand, int64_t n, const float* F, int n_pcs, double* pcs) noexcept {
+  int k = 0;
+  for (; k + 8 <= n_pcs; k += 8) pc_block<8>(v, cand, n, F + k, n_pcs, pcs + k);
+  if (k + 4 <= n_pcs) pc_block<4>(v, cand, n, F + k, n_pcs, pcs + k), k += 4;
+  if (k + 2 <= n_pcs) pc_block<2>(v, cand, n, F + k, n_pcs, pcs + k), k += 2;
+  if (k < n_pcs) pc_block<1>(v, cand, n, F + k, n_pcs, pcs + k);
+}
+
 std::vector<double> gamma_grid(const WeighterConfig& c) {
   if (!(c.gamma_min > 0.0) || c.gamma_max < c.gamma_min || !(c.gamma_step > 0.0))
     throw std::invalid_argument("weighter: gamma grid must satisfy 0 < min <= max, step > 0");
@@ -1194,15 +1237,7 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
     }
     // Eq. 6 numerators, shifted by d_min, gamma by gamma: each candidate's v advanced by its step (the
     // same products in the same order as one candidate at a time, but independent across candidates).
-    const double* dd = &s_->cand_d[c0];
-    for (int g = 0; g < n_g; ++g) {
-      double* v = &s_->chunk_v[g * kChunk];
-      const double gamma = gammas_[g];
-      for (int64_t c = 0; c < m; ++c) {
-        v[c] = gamma * dd[c] > prune ? 0.0 : run[c];
-        run[c] *= step[c];
-      }
-    }
+    numerators(&s_->cand_d[c0], m, gammas_.data(), n_g, prune, run, step, s_->chunk_v.data());
     weighted_sums(s_->chunk_v.data(), n_g, kChunk, m, s_->chunk_lsf.data(), order, s_->g_lsf_sum.data(), s_->g_wsum.data());
   }
   double best_err = std::numeric_limits<double>::infinity();
@@ -1223,10 +1258,14 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
   // Eq. 8: p^ = sum_i v_i F_i / sum_i v_i at the chosen gamma (numerators kept from the search when
   // the candidates fit one chunk, else recomputed).
   const double* v_best = &s_->chunk_v[static_cast<size_t>(best_g) * kChunk];
-  for (int64_t c = 0; c < n_cand; ++c) {
-    const double v = n_cand <= kChunk ? v_best[c] : (best_gamma * s_->cand_d[c] > prune ? 0.0 : std::exp(-best_gamma * s_->cand_d[c]));
-    const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
-    for (int k = 0; k < n_pcs; ++k) pcs[k] += v * fi[k];
+  if (n_cand <= kChunk) {
+    pc_sums(v_best, s_->cand.data(), n_cand, F, n_pcs, pcs);
+  } else {
+    for (int64_t c = 0; c < n_cand; ++c) {
+      const double v = best_gamma * s_->cand_d[c] > prune ? 0.0 : std::exp(-best_gamma * s_->cand_d[c]);
+      const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
+      for (int k = 0; k < n_pcs; ++k) pcs[k] += v * fi[k];
+    }
   }
   for (int k = 0; k < n_pcs; ++k) pcs[k] /= s_->g_wsum[best_g];
   if (config_.continuity_weight > 0.0) {
