@@ -194,9 +194,6 @@ FilterFn by_quads(int quads) {
 }
 #endif
 
-}  // namespace
-
-namespace {
 // The kernel for blocks of `block` and `quads` quads on this CPU (plain when forced or missing).
 CellQuery::Filter filter_for(int block, int quads) noexcept {
 #ifdef SF_CELL_X86

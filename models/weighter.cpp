@@ -463,6 +463,8 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
   {
     constexpr int kStep = 2 * kB;
     vf acc[kStep];
+    // Each block's minimum apart, then their smallest: one running minimum over every lane measured
+    // slower (a dependency chain across the blocks).
     float* block_min = s.group_lb;  // free until the group bounds below
     for (int64_t s0 = 0; s0 < s.n_probe; s0 += kStep) {
       const int n = static_cast<int>(std::min<int64_t>(kStep, s.n_probe - s0));
