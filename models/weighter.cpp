@@ -11,11 +11,6 @@
 #include "cell_bound.h"
 #include "dsp/analysis.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define SF_GATHER_X86 1
-#endif
-
 namespace speechface::models {
 namespace {
 // GCC: one build for x86-64-v4 (AVX-512: the same 8-lane vectors, with 32 registers and masked
@@ -150,44 +145,6 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
     for (int d = 1; d <= 256; ++d) count[d] += count[d - 1];
     for (int64_t c = 0; c < k; ++c) tmp[count[(keys[c] >> shift) & 0xff]++] = keys[c];
     std::copy(tmp, tmp + k, keys);
-  }
-}
-
-// The softmax's candidate rows from the blocked layout (whose blocks the bounded search just read):
-// row c = codeword cand[c]'s `order` LSFs, as doubles (exact). Blocks of 16 on a CPU with AVX-512
-// (where they are chosen; a test may build them anywhere): a gather of 8 values a vector; else one
-// value at a time.
-#ifdef SF_GATHER_X86
-const bool g_gather16 = [] {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
-}();
-__attribute__((target("avx512f,avx512vl"))) void blocked_rows16(const Codebook& cb, const int32_t* cand, int64_t m,
-                                                                 double* rows) noexcept {
-  const int order = cb.lsf_order, D = cb.search_dims();
-  const __m256i lanes = _mm256_setr_epi32(0, 16, 32, 48, 64, 80, 96, 112);  // a value every 16 floats
-  for (int64_t c = 0; c < m; ++c) {
-    const int64_t pos = cb.search_pos[cand[c]];
-    const float* li = cb.lsf_blocked.data() + (pos >> 4) * D * 16 + (pos & 15);
-    double* row = rows + c * order;
-    for (int k0 = 0; k0 < order; k0 += 8) {
-      const __mmask8 mask = static_cast<__mmask8>((1u << std::min(8, order - k0)) - 1);
-      const __m256 v = _mm256_mmask_i32gather_ps(_mm256_setzero_ps(), mask, lanes, li + k0 * 16, 4);
-      _mm512_mask_storeu_pd(row + k0, mask, _mm512_maskz_cvtps_pd(mask, v));  // maskz: GCC 12 warns of cvtps_pd's undefined source
-    }
-  }
-}
-#endif
-void blocked_rows(const Codebook& cb, const int32_t* cand, int64_t m, double* rows) noexcept {
-#ifdef SF_GATHER_X86
-  if (cb.block == 16 && g_gather16) return blocked_rows16(cb, cand, m, rows);
-#endif
-  const int order = cb.lsf_order, shift = cb.block_shift();
-  const int64_t stride = static_cast<int64_t>(cb.search_dims()) * cb.block;
-  for (int64_t c = 0; c < m; ++c) {
-    const int64_t pos = cb.search_pos[cand[c]];
-    const float* li = cb.lsf_blocked.data() + (pos >> shift) * stride + (pos & (cb.block - 1));
-    for (int k = 0; k < order; ++k) rows[c * order + k] = li[k << shift];
   }
 }
 
@@ -589,54 +546,62 @@ int64_t bounded_nearest16(const Codebook& cb, const float* w, const float* h, in
                                  : bounded_nearest_impl<16, false>(cb, w, h, k, s, n_started, n_offered);
 }
 
-// For each of n_g gammas: out[g][k] += sum_c v[g][c] row_c[k], wsum[g] += sum_c v[g][c], over m
-// candidates (v rows of stride v_stride, candidate rows of `order` values). Order 20 (the default):
-// one gamma at a time with its 20 sums held in registers (measured 20 % faster); a fixed order of 16
-// measured slower than the generic loop, so other orders use the generic loop. Real-time safe;
-// cloned like the above.
-// G gammas at a time: each gamma's sums in candidate order as alone (the same bits), G independent
-// chains (one gamma's are as long as the candidates: latency-bound at K = 256).
+// For each of n_g gammas: out[g][k] += sum_c v[g][c] L[cand[c]][k], wsum[g] += sum_c v[g][c], over m
+// candidates (v rows of stride v_stride; L: the codebook's rows of `order` LSFs, read as floats and
+// widened, exactly: a copy of the rows as doubles, or a gather from the blocked layout, cost more
+// than these sums at K = 256). Order 20 (the default): the sums held in registers (measured 20 %
+// faster); a fixed order of 16 measured slower than the generic loop, so other orders use the
+// generic loop. Real-time safe; cloned like the above.
+// G gammas at a time (5, as the default grid's 10 divide): each gamma's sums in candidate order as
+// alone (the same bits), G independent chains (one gamma's are as long as the candidates:
+// latency-bound at K = 256; 5 instead of 2: their share of BM_WeighterOptimised fell from 12 % to 9 %).
 template <int ORDER, int G>
-SF_INLINE inline void weighted_sums_gammas(const double* v, int64_t v_stride, int64_t m, const double* lsf, double* out,
-                                 double* wsum) noexcept {
-  static_assert(G == 1 || G == 2);
+SF_INLINE inline void weighted_sums_gammas(const double* v, int64_t v_stride, int64_t m, const float* L, const int32_t* cand,
+                                           double* out, double* wsum) noexcept {
+  static_assert(G >= 1 && G <= 5);
   double acc[G][ORDER] = {};
-  double ws0 = 0.0, ws1 = 0.0;  // scalars: as an array GCC kept them in memory, a store in the chain
+  // The weight sums as scalars: as an array (or a vector built lane by lane) GCC kept them in memory,
+  // a store in the chain.
+  double ws0 = 0.0, ws1 = 0.0, ws2 = 0.0, ws3 = 0.0, ws4 = 0.0;
   for (int64_t c = 0; c < m; ++c) {
-    const double* lc = lsf + c * ORDER;
-    const double x0 = v[c];
-    ws0 += x0;
-    for (int k = 0; k < ORDER; ++k) acc[0][k] += x0 * lc[k];
-    if constexpr (G == 2) {
-      const double x1 = v[v_stride + c];
-      ws1 += x1;
-      for (int k = 0; k < ORDER; ++k) acc[G - 1][k] += x1 * lc[k];
-    }
+    const float* lc = L + static_cast<int64_t>(cand[c]) * ORDER;
+    auto gamma = [&](int g, double& ws) SF_INLINE {
+      const double x = v[g * v_stride + c];
+      ws += x;
+      for (int k = 0; k < ORDER; ++k) acc[g][k] += x * static_cast<double>(lc[k]);
+    };
+    gamma(0, ws0);
+    if constexpr (G > 1) gamma(1, ws1);
+    if constexpr (G > 2) gamma(2, ws2);
+    if constexpr (G > 3) gamma(3, ws3);
+    if constexpr (G > 4) gamma(4, ws4);
   }
   for (int g = 0; g < G; ++g)
     for (int k = 0; k < ORDER; ++k) out[g * ORDER + k] += acc[g][k];
-  wsum[0] += ws0;
-  if constexpr (G == 2) wsum[1] += ws1;
+  const double ws[5] = {ws0, ws1, ws2, ws3, ws4};
+  for (int g = 0; g < G; ++g) wsum[g] += ws[g];
 }
 template <int ORDER>
-SF_INLINE inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf,
-                                double* out, double* wsum) noexcept {
+SF_INLINE inline void weighted_sums_fixed(const double* v, int n_g, int64_t v_stride, int64_t m, const float* L,
+                                          const int32_t* cand, double* out, double* wsum) noexcept {
   int g = 0;
+  for (; g + 5 <= n_g; g += 5)
+    weighted_sums_gammas<ORDER, 5>(v + g * v_stride, v_stride, m, L, cand, out + g * ORDER, wsum + g);
   for (; g + 2 <= n_g; g += 2)
-    weighted_sums_gammas<ORDER, 2>(v + g * v_stride, v_stride, m, lsf, out + g * ORDER, wsum + g);
-  for (; g < n_g; ++g) weighted_sums_gammas<ORDER, 1>(v + g * v_stride, v_stride, m, lsf, out + g * ORDER, wsum + g);
+    weighted_sums_gammas<ORDER, 2>(v + g * v_stride, v_stride, m, L, cand, out + g * ORDER, wsum + g);
+  for (; g < n_g; ++g) weighted_sums_gammas<ORDER, 1>(v + g * v_stride, v_stride, m, L, cand, out + g * ORDER, wsum + g);
 }
 
 SF_SIMD_CLONES
-void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const double* lsf, int order, double* out,
-                   double* wsum) noexcept {
-  if (order == 20) return weighted_sums_fixed<20>(v, n_g, v_stride, m, lsf, out, wsum);
+void weighted_sums(const double* v, int n_g, int64_t v_stride, int64_t m, const float* L, const int32_t* cand, int order,
+                   double* out, double* wsum) noexcept {
+  if (order == 20) return weighted_sums_fixed<20>(v, n_g, v_stride, m, L, cand, out, wsum);
   for (int64_t c = 0; c < m; ++c) {
-    const double* lc = lsf + c * order;
+    const float* lc = L + static_cast<int64_t>(cand[c]) * order;
     for (int g = 0; g < n_g; ++g) {
       const double vg = v[g * v_stride + c];
       double* o = out + g * order;
-      for (int k = 0; k < order; ++k) o[k] += vg * lc[k];
+      for (int k = 0; k < order; ++k) o[k] += vg * static_cast<double>(lc[k]);
       wsum[g] += vg;
     }
   }
@@ -863,7 +828,6 @@ void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const Weigh
   f(s.distance, n_padded);
   f(s.cand, n_cand);
   f(s.cand_d, n_cand);
-  f(s.chunk_lsf, kChunk * order);
   f(s.chunk_v, n_gammas * kChunk);
   f(s.g_lsf_sum, n_gammas * order);
   f(s.g_wsum, n_gammas);
@@ -1205,18 +1169,15 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
   // at once, chunk by chunk of candidates: numerators v_i = exp(-gamma (d_i - d_min)), advanced by
   // exp(-step (d_i - d_min)) from one gamma to the next, 0 where gamma (d_i - d_min) > prune_nats
   // (the exactness bound above); then sum_i v_i L_i and sum_i v_i for each gamma.
-  // The candidates' rows, asked for now: after a full pass (K = 256) they are out of cache, scattered,
-  // and fetched one by one they cost more than the softmax's arithmetic (the PC rows for Eq. 8, the
-  // LSF rows for Eq. 7 where the bounded search has not just read them).
+  // The candidates' rows, asked for now: they are scattered, often out of L1, and fetched one by one
+  // they cost more than the softmax's arithmetic (the PC rows for Eq. 8, the LSF rows for Eq. 7).
   for (int64_t c = 0; c < n_cand; ++c) {
     const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
     __builtin_prefetch(fi);
     __builtin_prefetch(fi + n_pcs - 1);
-    if (n_bounded < 0) {
-      const float* li = L + static_cast<int64_t>(s_->cand[c]) * order;
-      __builtin_prefetch(li);
-      __builtin_prefetch(li + order - 1);
-    }
+    const float* li = L + static_cast<int64_t>(s_->cand[c]) * order;
+    __builtin_prefetch(li);
+    __builtin_prefetch(li + order - 1);
   }
   const int n_g = static_cast<int>(gammas_.size());
   const double g_step = n_g > 1 ? gammas_[1] - gammas_[0] : 0.0;
@@ -1225,22 +1186,15 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
   double run[kChunk], step[kChunk];  // per candidate of a chunk: its v at the next gamma, and the step
   for (int64_t c0 = 0; c0 < n_cand; c0 += kChunk) {
     const int64_t m = std::min<int64_t>(kChunk, n_cand - c0);
-    if (n_bounded >= 0)  // the same values from the blocked layout, whose candidate blocks the search just read
-      blocked_rows(cb, &s_->cand[c0], m, s_->chunk_lsf.data());
     for (int64_t c = 0; c < m; ++c) {
       const double dd = s_->cand_d[c0 + c];
-      if (n_bounded < 0) {  // codeword rows (prefetched above)
-        double* row = &s_->chunk_lsf[c * order];
-        const float* li = L + static_cast<int64_t>(s_->cand[c0 + c]) * order;
-        for (int k = 0; k < order; ++k) row[k] = li[k];
-      }
       run[c] = std::exp(-gammas_.front() * dd);
       step[c] = step_is_first_ ? run[c] : std::exp(-g_step * dd);
     }
     // Eq. 6 numerators, shifted by d_min, gamma by gamma: each candidate's v advanced by its step (the
     // same products in the same order as one candidate at a time, but independent across candidates).
     numerators(&s_->cand_d[c0], m, gammas_.data(), n_g, prune, run, step, s_->chunk_v.data());
-    weighted_sums(s_->chunk_v.data(), n_g, kChunk, m, s_->chunk_lsf.data(), order, s_->g_lsf_sum.data(), s_->g_wsum.data());
+    weighted_sums(s_->chunk_v.data(), n_g, kChunk, m, L, &s_->cand[c0], order, s_->g_lsf_sum.data(), s_->g_wsum.data());
   }
   double best_err = std::numeric_limits<double>::infinity();
   double best_gamma = gammas_.front();

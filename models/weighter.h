@@ -80,7 +80,6 @@ class WeighterScratch {
   std::vector<float> distance;       // n_codewords (padded to the block size), search order
   std::vector<int32_t> cand;         // candidate codeword indices
   std::vector<double> cand_d;        // their distances - d_min
-  std::vector<double> chunk_lsf;     // a chunk of candidates' LSF vectors (chunk x order)
   std::vector<double> chunk_v;       // their Eq. 6 numerators per gamma (gammas x chunk)
   std::vector<double> g_lsf_sum, g_wsum;  // per gamma: sum v_i L_i (x order), sum v_i
   std::vector<std::pair<float, int32_t>> heap;  // nearest (distance, index) of a subset search
