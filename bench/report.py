@@ -184,7 +184,8 @@ ab = [r for r in live_all if "ab" in r]
 if ab:
     rev = next((r["rev"] for r in ab if "rev" in r), "?")
     md += ["### 4b. Before and after, side by side in this run", "",
-           f"bench_live of revision {rev} (baseline) and of this tree (current), run by run interleaved at the same points.", "",
+           f"bench_live of revision {rev} (baseline) and of this tree (current) at the same points, in the order baseline, current,",
+           "current, baseline at each (ABBA: neither build always runs first), rows in the order they ran.", "",
            "| softmax K | streams | build | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores | RSS MB |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in ab:

@@ -57,11 +57,16 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
   cmake -S "$LBS" -B "$LB" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSPEECHFACE_BENCH_DATA_DIR="$SPEECHFACE_DATA" >/dev/null
   cmake --build "$LB" --target bench_live >/dev/null
   REV=$(git rev-parse --short "$SYNTH_BASELINE_REV")
-  for point in "20 600" "20 800" "256 300" "256 500"; do
-    set -- $point
+  baseline() {
     $LB/bench/bench_live scale --streams $2 --seconds $SECS --candidates $1 \
       --model "$LBS/models/builtin/stem-pooled.sfm" --audio "$SPEECHFACE_DATA/stem-e2va/audio/CXYFNE10.wav" | sed "s/^/ab=baseline rev=$REV /" >> "$OUT/live.txt"
-    $B/bench_live scale --streams $2 --seconds $SECS --candidates $1 | sed "s/^/ab=current /" >> "$OUT/live.txt"
+  }
+  current() { $B/bench_live scale --streams $2 --seconds $SECS --candidates $1 | sed "s/^/ab=current /" >> "$OUT/live.txt"; }
+  # ABBA at each point, so that neither build always runs first: with the baseline always first, the
+  # order moved a point's figures more than the builds did (issue 11's notes; by hand, ABBA).
+  for point in "20 600" "20 800" "256 300" "256 500"; do
+    set -- $point
+    baseline $1 $2; current $1 $2; current $1 $2; baseline $1 $2
   done
   git worktree remove --force "$LBS" >/dev/null 2>&1 || true
 fi
