@@ -410,42 +410,70 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
     return acc;
   };
 
-  // The probe, in full. T = the upper edge of the histogram bin holding the k-th smallest of its
-  // distances (bins: the top 16 bits of the float, 0.8 % wide, from the probe's nearest, found from
-  // its blocks' minima; the last open-ended) bounds the k-th nearest (k distinct codewords lie within
-  // it); its keys within T are collected (branch-free) and the k smallest of them made the heap
-  // (buffered: kept). T sits within a bin of the probe's k-th. At K = 20 the heap is offered 45 keys a
-  // frame in all (bench_kernels' mean_collected, 16k codewords), where T = the k-th smallest block
-  // minimum let in 231.
+  // The probe, in full. T bounds the k-th nearest (k distinct codewords lie within it): a float at
+  // most 2^17 of its bits (1.6 %) above the probe's k-th smallest distance, found from the probe's
+  // nearest by growing steps, then bisection on the bits; each step counts the distances within a T,
+  // 16 at a time (+inf: fewer than k finite). 12 counts a frame at K = 20 (the 10-minute file). Its
+  // keys within T are collected (branch-free) and the k smallest of them made the heap (buffered:
+  // kept). At K = 20 the heap is offered 45 keys a frame in all (bench_kernels' mean_collected, 16k
+  // codewords), where T = the k-th smallest block minimum let in 231. A histogram of the distances
+  // (a bin of 0.8 %) took a scattered count per distance: BM_WeighterDefault/16384/20 min 15.05 us
+  // against 14.62 here, BM_WeighterOptimised 39.88 against 39.47 (5 interleaved rounds of 10).
   {
+    using vi = typename Lanes<KB>::I;
     constexpr int kStep = 2 * kB;
     vf acc[kStep];
-    // Each block's minimum apart, then their smallest: one running minimum over every lane measured
-    // slower (a dependency chain across the blocks).
-    float* block_min = s.group_lb;  // free until the group bounds below
+    const vf nan = zero + std::numeric_limits<float>::quiet_NaN();
+    vf near = zero + std::numeric_limits<float>::infinity();  // per lane, the smallest distance
     for (int64_t s0 = 0; s0 < s.n_probe; s0 += kStep) {
       const int n = static_cast<int>(std::min<int64_t>(kStep, s.n_probe - s0));
       distances(s.probe + s0, n, acc);
       for (int j = 0; j < n; ++j) {
         const int64_t b = s.probe[s0 + j];
-        std::memcpy(s.distance + b * kB, &acc[j], sizeof acc[j]);
-        float m = std::numeric_limits<float>::infinity();
-        for (int l = 0; l < kB; ++l) m = (order[b * kB + l] >= 0 && acc[j][l] < m) ? acc[j][l] : m;  // not padding or NaN
-        block_min[s0 + j] = m;
+        vi cw;
+        std::memcpy(&cw, order + b * kB, sizeof cw);
+        const vf d = cw >= 0 ? acc[j] : nan;  // padding as NaN: never within, never the nearest
+        std::memcpy(s.distance + b * kB, &d, sizeof d);
+        near = d < near ? d : near;
       }
     }
+    // The probe's codewords within t (t = +inf: those finite). One compare a block: a second mask
+    // combined with it made GCC build the masks lane by lane.
+    auto within = [&](float t) SF_INLINE {
+      const vf tv = zero + t;
+      vi c{};
+      for (int64_t j = 0; j < s.n_probe; ++j) {
+        vf d;
+        std::memcpy(&d, s.distance + s.probe[j] * kB, sizeof d);
+        c -= d <= tv;
+      }
+      int64_t n = 0;
+      for (int l = 0; l < kB; ++l) n += c[l];
+      return n;
+    };
     float t = std::numeric_limits<float>::infinity();
-    {
-      float lo = std::numeric_limits<float>::infinity();
-      for (int64_t j = 0; j < s.n_probe; ++j) lo = std::min(lo, block_min[j]);
-      if (s.n_probe * kB >= k && lo < std::numeric_limits<float>::infinity()) {
-        std::fill_n(s.hist, kHistBins, 0u);
-        const uint32_t lo_top = hist_top(lo);
-        for (int64_t j = 0; j < s.n_probe; ++j) {
-          const int64_t b = s.probe[j];
-          for (int l = 0; l < kB; ++l) s.hist[hist_bin(s.distance[b * kB + l], lo_top)] += order[b * kB + l] >= 0;
+    const float lo = lane_minimum<KB>(near);
+    // (lo < 0: weights not >= 0, a corrupt frame: every finite key is collected.)
+    if (s.n_probe * kB >= k && lo >= 0.0f && lo < std::numeric_limits<float>::infinity() && within(t) >= k) {
+      auto bits_of = [](float f) { uint32_t u; std::memcpy(&u, &f, 4); return u; };
+      auto float_of = [](uint32_t u) { float f; std::memcpy(&f, &u, 4); return f; };
+      constexpr uint32_t kTol = 1u << 17, kInfBits = 0x7f800000u;
+      // within(float_of(hi)) >= k, within(float_of(below)) < k (below < hi); hi first by doublings.
+      uint32_t below = bits_of(lo) == 0 ? 0 : bits_of(lo) - 1, hi = bits_of(lo);
+      if (bits_of(lo) == 0 && within(0.0f) >= k) {
+        t = 0.0f;
+      } else {
+        for (uint32_t step = 4 * kTol; within(float_of(hi)) < k;) {
+          below = hi;
+          hi = kInfBits - hi > step ? hi + step : kInfBits;
+          if (hi == kInfBits) break;
+          step = std::min<uint32_t>(2 * step, 1u << 23);  // doubling the value, at most
         }
-        t = kth_bin_edge(s.hist, lo_top, k);
+        while (hi - below > kTol) {
+          const uint32_t mid = below + (hi - below) / 2;
+          if (within(float_of(mid)) >= k) hi = mid; else below = mid;
+        }
+        t = float_of(hi);
       }
     }
     for (int64_t j = 0; j < s.n_probe; ++j) {
