@@ -148,6 +148,45 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
   }
 }
 
+// The probe's keys within t, blocks of 16 (their padding's distances NaN: never within), appended
+// at keys in block and lane order: AVX-512's compress store where the CPU has it (blocks of 16 are
+// chosen only there; a test may build them anywhere), else a branch-free loop. Returns the count.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#include <immintrin.h>
+const bool g_compress16 = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f");
+}();
+__attribute__((target("avx512f"))) int64_t keys_within16_avx512(const float* distance, const int32_t* order,
+                                                                 const int32_t* blocks, int64_t n_blocks, float t,
+                                                                 uint64_t* keys) noexcept {
+  const __m512 tv = _mm512_set1_ps(t);
+  int64_t n = 0;
+  for (int64_t j = 0; j < n_blocks; ++j) {
+    const int64_t at = static_cast<int64_t>(blocks[j]) * 16;
+    const __m512 d = _mm512_loadu_ps(distance + at);
+    const __mmask16 in = _mm512_cmp_ps_mask(d, tv, _CMP_LE_OQ);  // NaN: out
+    // bits << 32 | codeword, 8 lanes at a time (maskz: GCC 12 warns of the plain forms' undefined source)
+    auto key = [&](int half) __attribute__((target("avx512f"))) {
+      const __m256i b8 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(distance + at + 8 * half));
+      const __m256i c8 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(order + at + 8 * half));
+      return _mm512_or_si512(_mm512_maskz_slli_epi64(0xff, _mm512_maskz_cvtepu32_epi64(0xff, b8), 32),
+                             _mm512_maskz_cvtepu32_epi64(0xff, c8));
+    };
+    const __m512i k0 = key(0), k1 = key(1);
+    const __mmask8 in0 = static_cast<__mmask8>(in), in1 = static_cast<__mmask8>(in >> 8);
+    _mm512_mask_compressstoreu_epi64(keys + n, in0, k0);
+    n += __builtin_popcount(in0);
+    _mm512_mask_compressstoreu_epi64(keys + n, in1, k1);
+    n += __builtin_popcount(in1);
+  }
+  return n;
+}
+#else
+constexpr bool g_compress16 = false;
+inline int64_t keys_within16_avx512(const float*, const int32_t*, const int32_t*, int64_t, float, uint64_t*) noexcept { return 0; }
+#endif
+
 // The max-heap heap[0, n) with its top replaced by a smaller key: one sift down (keys are distinct).
 inline void replace_top(uint64_t* heap, int64_t n, uint64_t key) noexcept {
   int64_t i = 0;
@@ -476,15 +515,19 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
         t = float_of(hi);
       }
     }
-    for (int64_t j = 0; j < s.n_probe; ++j) {
-      const int64_t b = s.probe[j];
-      for (int l = 0; l < kB; ++l) {
-        const int32_t cw = order[b * kB + l];
-        const float d = s.distance[b * kB + l];
-        uint32_t bits;
-        std::memcpy(&bits, &d, 4);
-        s.heap[n_heap] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
-        n_heap += (d <= t) & (cw >= 0);  // not NaN, not padding
+    if (KB == 16 && g_compress16) {
+      n_heap = keys_within16_avx512(s.distance, order, s.probe, s.n_probe, t, s.heap);
+    } else {
+      for (int64_t j = 0; j < s.n_probe; ++j) {
+        const int64_t b = s.probe[j];
+        for (int l = 0; l < kB; ++l) {
+          const int32_t cw = order[b * kB + l];
+          const float d = s.distance[b * kB + l];
+          uint32_t bits;
+          std::memcpy(&bits, &d, 4);
+          s.heap[n_heap] = (static_cast<uint64_t>(bits) << 32) | static_cast<uint32_t>(cw);
+          n_heap += (d <= t) & (cw >= 0);  // not NaN, not padding
+        }
       }
     }
     started += s.n_probe;
