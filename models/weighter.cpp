@@ -11,6 +11,11 @@
 #include "cell_bound.h"
 #include "dsp/analysis.h"
 
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#include <immintrin.h>
+#define SF_COMPRESS_X86 1
+#endif
+
 namespace speechface::models {
 namespace {
 // GCC: one build for x86-64-v4 (AVX-512: the same 8-lane vectors, with 32 registers and masked
@@ -151,8 +156,7 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
 // The probe's keys within t, blocks of 16 (their padding's distances NaN: never within), appended
 // at keys in block and lane order: AVX-512's compress store where the CPU has it (blocks of 16 are
 // chosen only there; a test may build them anywhere), else a branch-free loop. Returns the count.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#include <immintrin.h>
+#ifdef SF_COMPRESS_X86
 const bool g_compress16 = [] {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx512f");
