@@ -501,16 +501,15 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
       auto bits_of = [](float f) { uint32_t u; std::memcpy(&u, &f, 4); return u; };
       auto float_of = [](uint32_t u) { float f; std::memcpy(&f, &u, 4); return f; };
       constexpr uint32_t kTol = 1u << 17, kInfBits = 0x7f800000u;
-      // within(float_of(hi)) >= k, within(float_of(below)) < k (below < hi); hi first by doublings.
-      uint32_t below = bits_of(lo) == 0 ? 0 : bits_of(lo) - 1, hi = bits_of(lo);
-      if (bits_of(lo) == 0 && within(0.0f) >= k) {
-        t = 0.0f;
+      if (within(lo) >= k) {
+        t = lo;
       } else {
-        for (uint32_t step = 4 * kTol; within(float_of(hi)) < k;) {
+        // within(float_of(below)) < k <= within(float_of(hi)): hi by growing steps, then bisection.
+        uint32_t below = bits_of(lo), hi = below;
+        for (uint32_t step = 4 * kTol;; step = std::min<uint32_t>(2 * step, 1u << 23)) {  // doubling the value, at most
           below = hi;
-          hi = kInfBits - hi > step ? hi + step : kInfBits;
-          if (hi == kInfBits) break;
-          step = std::min<uint32_t>(2 * step, 1u << 23);  // doubling the value, at most
+          hi = kInfBits - hi > step ? hi + step : kInfBits;  // within(+inf) >= k (checked above)
+          if (hi == kInfBits || within(float_of(hi)) >= k) break;
         }
         while (hi - below > kTol) {
           const uint32_t mid = below + (hi - below) / 2;
