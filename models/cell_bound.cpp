@@ -96,7 +96,10 @@ int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr,
 // The kernels are built per number of quads Q (the search dimensions / 4, rounded up), so that the
 // frame's constants stay in registers across a group's blocks. Per quad: the cells' distance beyond
 // one, max(lo - above, 0) | max(below - hi, 0) (at most one is nonzero), times hq, the four products
-// of a lane added to it in 32 bits (vpdpbusd: exact). The AVX2 kernel (blocks of 8): pairs summed
+// of a lane added to it in 32 bits (vpdpbusd: exact), the even and the odd quads in two sums added at
+// the end (exact either way; each chain of dependent vpdpbusd half as long: BM_WeighterOptimised/16384/20
+// min 24.9 us against 34.9, BM_WeighterDefault 8.8 against 10.6, 6 interleaved rounds of 10; three
+// sums gained nothing more). The AVX2 kernel (blocks of 8): pairs summed
 // (pmaddubsw) and accumulated with saturation (paddsw); at the end the pairs summed to 32-bit lanes.
 template <int Q>
 SF_AVX512_VNNI int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
@@ -112,26 +115,26 @@ SF_AVX512_VNNI int filter16(const Codebook& cb, int64_t g, const CellQuery& q, i
   const __m512i t = _mm512_set1_epi32(thr);
   const uint8_t* lo = cb.cell_box_lo.data() + g * kGroupBytes;
   const uint8_t* hi = cb.cell_box_hi.data() + g * kGroupBytes;
-  __m512i acc = _mm512_setzero_si512();
+  __m512i acc[2] = {_mm512_setzero_si512(), _mm512_setzero_si512()};
   for (int i = 0; i < Q; ++i) {
     const __m512i l = _mm512_loadu_si512(lo + i * kQuadBytes), h = _mm512_loadu_si512(hi + i * kQuadBytes);
     const __m512i x = _mm512_or_si512(_mm512_subs_epu8(l, above[i]), _mm512_subs_epu8(below[i], h));
-    acc = _mm512_dpbusd_epi32(acc, x, weight[i]);
+    acc[i & 1] = _mm512_dpbusd_epi32(acc[i & 1], x, weight[i]);
   }
-  uint32_t boxed = _mm512_cmple_epi32_mask(acc, t) & keep;
+  uint32_t boxed = _mm512_cmple_epi32_mask(_mm512_add_epi32(acc[0], acc[1]), t) & keep;
   *n_boxed = __builtin_popcount(boxed);
   int n = 0;
   for (; boxed; boxed &= boxed - 1) {
     const int64_t b = g * B + __builtin_ctz(boxed);
     const uint8_t* codes = cb.cell_codes.data() + b * kGroupBytes;
-    __m512i a = _mm512_setzero_si512();
+    __m512i a[2] = {_mm512_setzero_si512(), _mm512_setzero_si512()};
     for (int i = 0; i < Q; ++i) {
       const __m512i c = _mm512_loadu_si512(codes + i * kQuadBytes);
       const __m512i x = _mm512_or_si512(_mm512_subs_epu8(c, above[i]), _mm512_subs_epu8(below[i], c));
-      a = _mm512_dpbusd_epi32(a, x, weight[i]);
+      a[i & 1] = _mm512_dpbusd_epi32(a[i & 1], x, weight[i]);
     }
     out[n] = static_cast<int32_t>(b);
-    n += _mm512_cmple_epi32_mask(a, t) != 0;
+    n += _mm512_cmple_epi32_mask(_mm512_add_epi32(a[0], a[1]), t) != 0;
   }
   return n;
 }
