@@ -384,6 +384,26 @@ void BM_JsonFrame(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_JsonFrame);
+
+// One row of `synth`'s CSV (the time, 14 PCs by %.6g, 7 points x 3 by %.4f), the values of a real
+// run's range (PCs of a few units, millimetres in the hundreds).
+void BM_CsvRow(benchmark::State& st) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> pc(0.0, 1.5), mm(0.0, 80.0);
+  constexpr int kRows = 1024, kPcs = 14, kDims = 21;
+  std::vector<double> pcs(kRows * kPcs), points(kRows * kDims);
+  for (double& v : pcs) v = pc(rng);
+  for (double& v : points) v = mm(rng);
+  std::string out;
+  int64_t t = 0;
+  for (auto _ : st) {
+    const int r = static_cast<int>(t % kRows);
+    if (r == 0) out.clear();
+    engine::append_csv_row(out, t++ / 60.0, &pcs[r * kPcs], kPcs, &points[r * kDims], kDims);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+BENCHMARK(BM_CsvRow);
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -132,7 +132,8 @@ for name, label in [("BM_LpcAutocorrLevinson", "autocorrelation + Levinson-Durbi
                     ("BM_WeighterDefault/16384/20", "weighter, 16k codewords, default K = 20 (bounded search, gamma search)"),
                     ("BM_WeighterOptimised/16384/20", "weighter, 16k codewords, K = 256 (with gamma search)"),
                     ("BM_CausalTriangularPush", "causal triangular smoother (100 ms)"), ("BM_PointRebuild", "point rebuild from PCs"),
-                    ("BM_JsonFrame", "one frame's JSON message (`serve`, the JSONL sink)")]:
+                    ("BM_JsonFrame", "one frame's JSON message (`serve`, the JSONL sink)"),
+                    ("BM_CsvRow", "one row of `synth`'s CSV (14 PCs, 7 points x 3)")]:
     if name in bench: md.append(f"| {label} | {ns(bench[name]):.0f} |")
 md.append("")
 

@@ -1,6 +1,7 @@
 #include "frame.h"
 
 #include <cmath>
+#include <bit>
 #include <charconv>
 #include <cstdio>
 #include <cstring>
@@ -28,28 +29,46 @@ int64_t scaled_digits(double v, int p) {
   return static_cast<int64_t>(fl) + (frac > 0.5);
 }
 
+// Room a number needs at out: the fast path writes at most a sign, 16 digits, a point, 10 decimals, and
+// scratch bytes after them (up to 34 bytes in all); std::to_chars' fixed notation is bounded by it.
+constexpr int kNumberRoom = 48;
+// "00" .. "99".
+constexpr char kPairs[] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+// The 8 decimal digits of v < 10^8, zero-padded, at out: four pair lookups, independent of each other.
+inline void put8(char* out, uint32_t v) {
+  const uint32_t hi = v / 10000, lo = v % 10000;
+  std::memcpy(out, kPairs + 2 * (hi / 100), 2);
+  std::memcpy(out + 2, kPairs + 2 * (hi % 100), 2);
+  std::memcpy(out + 4, kPairs + 2 * (lo / 100), 2);
+  std::memcpy(out + 6, kPairs + 2 * (lo % 100), 2);
+}
 // q / 10^p with p decimals ("%.<p>f" of a value whose scaled digits are q); trailing zeros of the
-// fraction (and then its point) dropped when `strip` ("%g"). Written at out (room for kNumberRoom);
-// returns the end.
-constexpr int kNumberRoom = 48;  // the fast path's longest: a sign, 16 digits, a point, 10 decimals
+// fraction (and then its point) dropped when `strip` ("%g"). Returns the end.
+// q < 10^16 (scaled_digits' range). All 16 digits are made, then the wanted ones copied 16 bytes at a
+// time (bytes past the number are scratch, overwritten or past the returned end): no loop or branch
+// on how many digits the number has (those mispredicted).
 char* put_fixed(char* out, bool negative, int64_t q, int p, bool strip) {
+  const uint64_t u = static_cast<uint64_t>(q);
+  char digits[32] = {};  // the 16 digits, then what a copy reads past them
+  put8(digits, static_cast<uint32_t>(u / 100000000));
+  put8(digits + 8, static_cast<uint32_t>(u % 100000000));
+  // Digits of q (at least 1, for 0): floor(log10(2) * bit width) is that or one less.
+  const int guess = (std::bit_width(u) * 1233) >> 12;
+  int n = std::max(guess + static_cast<int>(u >= static_cast<uint64_t>(kPow10Int[guess])), 1);
+  int end = 16;
   if (strip)
-    for (; p > 0 && q % 10 == 0; --p) q /= 10;  // the fraction's trailing zeros (all: no point either)
-  int n = 1;  // digits of q
-  while (n < 18 && q >= kPow10Int[n]) ++n;
-  const int len = static_cast<int>(negative) + std::max(n - p, 1) + (p > 0 ? 1 + p : 0);
-  char* c = out + len;  // written right to left
-  for (int i = 0; i < p; ++i) {
-    *--c = static_cast<char>('0' + q % 10);
-    q /= 10;
-  }
-  if (p > 0) *--c = '.';
-  do {
-    *--c = static_cast<char>('0' + q % 10);
-    q /= 10;
-  } while (q > 0);
-  if (negative) *--c = '-';
-  return out + len;
+    for (; p > 0 && digits[end - 1] == '0'; --p, --end, --n) {}  // the fraction's trailing zeros (all: no point either)
+  const int n_int = std::max(n - p, 1);  // the integer part's digits (a lone 0 below 1)
+  char* c = out;
+  if (negative) *c++ = '-';
+  std::memcpy(c, digits + end - n_int - p, 16);
+  if (p == 0) return c + n_int;
+  c[n_int] = '.';
+  std::memcpy(c + n_int + 1, digits + end - p, 16);
+  return c + n_int + 1 + p;
 }
 
 // "%.<p>f" (p <= 10) and "%.<P>g" (1 <= P <= 10) without the general formatter, where the digits are
