@@ -109,8 +109,15 @@ void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64
   while (((hi_bits - lo_bits) >> shift) >= kHistBins) ++shift;
   std::fill_n(hist, kHistBins, 0u);
   for (size_t j = 0; j < n; ++j) ++hist[(static_cast<uint32_t>(keys[j] >> 32) - lo_bits) >> shift];
+  // The bin holding the k-th: sixteen bins at a time (a sum GCC vectorises), then one at a time.
   int64_t below = 0;
   uint32_t bin = 0;
+  for (; bin + 16 <= kHistBins; bin += 16) {
+    uint32_t sum = 0;
+    for (int j = 0; j < 16; ++j) sum += hist[bin + j];
+    if (below + sum >= k) break;
+    below += sum;
+  }
   while (below + hist[bin] < k) below += hist[bin++];
   if (hist[bin] >= n_edge_room) {  // (the split below writes one past the bin's keys) mass ties: everything
     std::nth_element(keys, keys + (k - 1), keys + n);
@@ -144,13 +151,22 @@ void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* c
 void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
   uint32_t top = 0;
   for (int64_t c = 0; c < k; ++c) top |= static_cast<uint32_t>(keys[c]);
-  for (int shift = 0; shift < 32 && (top >> shift) != 0; shift += 8) {
-    uint32_t count[257] = {};
-    for (int64_t c = 0; c < k; ++c) ++count[((keys[c] >> shift) & 0xff) + 1];
-    for (int d = 1; d <= 256; ++d) count[d] += count[d - 1];
-    for (int64_t c = 0; c < k; ++c) tmp[count[(keys[c] >> shift) & 0xff]++] = keys[c];
-    std::copy(tmp, tmp + k, keys);
+  int n_pass = 0;
+  while (n_pass < 4 && (top >> (8 * n_pass)) != 0) ++n_pass;
+  // Every pass's counts in one read of the keys; the passes then go back and forth between keys and tmp.
+  uint32_t count[4][257];
+  for (int p = 0; p < n_pass; ++p) std::fill_n(count[p], 257, 0u);
+  for (int64_t c = 0; c < k; ++c)
+    for (int p = 0; p < n_pass; ++p) ++count[p][((keys[c] >> (8 * p)) & 0xff) + 1];
+  uint64_t* from = keys;
+  uint64_t* to = tmp;
+  for (int p = 0; p < n_pass; ++p) {
+    uint32_t* at = count[p];
+    for (int d = 1; d <= 256; ++d) at[d] += at[d - 1];
+    for (int64_t c = 0; c < k; ++c) to[at[(from[c] >> (8 * p)) & 0xff]++] = from[c];
+    std::swap(from, to);
   }
+  if (from != keys) std::copy(from, from + k, keys);
 }
 
 // The probe's keys within t, blocks of 16 (their padding's distances NaN: never within), appended
