@@ -172,7 +172,13 @@ double LivePipeline::capture_time_of(int64_t sample) const {
 }
 
 void LivePipeline::append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample) {
-  for (size_t i = 0; i < n; ++i) ring_[(n_samples_ + static_cast<int64_t>(i)) & ring_mask_] = x[i];
+  // Into the ring in at most two runs (the second from its start); n is at most the ring (the caller's
+  // blocks are far shorter), so only the last ring's worth of x matters either way.
+  const size_t ring = ring_.size(), keep = std::min(n, ring);
+  const size_t at = static_cast<size_t>((n_samples_ + static_cast<int64_t>(n - keep)) & ring_mask_);
+  const size_t first = std::min(keep, ring - at);
+  std::copy(x + (n - keep), x + (n - keep) + first, ring_.data() + at);
+  std::copy(x + (n - keep) + first, x + n, ring_.data());
   if (config_.record_max_s > 0)
     for (size_t i = 0; i < n && record_.size() < record_.capacity(); ++i) record_.push_back(x[i]);
   n_samples_ += static_cast<int64_t>(n);
@@ -212,10 +218,18 @@ void LivePipeline::emit_pose(const double* pcs, int64_t pose) {
 double LivePipeline::begin_frame(int64_t m) {
   const int n_win = ac_.window_samples();
   const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
-  for (int i = 0; i <= n_win; ++i) {
-    const int64_t s = start + i;
-    window_buf_[i] = (s >= 0 && s < n_samples_) ? ring_[s & ring_mask_] : 0.0f;
+  // Samples [start, start + n_win] from the ring, zeros before the first and past the last: the
+  // valid run copied in at most two pieces (where it wraps).
+  float* out = window_buf_.data();
+  const int64_t lo = std::clamp<int64_t>(-start, 0, n_win + 1), hi = std::clamp<int64_t>(n_samples_ - start, lo, n_win + 1);
+  std::fill(out, out + lo, 0.0f);
+  const int64_t ring = static_cast<int64_t>(ring_.size());
+  for (int64_t i = lo; i < hi;) {
+    const int64_t at = (start + i) & ring_mask_, run = std::min(hi - i, ring - at);
+    std::copy(ring_.data() + at, ring_.data() + at + run, out + i);
+    i += run;
   }
+  std::fill(out + hi, out + n_win + 1, 0.0f);
   double energy, lpc_energy;
   analyzer_.analyze(window_buf_.data(), lsf_.data(), &energy, &lpc_energy);
   energy_ring_[static_cast<size_t>(m) % energy_ring_.size()] = energy;
