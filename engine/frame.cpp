@@ -93,9 +93,11 @@ char* put_fast(char* out, double v, int precision, bool general) {
   }
   const double a = std::fabs(v);
   if (!(a >= 1e-4) || !(a < kPow10[P])) return nullptr;
-  // floor(log10(a)) from the powers of ten (a first guess: corrected below, as log10's was).
+  // floor(log10(a)) from the powers of ten (a first guess: corrected below, as log10's was): -4 and
+  // one for each of 10^-3 .. 10^(P-1) at or below a, counted without a branch (the loop's exit, at a
+  // different count each number, mispredicted).
   int X = -4;
-  while (X < P - 1 && a >= kPow10From4[X + 5]) ++X;
+  for (int e = -3; e <= P - 1; ++e) X += a >= kPow10From4[e + 4];
   for (int attempt = 0; attempt < 3; ++attempt) {
     const int p = P - 1 - X;
     if (X < -4 || X >= P || p > 10) return nullptr;
