@@ -30,7 +30,8 @@ int64_t scaled_digits(double v, int p) {
 }
 
 // Room a number needs at out: the fast path writes at most a sign, 16 digits, a point, 10 decimals, and
-// scratch bytes after them (up to 34 bytes in all); std::to_chars' fixed notation is bounded by it.
+// scratch bytes after them (up to 34 bytes in all); std::to_chars is given the same room (a number that
+// needs more: nullptr, and the caller formats it another way).
 constexpr int kNumberRoom = 48;
 // "00" .. "99".
 constexpr char kPairs[] =

@@ -73,17 +73,29 @@ SF_INLINE inline uint32_t hist_top(float v) noexcept {
 SF_INLINE inline uint32_t hist_bin(float v, uint32_t lo_top) noexcept {
   return std::min(hist_top(v) - lo_top, static_cast<uint32_t>(kHistBins) - 1);
 }
-// The upper edge (the largest float) of the bin holding the k-th smallest counted value: >= it. +inf
-// when that is the open-ended last bin.
-float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
+// The bin of kHistBins holding the k-th smallest counted value (the first whose running count reaches
+// k; the last bin if none before it does); *below: the count before it. Sixteen bins at a time (a sum
+// GCC vectorises), then one at a time.
+uint32_t kth_bin(const uint32_t* hist, int64_t k, int64_t* below) noexcept {
   const uint32_t last = static_cast<uint32_t>(kHistBins) - 1;
   int64_t seen = 0;
   uint32_t bin = 0;
-  for (; bin < last; ++bin) {
-    seen += hist[bin];
-    if (seen >= k) break;
+  for (; bin + 16 <= last; bin += 16) {
+    uint32_t sum = 0;
+    for (int j = 0; j < 16; ++j) sum += hist[bin + j];
+    if (seen + sum >= k) break;
+    seen += sum;
   }
-  if (bin == last) return std::numeric_limits<float>::infinity();
+  while (bin < last && seen + hist[bin] < k) seen += hist[bin++];
+  *below = seen;
+  return bin;
+}
+// The upper edge (the largest float) of the bin holding the k-th smallest counted value: >= it. +inf
+// when that is the open-ended last bin.
+float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
+  int64_t below = 0;
+  const uint32_t bin = kth_bin(hist, k, &below);
+  if (bin == static_cast<uint32_t>(kHistBins) - 1) return std::numeric_limits<float>::infinity();
   const uint32_t edge = ((lo_top + bin + 1) << 16) - 1;
   float t;
   std::memcpy(&t, &edge, 4);
@@ -109,16 +121,8 @@ void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64
   while (((hi_bits - lo_bits) >> shift) >= kHistBins) ++shift;
   std::fill_n(hist, kHistBins, 0u);
   for (size_t j = 0; j < n; ++j) ++hist[(static_cast<uint32_t>(keys[j] >> 32) - lo_bits) >> shift];
-  // The bin holding the k-th: sixteen bins at a time (a sum GCC vectorises), then one at a time.
   int64_t below = 0;
-  uint32_t bin = 0;
-  for (; bin + 16 <= kHistBins; bin += 16) {
-    uint32_t sum = 0;
-    for (int j = 0; j < 16; ++j) sum += hist[bin + j];
-    if (below + sum >= k) break;
-    below += sum;
-  }
-  while (below + hist[bin] < k) below += hist[bin++];
+  const uint32_t bin = kth_bin(hist, k, &below);  // every key is counted (n >= k): the k-th's bin
   if (hist[bin] >= n_edge_room) {  // (the split below writes one past the bin's keys) mass ties: everything
     std::nth_element(keys, keys + (k - 1), keys + n);
     return;
