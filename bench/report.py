@@ -324,7 +324,8 @@ if proc:
     tgt.append(f"| `speechface synth` >= 1000x real time, process level, one core, 10-minute file, speaker model | {min(proc):.0f}-{max(proc):.0f}x | {'yes' if min(proc) >= 1000 else 'no'} |")
 if thr:
     tgt.append(f"| offline >= 1000x real time (speaker model, ~12k codewords here) | {min(thr):.0f}-{max(thr):.0f}x (K=20, the default); "
-               f"{min(float(r['x_realtime']) for r in off if r.get('mode') == 'throughput' and r['candidates'] == '256'):.0f}x+ (K=256) | no |")
+               f"{min(float(r['x_realtime']) for r in off if r.get('mode') == 'throughput' and r['candidates'] == '256'):.0f}x+ (K=256) | "
+               f"{'yes (K=20)' if min(thr) >= 1000 else 'no'} |")
 if 16384 in opt_pts and 16384 in floor_pts:
     r16 = opt_pts[16384] / floor_pts[16384]; r64 = opt_pts.get(65536, 0) / floor_pts.get(65536, 1)
     tgt.append(f"| weighter <= 1.5x the fp32 read floor | 16k: {r16:.2f}x, 64k: {r64:.2f}x (order 20) | {'yes' if r16 <= 1.5 else 'at 64k only' if r64 <= 1.5 else 'no'} |")
@@ -336,7 +337,7 @@ if 16384 in opt_pts and 16384 in floor_pts:
         tgt.append(f"| weighter at the default (K=20, bounded search) <= 1.2x the exhaustive read floor (all LSFs + 256 PC rows) | 16k: {e16:.2f}x, 64k: {e64:.2f}x (order 20) | {'yes' if e16 <= 1.2 else 'no'} |")
 if sustained:
     best = max(sustained.values())
-    tgt.append(f"| >= 800 real-time streams on 2 cores (zero drops, p99 service < 20 ms over all frames) at the default K=20; at K=256 | {sustained.get('20', 0)} (K=20); {sustained.get('256', 0)} (K=256); worst single stream's p99 < 20 ms: {sustained_worst.get('20', 0)} / {sustained_worst.get('256', 0)} | {'yes' if sustained.get('20', 0) >= 800 else 'no'} |")
+    tgt.append(f"| >= 800 real-time streams on 2 cores (zero drops, p99 service < 20 ms over all frames) at the default K=20; at K=256 | {sustained.get('20', 0)} (K=20); {sustained.get('256', 0)} (K=256); worst single stream's p99 < 20 ms: {sustained_worst.get('20', 0)} / {sustained_worst.get('256', 0)} | {'/'.join(k for k in ('K=20', 'K=256') if sustained.get(k[2:], 0) >= 800) or 'no'} |")
 for l in jack:
     d = dict(re.findall(r"(\w+)=(\S+)", l))
     bud = re.search(r"latency budget ([\d.]+) ms", l); lat = re.search(r"p99 ([\d.]+) ms, max", l)
