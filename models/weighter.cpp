@@ -101,11 +101,57 @@ float kth_bin_edge(const uint32_t* hist, uint32_t lo_top, int64_t k) noexcept {
   std::memcpy(&t, &edge, 4);
   return t;
 }
+// k_smallest_keys' split: the keys of bins < bin (bin = (distance bits - lo_bits) >> shift) moved to
+// the front of keys, in place and in order, and those of bin appended at edge; returns their count.
+// Branch-free, a key at a time.
+size_t split_keys(uint64_t* keys, size_t n, uint32_t lo_bits, int shift, uint32_t bin, uint64_t* edge) noexcept {
+  size_t n_front = 0, n_edge = 0;
+  for (size_t j = 0; j < n; ++j) {
+    const uint64_t key = keys[j];
+    const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
+    keys[n_front] = key;
+    n_front += kb < bin;
+    edge[n_edge] = key;
+    n_edge += kb == bin;
+  }
+  return n_edge;
+}
+#ifdef SF_COMPRESS_X86
+const bool g_avx512f = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f");
+}();
+// The same, 8 keys at a time: each side compressed in a register and stored under a mask of its count
+// (a compress straight to memory is microcoded on AMD's Zen 4; maskz shifts: GCC 12 warns of the plain
+// forms' undefined source). The front's store never passes the keys already read.
+__attribute__((target("avx512f"))) size_t split_keys_avx512(uint64_t* keys, size_t n, uint32_t lo_bits, int shift,
+                                                           uint32_t bin, uint64_t* edge) noexcept {
+  const __m512i lo = _mm512_set1_epi64(lo_bits), b = _mm512_set1_epi64(bin);
+  const __m128i sh = _mm_cvtsi32_si128(shift);
+  size_t n_front = 0, n_edge = 0;
+  for (size_t j = 0; j < n; j += 8) {
+    const __mmask8 valid = static_cast<__mmask8>(n - j >= 8 ? 0xffu : (1u << (n - j)) - 1);
+    const __m512i key = _mm512_maskz_loadu_epi64(valid, keys + j);
+    const __m512i kb = _mm512_maskz_srl_epi64(0xff, _mm512_sub_epi64(_mm512_maskz_srli_epi64(0xff, key, 32), lo), sh);
+    const __mmask8 front = _mm512_mask_cmplt_epu64_mask(valid, kb, b), at = _mm512_mask_cmpeq_epu64_mask(valid, kb, b);
+    const int n_f = __builtin_popcount(front), n_a = __builtin_popcount(at);
+    _mm512_mask_storeu_epi64(keys + n_front, static_cast<__mmask8>((1u << n_f) - 1), _mm512_maskz_compress_epi64(front, key));
+    _mm512_mask_storeu_epi64(edge + n_edge, static_cast<__mmask8>((1u << n_a) - 1), _mm512_maskz_compress_epi64(at, key));
+    n_front += n_f;
+    n_edge += n_a;
+  }
+  return n_edge;
+}
+#else
+constexpr bool g_avx512f = false;
+inline size_t split_keys_avx512(uint64_t*, size_t, uint32_t, int, uint32_t, uint64_t*) noexcept { return 0; }
+#endif
 // keys[0, k) made the k smallest of keys[0, n) (0 < k < n; in no order). Few keys: partitioned
 // directly. More: a histogram of their distances' bits (kHistBins bins spanning [smallest, largest])
 // finds the bin holding the k-th; keys below it are in, keys above it out, and only that bin's few
 // are partitioned in edge (room for n_edge keys; a bin too crowded for it: everything is). hist:
 // kHistBins counters.
+SF_SIMD_CLONES
 void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64_t* edge, size_t n_edge_room) noexcept {
   if (n <= kFewKeys) {
     std::nth_element(keys, keys + (k - 1), keys + n);
@@ -127,16 +173,9 @@ void k_smallest_keys(uint64_t* keys, size_t n, int64_t k, uint32_t* hist, uint64
     std::nth_element(keys, keys + (k - 1), keys + n);
     return;
   }
-  // Branch-free split: keys in bins < bin to the front (in place), that bin's keys aside.
-  size_t n_front = 0, n_edge = 0;
-  for (size_t j = 0; j < n; ++j) {
-    const uint64_t key = keys[j];
-    const uint32_t kb = (static_cast<uint32_t>(key >> 32) - lo_bits) >> shift;
-    keys[n_front] = key;
-    n_front += kb < bin;
-    edge[n_edge] = key;
-    n_edge += kb == bin;
-  }
+  // Split: keys in bins < bin to the front (in place), that bin's keys aside.
+  const size_t n_edge = g_avx512f ? split_keys_avx512(keys, n, lo_bits, shift, bin, edge)
+                                  : split_keys(keys, n, lo_bits, shift, bin, edge);
   std::nth_element(edge, edge + (k - below - 1), edge + n_edge);
   std::copy(edge, edge + (k - below), keys + below);
 }
@@ -174,13 +213,10 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
 }
 
 // The probe's keys within t, blocks of 16 (their padding's distances NaN: never within), appended
-// at keys in block and lane order: AVX-512's compress store where the CPU has it (blocks of 16 are
-// chosen only there; a test may build them anywhere), else a branch-free loop. Returns the count.
+// at keys in block and lane order: AVX-512's compress (in a register, stored under a mask, as in
+// split_keys_avx512) where the CPU has it (blocks of 16 are chosen only there; a test may build them
+// anywhere), else a branch-free loop. Returns the count.
 #ifdef SF_COMPRESS_X86
-const bool g_compress16 = [] {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f");
-}();
 __attribute__((target("avx512f"))) int64_t keys_within16_avx512(const float* distance, const int32_t* order,
                                                                  const int32_t* blocks, int64_t n_blocks, float t,
                                                                  uint64_t* keys) noexcept {
@@ -199,15 +235,15 @@ __attribute__((target("avx512f"))) int64_t keys_within16_avx512(const float* dis
     };
     const __m512i k0 = key(0), k1 = key(1);
     const __mmask8 in0 = static_cast<__mmask8>(in), in1 = static_cast<__mmask8>(in >> 8);
-    _mm512_mask_compressstoreu_epi64(keys + n, in0, k0);
-    n += __builtin_popcount(in0);
-    _mm512_mask_compressstoreu_epi64(keys + n, in1, k1);
-    n += __builtin_popcount(in1);
+    const int n0 = __builtin_popcount(in0), n1 = __builtin_popcount(in1);
+    _mm512_mask_storeu_epi64(keys + n, static_cast<__mmask8>((1u << n0) - 1), _mm512_maskz_compress_epi64(in0, k0));
+    n += n0;
+    _mm512_mask_storeu_epi64(keys + n, static_cast<__mmask8>((1u << n1) - 1), _mm512_maskz_compress_epi64(in1, k1));
+    n += n1;
   }
   return n;
 }
 #else
-constexpr bool g_compress16 = false;
 inline int64_t keys_within16_avx512(const float*, const int32_t*, const int32_t*, int64_t, float, uint64_t*) noexcept { return 0; }
 #endif
 
@@ -538,7 +574,7 @@ SF_INLINE inline int64_t bounded_nearest_impl(const Codebook& cb, const float* w
         t = float_of(hi);
       }
     }
-    if (KB == 16 && g_compress16) {
+    if (KB == 16 && g_avx512f) {
       n_heap = keys_within16_avx512(s.distance, order, s.probe, s.n_probe, t, s.heap);
     } else {
       for (int64_t j = 0; j < s.n_probe; ++j) {
