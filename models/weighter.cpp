@@ -124,7 +124,7 @@ const bool g_avx512f = [] {
 // The same, 8 keys at a time: each side compressed in a register and stored under a mask of its count
 // (a compress straight to memory is microcoded on AMD's Zen 4; maskz shifts: GCC 12 warns of the plain
 // forms' undefined source). The front's store never passes the keys already read.
-__attribute__((target("avx512f"))) size_t split_keys_avx512(uint64_t* keys, size_t n, uint32_t lo_bits, int shift,
+__attribute__((target("avx512f,popcnt"))) size_t split_keys_avx512(uint64_t* keys, size_t n, uint32_t lo_bits, int shift,
                                                            uint32_t bin, uint64_t* edge) noexcept {
   const __m512i lo = _mm512_set1_epi64(lo_bits), b = _mm512_set1_epi64(bin);
   const __m128i sh = _mm_cvtsi32_si128(shift);
@@ -188,10 +188,33 @@ void keys_to_candidates(const uint64_t* keys, int64_t k, float d_min, int32_t* c
   }
 }
 
-// keys[0, k) in codeword order (their low 32 bits; distinct): an LSD radix sort, a byte a pass, as
-// many passes as the largest index has bytes. tmp: room for k keys. The order the softmax sums a
-// large selection in, the same whichever search found it (a sort by distance costs more).
-void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
+// keys[0, k) in codeword order (their low 32 bits; distinct, below 64 n_words): the order the softmax
+// sums a large selection in, the same whichever search found it (a sort by distance costs more).
+// tmp: room for k keys. With n_words <= 4 k (bits: n_words words, base: n_words counters): each key
+// stored at its rank, the number of codewords set below its own in a bitmap of the k (2.3x faster
+// than the radix sort for 256 of 16k codewords, 1.5x of 64k, standalone). Else an LSD radix sort, a
+// byte a pass, as many passes as the largest index has bytes.
+SF_SIMD_CLONES
+void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp, uint64_t* bits, uint32_t* base, size_t n_words) noexcept {
+  if (n_words > 0 && n_words <= 4 * static_cast<size_t>(k)) {
+    std::fill_n(bits, n_words, uint64_t{0});
+    for (int64_t c = 0; c < k; ++c) {
+      const auto cw = static_cast<uint32_t>(keys[c]);
+      bits[cw >> 6] |= uint64_t{1} << (cw & 63);
+    }
+    uint32_t run = 0;
+    for (size_t w = 0; w < n_words; ++w) {
+      base[w] = run;
+      run += static_cast<uint32_t>(__builtin_popcountll(bits[w]));
+    }
+    for (int64_t c = 0; c < k; ++c) {
+      const auto cw = static_cast<uint32_t>(keys[c]);
+      const uint64_t below = bits[cw >> 6] & ((uint64_t{1} << (cw & 63)) - 1);
+      tmp[base[cw >> 6] + static_cast<uint32_t>(__builtin_popcountll(below))] = keys[c];
+    }
+    std::copy(tmp, tmp + k, keys);
+    return;
+  }
   uint32_t top = 0;
   for (int64_t c = 0; c < k; ++c) top |= static_cast<uint32_t>(keys[c]);
   int n_pass = 0;
@@ -217,7 +240,7 @@ void sort_by_codeword(uint64_t* keys, int64_t k, uint64_t* tmp) noexcept {
 // split_keys_avx512) where the CPU has it (blocks of 16 are chosen only there; a test may build them
 // anywhere), else a branch-free loop. Returns the count.
 #ifdef SF_COMPRESS_X86
-__attribute__((target("avx512f"))) int64_t keys_within16_avx512(const float* distance, const int32_t* order,
+__attribute__((target("avx512f,popcnt"))) int64_t keys_within16_avx512(const float* distance, const int32_t* order,
                                                                  const int32_t* blocks, int64_t n_blocks, float t,
                                                                  uint64_t* keys) noexcept {
   const __m512 tv = _mm512_set1_ps(t);
@@ -227,7 +250,7 @@ __attribute__((target("avx512f"))) int64_t keys_within16_avx512(const float* dis
     const __m512 d = _mm512_loadu_ps(distance + at);
     const __mmask16 in = _mm512_cmp_ps_mask(d, tv, _CMP_LE_OQ);  // NaN: out
     // bits << 32 | codeword, 8 lanes at a time (maskz: GCC 12 warns of the plain forms' undefined source)
-    auto key = [&](int half) __attribute__((target("avx512f"))) {
+    auto key = [&](int half) __attribute__((target("avx512f,popcnt"))) {
       const __m256i b8 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(distance + at + 8 * half));
       const __m256i c8 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(order + at + 8 * half));
       return _mm512_or_si512(_mm512_maskz_slli_epi64(0xff, _mm512_maskz_cvtepu32_epi64(0xff, b8), 32),
@@ -971,6 +994,9 @@ void WeighterScratch::for_each(Scratch& s, const Codebook& codebook, const Weigh
   f(s.probe_mark, n_blocks / 8 + 2);  // a bit per block; a group reads its block / 8 bytes
   f(s.group_lb, std::max((n_groups + kB - 1) / kB * kB, 2 * k_max));  // also the probe's block minima
   f(s.group_order, 2 * n_groups);
+  const size_t n_rank_words = k_max > static_cast<size_t>(kMaxHeapCandidates) ? (n + 63) / 64 : 0;
+  f(s.rank_bits, n_rank_words);  // sort_by_codeword's bitmap, when k is large enough for it
+  f(s.rank_base, n_rank_words);
 }
 
 void WeighterScratch::fit(const Codebook& codebook, const WeighterConfig& config) {
@@ -1108,7 +1134,7 @@ int64_t Weighter::select_nearest_blocked(int64_t n, const int32_t* order, const 
   // kMaxBoundedCandidates by index): the softmax's sums then run in the same order either way
   // (bit-identical output).
   if (k <= kMaxHeapCandidates) std::sort(s_->keys.begin(), s_->keys.begin() + k);
-  else if (k <= kMaxBoundedCandidates) sort_by_codeword(s_->keys.data(), k, s_->edge.data());
+  else if (k <= kMaxBoundedCandidates) sort_codeword_keys(k);
   keys_to_candidates(s_->keys.data(), k, d_min, s_->cand.data(), s_->cand_d.data());
   return k;  // fewer than asked when distances were not finite
 }
@@ -1129,6 +1155,11 @@ bool Weighter::uses_energy() const {
 // it the nearest alone make the probe large enough, and synth at K = 256 ran 0.85x as long without
 // the successors), listed in s_->probe and marked in s_->probe_mark (cleared by the caller). None
 // before a frame that selected max_candidates.
+// The scratch's bitmap covers every codebook it was fitted for (empty when no config asks K > 64).
+void Weighter::sort_codeword_keys(int64_t k) noexcept {
+  sort_by_codeword(s_->keys.data(), k, s_->edge.data(), s_->rank_bits.data(), s_->rank_base.data(), s_->rank_bits.size());
+}
+
 int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   const int64_t n = cb.n_codewords();
   int64_t n_probe = 0;
@@ -1214,7 +1245,7 @@ WeighterResult Weighter::process(const double* lsf, double energy_norm, const in
         uint64_t nearest = s_->keys[0];
         for (int64_t c = 1; c < n_bounded; ++c) nearest = std::min(nearest, s_->keys[c]);
         d_min = std::min(key_distance(nearest), FLT_MAX);
-        sort_by_codeword(s_->keys.data(), n_bounded, s_->edge.data());
+        sort_codeword_keys(n_bounded);
       } else if (n_bounded > 0) {
         d_min = std::min(key_distance(s_->keys[0]), FLT_MAX);
       }

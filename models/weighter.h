@@ -92,6 +92,8 @@ class WeighterScratch {
   std::vector<uint8_t> probe_mark;   // a bit per block: listed (cleared before process() returns)
   std::vector<float> group_lb;       // the bounded search: each group's box bound
   std::vector<int32_t> group_order;  // the groups it searches, nearest first (and a bucketing scratch)
+  std::vector<uint64_t> rank_bits;   // K > 64: a bit per codeword, the selection's (sorting it by codeword)
+  std::vector<uint32_t> rank_base;   // and the bits set before each word
 };
 
 class Weighter {
@@ -142,6 +144,7 @@ class Weighter {
   int64_t select_nearest_blocked(int64_t n, const int32_t* order, const float* distance, const float* block_min,
                                  float d_min, int64_t k) noexcept;
   int64_t probe_blocks(const Codebook& cb) noexcept;  // the bounded search's first blocks
+  void sort_codeword_keys(int64_t k) noexcept;        // s_->keys[0, k) in codeword order
   const Codebook* codebook_ = nullptr;
   Codebook own_;  // a copy with its search layout, when the caller's has none
   WeighterConfig config_;

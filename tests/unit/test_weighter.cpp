@@ -212,7 +212,10 @@ TEST(Weighter, NearestSelectionExactOnEdgeShapesAndTies) {
   const int order = 20, n_pcs = 4;
   struct Shape { int n, k, repeats; };
   for (const Shape sh : {Shape{1000, 256, 1}, Shape{2049, 256, 1}, Shape{3001, 64, 1}, Shape{4000, 256, 4},
-                         Shape{777, 5, 8}, Shape{5000, 256, 5000}}) {  // the last: all equal (crowded edge bin)
+                         Shape{777, 5, 8}, Shape{5000, 256, 5000},  // all equal (crowded edge bin)
+                         // K past 64 sorts by codeword: by a bitmap of the k (up to 4 k words of 64
+                         // codewords), or by radix (more)
+                         Shape{16000, 256, 1}, Shape{20000, 65, 1}}) {
     auto cb = random_codebook(sh.n / sh.repeats + 1, order, n_pcs, rng);
     // Each codeword repeated `repeats` times in a row: equal distances across neighbouring indices.
     models::Codebook rep;
@@ -243,6 +246,10 @@ TEST(Weighter, NearestSelectionExactOnEdgeShapesAndTies) {
       for (int i = 0; i < sh.n; ++i) all[i] = {all_d.distances()[rep.search_pos[i]], i};
       std::sort(all.begin(), all.end());
       std::vector<int32_t> want(sh.k), got(wt.candidates(), wt.candidates() + sh.k);
+      if (sh.k > 64) {  // the softmax's order: by codeword, whichever search found them
+        ASSERT_TRUE(std::is_sorted(got.begin(), got.end())) << "n " << sh.n << " k " << sh.k << " trial " << trial;
+        ASSERT_TRUE(std::equal(got.begin(), got.end(), all_d.candidates())) << "n " << sh.n << " k " << sh.k;
+      }
       for (int i = 0; i < sh.k; ++i) want[i] = all[i].second;
       std::sort(want.begin(), want.end());
       std::sort(got.begin(), got.end());
