@@ -1150,16 +1150,16 @@ bool Weighter::uses_energy() const {
   return cb.has_energy() && config_.energy_weight > 0.0;
 }
 
-// The bounded search's probe: every block holding one of the previous frame's nearest or its
-// successor (the next codeword of its segment: speech moves on; up to kMaxHeapCandidates only: past
-// it the nearest alone make the probe large enough, and synth at K = 256 ran 0.85x as long without
-// the successors), listed in s_->probe and marked in s_->probe_mark (cleared by the caller). None
-// before a frame that selected max_candidates.
 // The scratch's bitmap covers every codebook it was fitted for (empty when no config asks K > 64).
 void Weighter::sort_codeword_keys(int64_t k) noexcept {
   sort_by_codeword(s_->keys.data(), k, s_->edge.data(), s_->rank_bits.data(), s_->rank_base.data(), s_->rank_bits.size());
 }
 
+// The bounded search's probe: every block holding one of the previous frame's nearest or its
+// successor (the next codeword of its segment: speech moves on; up to kMaxHeapCandidates only: past
+// it the nearest alone make the probe large enough, and synth at K = 256 ran 0.85x as long without
+// the successors), listed in s_->probe and marked in s_->probe_mark (cleared by the caller). None
+// before a frame that selected max_candidates.
 int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
   const int64_t n = cb.n_codewords();
   int64_t n_probe = 0;
