@@ -57,7 +57,8 @@ class Client : public std::enable_shared_from_this<Client> {
  private:
   void on_connect(beast::error_code ec) {
     if (ec) return fail();
-    ws_.async_handshake("127.0.0.1", "/stream", [self = shared_from_this()](beast::error_code ec) {
+    // Host with the port, as browsers send it: serve answers only its own name and port (DNS rebinding).
+    ws_.async_handshake("127.0.0.1:" + std::to_string(port_), "/stream", [self = shared_from_this()](beast::error_code ec) {
       if (ec) return self->fail();
       self->ws_.text(true);
       self->out_ = "{\"sample_rate\": " + std::to_string(self->rate_) + ", \"format\": \"s16le\"}";

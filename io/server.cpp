@@ -9,6 +9,7 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -19,6 +20,7 @@
 #include "engine/session.h"
 #include "engine/stream_pool.h"
 #include "models/controls.h"
+#include "request_policy.h"
 #include "stream_protocol.h"
 
 #ifndef SPEECHFACE_WEB_SOURCE_DIR
@@ -78,11 +80,41 @@ std::string query_param(const std::string& target, const std::string& key) {
   return "";
 }
 
+std::string_view sv(beast::string_view s) { return {s.data(), s.size()}; }
+
 std::string path_of(const std::string& target) { return target.substr(0, target.find('?')); }
 
 struct Metrics {
   std::atomic<uint64_t> streams_total{0}, frames_total{0}, frames_dropped{0}, audio_blocks_dropped{0};
+  std::atomic<uint64_t> rejected[3] = {};  // host, origin, token
   engine::LatencyHistogram latency;
+};
+
+// One stderr line per refusal, but a flood of them cannot fill the log: at most kLogBurst lines in
+// any kLogWindowS, then one line saying how many were not logged (network thread only).
+class RefusalLog {
+ public:
+  static constexpr int kLogBurst = 10;
+  static constexpr double kLogWindowS = 10.0;
+  void refused(const std::string& line) {
+    const double now = engine::steady_now_s();
+    if (now - window_start_ > kLogWindowS) {
+      if (suppressed_) std::cerr << "serve: " << suppressed_ << " more refusals not logged in " << kLogWindowS << " s\n";
+      window_start_ = now;
+      logged_ = suppressed_ = 0;
+    }
+    if (logged_ < kLogBurst) {
+      ++logged_;
+      std::cerr << "serve: refused " << line << "\n";
+    } else {
+      ++suppressed_;
+    }
+  }
+
+ private:
+  double window_start_ = -1e9;
+  int logged_ = 0;
+  uint64_t suppressed_ = 0;
 };
 
 }  // namespace
@@ -109,16 +141,13 @@ struct Server::Impl {
   std::atomic<int> mic_stop{0};
   std::string mic_error;
 
+  std::unique_ptr<RequestPolicy> policy;  // made once the port is bound
+  RefusalLog refusal_log;
+
   Impl(const models::Model& m, const ServeConfig& c) : model(m), cfg(c) {}
   void accept();
   void pump();
   std::string metrics_text() const;
-  bool authorised(const http::request<http::string_body>& req) const {
-    if (cfg.token.empty()) return true;
-    const auto auth = req[http::field::authorization];
-    if (auth == "Bearer " + cfg.token) return true;
-    return query_param(std::string(req.target()), "token") == cfg.token;
-  }
 };
 
 // One WebSocket: a client's /stream (its own pipeline on the pool) or a /frames viewer of the mic.
@@ -416,11 +445,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     if (ec) return;  // closed, timed out or malformed: the connection ends
     const std::string target(req_.target());
     const std::string path = path_of(target);
-    if (path != "/healthz" && !srv_.authorised(req_)) return respond(http::status::unauthorized, "text/plain", "token required\n");
-    if (websocket::is_upgrade(req_)) {
-      const std::string origin(req_[http::field::origin]);
-      if (!srv_.cfg.allow_origin.empty() && !origin.empty() && origin != srv_.cfg.allow_origin)
-        return respond(http::status::forbidden, "text/plain", "origin " + origin + " not allowed\n");
+    const bool upgrade = websocket::is_upgrade(req_);
+    const auto host = sv(req_[http::field::host]), origin = sv(req_[http::field::origin]);
+    const Refusal refusal = srv_.policy->check(path, upgrade, host, origin, sv(req_[http::field::authorization]), query_param(target, "token"));
+    if (refusal != Refusal::none) return refuse(refusal, path, host, origin);
+    if (upgrade) {
       if (srv_.stopping) return respond(http::status::service_unavailable, "text/plain", "shutting down\n");
       if (path == "/stream") {
         if (srv_.pool->open_streams() >= srv_.cfg.max_streams)
@@ -449,6 +478,18 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     const auto it = srv_.files.find(name);
     if (it == srv_.files.end()) return respond(http::status::not_found, "text/plain", "not found: " + path + "\n");
     respond(http::status::ok, mime_of(name), it->second);
+  }
+
+  void refuse(Refusal r, const std::string& path, std::string_view host, std::string_view origin) {
+    srv_.metrics.rejected[static_cast<int>(r) - 1]++;
+    beast::error_code ec;
+    const auto peer = stream_.socket().remote_endpoint(ec);
+    std::string body = srv_.policy->body(r, host, origin);
+    std::string line = std::string(req_.method_string()) + " " + path.substr(0, 100) + " from " +
+                       (ec ? std::string("?") : peer.address().to_string() + ":" + std::to_string(peer.port())) + ": " + body;
+    line.pop_back();  // the body's newline
+    srv_.refusal_log.refused(line);
+    respond(static_cast<http::status>(srv_.policy->status(r)), "text/plain", std::move(body));
   }
 
   void respond(http::status status, const std::string& type, std::string body) {
@@ -514,6 +555,10 @@ std::string Server::Impl::metrics_text() const {
   metric("speechface_frames_dropped_total", "counter", "Frames dropped (slow client or sink queue full).", static_cast<double>(dropped));
   metric("speechface_audio_blocks_dropped_total", "counter", "Audio blocks dropped (queue full or faster than real time).",
          static_cast<double>(blocks));
+  o << "# HELP speechface_rejected_total Requests refused: a foreign Host, a foreign Origin, no token.\n"
+       "# TYPE speechface_rejected_total counter\n";
+  for (Refusal r : {Refusal::host, Refusal::origin, Refusal::token})
+    o << "speechface_rejected_total{reason=\"" << refusal_name(r) << "\"} " << metrics.rejected[static_cast<int>(r) - 1].load() << "\n";
   const auto& h = metrics.latency;
   o << "# HELP speechface_capture_to_emit_seconds Arrival of a pose's audio to its frame leaving the pool.\n"
        "# TYPE speechface_capture_to_emit_seconds histogram\n";
@@ -555,6 +600,8 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
   if (!bec) d.acceptor.bind(ep, bec);
   if (!bec) d.acceptor.listen(net::socket_base::max_listen_connections, bec);
   if (bec) throw std::runtime_error("serve: cannot listen on " + config.host + ":" + std::to_string(config.port) + ": " + bec.message());
+  d.policy = std::make_unique<RequestPolicy>(config.host, d.acceptor.local_endpoint().port(), config.allow_origins, config.allow_hosts,
+                                             config.token);
   if (config.mic) {
     engine::SessionConfig sc;
     sc.live = config.live;
@@ -577,6 +624,7 @@ Server::~Server() {
 
 int Server::port() const { return impl_->acceptor.local_endpoint().port(); }
 std::string Server::web_dir() const { return impl_->web_dir; }
+std::vector<std::string> Server::accepted_origins() const { return impl_->policy->accepted_origins(); }
 
 void Server::run(const std::atomic<int>* stop_flag) {
   auto& d = *impl_;

@@ -9,6 +9,10 @@
 //                    {"error": "..."} then a close code (docs/PROTOCOL.md)
 //   WS  /frames?source=mic   (serve --mic) the server's own microphone pipeline, to any number of viewers
 //
+// Who may connect: docs/PROTOCOL.md ("Who may connect") and io/request_policy.h: a foreign Host gets
+// 421, a foreign Origin on an upgrade 403, a missing token 401; each counted in
+// speechface_rejected_total{reason} and logged (at most kLogBurst lines a kLogWindowS).
+//
 // Bad input never disturbs other streams: each connection has its own pipeline and queues; a slow
 // client loses frames (counted), never blocks the pool or the network thread.
 #pragma once
@@ -16,6 +20,7 @@
 #include <atomic>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "engine/live.h"
 #include "models/model.h"
@@ -28,7 +33,9 @@ struct ServeConfig {
   int threads = 2;                 // analysis workers
   size_t max_streams = 256;
   std::string web_dir;             // "" = the installed share/speechface/web, else the source tree's web/
-  std::string allow_origin;        // "" = any; else browsers' Origin must equal it
+  // Who may connect (io/request_policy.h): besides the server's own origin and names, these; "*" opts out.
+  std::vector<std::string> allow_origins;  // WebSocket upgrades' Origin, exact scheme://host:port
+  std::vector<std::string> allow_hosts;    // Host header names (name or name:port)
   std::string token;               // "" = none; else "Authorization: Bearer T" or ?token=T (not /healthz)
   size_t max_message_bytes = 1 << 20;
   double max_speed = 4.0;          // audio faster than this x real time (after a 1 s burst) is dropped, counted
@@ -49,6 +56,7 @@ class Server {
   // sent, each closes with 1001, within drain_s.
   void run(const std::atomic<int>* stop_flag);
   std::string web_dir() const;
+  std::vector<std::string> accepted_origins() const;  // for the start-up line
 
   struct Impl;  // (public name, private definition: server.cpp's sessions use it)
 

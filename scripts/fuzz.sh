@@ -4,7 +4,7 @@
 # files from ../shared/data (copied at run time, never committed).
 #   FUZZ_RUNS      executions per target (default 1000000)
 #   FUZZ_SECONDS   time cap per target in seconds (default 1800)
-#   FUZZ_TARGETS   which targets (default: all seven)
+#   FUZZ_TARGETS   which targets (default: all eight)
 #   FUZZ_SEED      libFuzzer's random seed (default 0 = from the clock; CI's smoke fixes it)
 #   FUZZ_NO_BUILD=1  use build-fuzz/ as it is (parallel campaigns)
 # Exit status 1 if any target found a crash, a leak, UB or a timeout (its reproducer is kept in
@@ -15,7 +15,7 @@ RUNS="${FUZZ_RUNS:-1000000}"
 SECS="${FUZZ_SECONDS:-1800}"
 SEED="${FUZZ_SEED:-0}"
 DATA="${SPEECHFACE_DATA:-../shared/data}"
-TARGETS="${FUZZ_TARGETS:-manifest trajectory labels audio model analysis stream}"
+TARGETS="${FUZZ_TARGETS:-manifest trajectory labels audio model analysis stream request}"
 if [ "${FUZZ_NO_BUILD:-0}" != 1 ]; then
   bash scripts/setup.sh >/dev/null  # packages, and the normal build (it makes the seed model)
   cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
@@ -24,7 +24,7 @@ if [ "${FUZZ_NO_BUILD:-0}" != 1 ]; then
 fi
 
 C=build-fuzz/corpus
-mkdir -p "$C"/{manifest,trajectory,labels,audio,model,analysis,stream} build-fuzz/findings
+mkdir -p "$C"/{manifest,trajectory,labels,audio,model,analysis,stream,request} build-fuzz/findings
 for t in $TARGETS; do
   rm -rf "${C:?}/$t"
   mkdir -p "$C/$t"

@@ -263,6 +263,20 @@ int run_serve(ServeOptions opt) {
             << opt.server.model_name << ", " << opt.server.threads << " analysis threads, up to " << opt.server.max_streams
             << " streams" << (opt.server.token.empty() ? "" : ", token required") << ")" << std::endl;
   std::cerr << "serve: viewer files from " << server.web_dir() << std::endl;
+  std::string origins;
+  for (const auto& o : server.accepted_origins()) origins += (origins.empty() ? "" : " ") + o;
+  if (origins == "*") std::cerr << "serve: WebSocket upgrades accepted from any origin" << std::endl;
+  else std::cerr << "serve: WebSocket upgrades accepted with no Origin (native clients) or from " << origins << std::endl;
+  if (std::count(opt.server.allow_origins.begin(), opt.server.allow_origins.end(), "*"))
+    std::cerr << "serve: warning: --allow-origin '*': any web page the user visits can open this server's WebSockets" << std::endl;
+  if (std::count(opt.server.allow_hosts.begin(), opt.server.allow_hosts.end(), "*"))
+    std::cerr << "serve: warning: --allow-host '*': any Host is answered (DNS rebinding is not checked; right behind a proxy that sets Host)"
+              << std::endl;
+  const bool loopback = opt.server.host == "127.0.0.1" || opt.server.host == "::1" || opt.server.host == "localhost" ||
+                        opt.server.host.rfind("127.", 0) == 0;
+  if (!loopback && opt.server.token.empty())
+    std::cerr << "serve: warning: listening on " << opt.server.host
+              << " without --token: anyone who can reach the port can use it" << std::endl;
   server.run(&g_signal);
   std::cerr << "serve: stopped (signal " << g_signal.load() << "), streams drained" << std::endl;
   return 0;

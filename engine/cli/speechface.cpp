@@ -495,7 +495,12 @@ int main(int argc, char** argv) {
   serve->add_option("--threads", so.server.threads, "analysis threads")->capture_default_str()->check(CLI::Range(1, 256));
   serve->add_option("--max-streams", so.server.max_streams, "streams at once (more: HTTP 503 / close 1013)")->capture_default_str()
       ->check(CLI::Range(1, 100000));
-  serve->add_option("--allow-origin", so.server.allow_origin, "only browsers from this Origin (e.g. https://app.example)");
+  serve->add_option("--allow-origin", so.server.allow_origins,
+                    "also accept WebSocket upgrades from this browser Origin (e.g. https://app.example; repeatable; '*' = any)")
+      ->allow_extra_args(false);
+  serve->add_option("--allow-host", so.server.allow_hosts,
+                    "also answer requests whose Host is this name (name or name:port; repeatable; '*' = any, behind a proxy)")
+      ->allow_extra_args(false);
   serve->add_option("--token", so.server.token, "require 'Authorization: Bearer TOKEN' or ?token=TOKEN (not for /healthz)");
   serve->add_option("--web-dir", so.server.web_dir, "viewer files (default: installed share/speechface/web, else web/)");
   serve->add_option("--max-message-bytes", so.server.max_message_bytes, "largest WebSocket message (close 1009 above)")

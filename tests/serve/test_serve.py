@@ -7,7 +7,11 @@
   http       /healthz, /metrics (the names other tools depend on), / (the viewer), 404
   token      --token: 401 without it (HTTP and WebSocket), accepted as ?token= and as a bearer header;
              /healthz never needs it
-  origin     --allow-origin: another browser origin gets 403
+  origin     same-origin by default: a foreign Origin (and "null") gets 403 on /stream and /frames, a
+             rebinding Host 421 on /, /metrics and /stream; no Origin and the server's own origin (by
+             localhost and by 127.0.0.1) are accepted; --allow-origin (twice) lets exactly those in;
+             every refusal counted in speechface_rejected_total{reason} and logged, a flood of them
+             logged at most 10 lines per 10 s
   bad input  malformed hello, binary before hello, a rate outside 8-192 kHz, an unknown field, text
              where audio was expected, an odd s16le byte count, audio after the end, an oversize message:
              each an {"error"} message and its close code, and the server keeps serving others
@@ -215,6 +219,90 @@ def test_token_and_origin():
         assert code == 1000
 
 
+def raw_request(port, path, headers, upgrade=False):
+    """One HTTP request with exactly these headers (no client library adds or fixes any); returns
+    (status, body) of the answer, the body read only for non-101 answers."""
+    lines = ["GET %s HTTP/1.1" % path]
+    if upgrade:
+        lines += ["Upgrade: websocket", "Connection: Upgrade", "Sec-WebSocket-Version: 13", "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ=="]
+    lines += ["%s: %s" % kv for kv in headers.items()]
+    with socket.create_connection(("127.0.0.1", port), timeout=5) as c:
+        c.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = c.recv(4096)
+            if not chunk: break
+            data += chunk
+        head, _, body = data.partition(b"\r\n\r\n")
+        status = int(head.split(b" ")[1])
+        if status == 101: return status, ""
+        n = next((int(l.split(b":")[1]) for l in head.split(b"\r\n") if l.lower().startswith(b"content-length:")), 0)
+        while len(body) < n:
+            chunk = c.recv(4096)
+            if not chunk: break
+            body += chunk
+        return status, body.decode()
+
+
+def rejected(s, reason):
+    return s.metric('speechface_rejected_total{reason="%s"}' % reason)
+
+
+def test_origin_and_host():
+    with Server() as s:
+        own = "127.0.0.1:%d" % s.port
+        # a foreign Origin, and "null", on /stream: 403 naming the flag; /frames checks the origin first too
+        for path in ("/stream", "/frames?source=mic"):
+            for origin in ("http://evil.example", "null", "http://127.0.0.1:%d" % (s.port + 1), "https://127.0.0.1:%d" % s.port):
+                code, body = raw_request(s.port, path, {"Host": own, "Origin": origin}, upgrade=True)
+                assert code == 403 and "--allow-origin" in body, (path, origin, code, body)
+        assert rejected(s, "origin") == 8, rejected(s, "origin")
+        # a rebinding Host on /, /metrics and /stream: 421
+        for path, up in (("/", False), ("/metrics", False), ("/stream", True), ("/app.js", False)):
+            code, body = raw_request(s.port, path, {"Host": "evil.example:%d" % s.port}, upgrade=up)
+            assert code == 421 and "--allow-host evil.example " in body, (path, code, body)
+        assert raw_request(s.port, "/healthz", {"Host": "evil.example"})[0] == 200  # tells nothing: exempt
+        assert rejected(s, "host") == 4 and rejected(s, "token") == 0
+        # accepted: no Origin (native clients), the server's own origin by both names, its Host by every own name
+        assert raw_request(s.port, "/stream", {"Host": own}, upgrade=True)[0] == 101
+        for name in ("127.0.0.1", "localhost", "LOCALHOST."):
+            hp = "%s:%d" % (name, s.port)
+            assert raw_request(s.port, "/stream", {"Host": hp, "Origin": "http://%s" % hp}, upgrade=True)[0] == 101, name
+            assert raw_request(s.port, "/metrics", {"Host": hp})[0] == 200, name
+        assert raw_request(s.port, "/", {"Host": "[::1]:%d" % s.port, "Origin": "http://[::1]:%d" % s.port})[0] == 200
+        payload, r, ch, width = wav_payload(WAV16, "f32le")
+        msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, speed=4, origin="http://localhost:%d" % s.port))
+        assert code == 1000 and len([m for m in msgs if "frame" in m]) == 179
+        try:
+            asyncio.run(stream(s.url(), payload[:4000], r, ch, width, origin="http://evil.example")); raise AssertionError("evil origin accepted")
+        except websockets.InvalidStatusCode as e:
+            assert e.status_code == 403, e.status_code
+        # a flood of refusals: all counted, the log stays short
+        before = rejected(s, "origin")
+        for _ in range(200):
+            raw_request(s.port, "/stream", {"Host": own, "Origin": "http://evil.example"}, upgrade=True)
+        assert rejected(s, "origin") == before + 200
+        logged = [l for l in open(s.log) if l.startswith("serve: refused")]
+        assert 10 <= len(logged) <= 20, "%d refusal lines logged" % len(logged)
+        assert "origin 'http://evil.example'" in open(s.log).read()
+    with Server("--allow-origin", "https://app.example", "--allow-origin", "http://localhost:3000", "--allow-host", "feeds.example") as s:
+        own = "127.0.0.1:%d" % s.port
+        for origin, want in (("https://app.example", 101), ("http://localhost:3000", 101), ("http://app.example", 403),
+                             ("https://other.example", 403), ("http://localhost:3001", 403)):
+            assert raw_request(s.port, "/stream", {"Host": own, "Origin": origin}, upgrade=True)[0] == want, origin
+        fh = "feeds.example:%d" % s.port
+        assert raw_request(s.port, "/metrics", {"Host": fh})[0] == 200
+        assert raw_request(s.port, "/stream", {"Host": fh, "Origin": "http://" + fh}, upgrade=True)[0] == 101  # the viewer by that name
+        assert raw_request(s.port, "/metrics", {"Host": "evil.example:%d" % s.port})[0] == 421
+        startup = open(s.log).read()
+        assert "https://app.example" in startup and "http://localhost:3000" in startup, startup
+    with Server("--allow-origin", "*", "--allow-host", "*") as s:
+        assert raw_request(s.port, "/stream", {"Host": "evil.example", "Origin": "null"}, upgrade=True)[0] == 101
+        log = open(s.log).read()
+        assert log.count("warning: --allow-origin '*'") == 1 and log.count("warning: --allow-host '*'") == 1, log
+    print("  origin/host: foreign Origin and null 403, rebinding Host 421, own origins and no Origin accepted, each refusal counted")
+
+
 def test_bad_input():
     with Server("--max-message-bytes", "65536") as s:
         hello = json.dumps({"sample_rate": 16000, "format": "s16le"})
@@ -375,7 +463,7 @@ def test_sigterm():
         print("  sigterm: %d frames then end and close 1001 (%s); exit 0" % (msgs[-1]["end"]["frames"], reason))
 
 
-TESTS = [test_frames, test_http, test_token_and_origin, test_bad_input, test_flood, test_slow_client, test_disconnect_and_capacity,
+TESTS = [test_frames, test_http, test_token_and_origin, test_origin_and_host, test_bad_input, test_flood, test_slow_client, test_disconnect_and_capacity,
          test_cycles, test_sigterm]
 
 if __name__ == "__main__":

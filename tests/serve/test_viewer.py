@@ -7,7 +7,10 @@ it to `speechface serve` and draws the frames it gets back. Checks:
     `synth --smoother causal-triangular` of the same file: r >= 0.9;
   - screenshots of the mouth at an open and at a closed frame differ where the mouth is drawn;
   - the page logged no console errors; round trips were measured;
-  - a screenshot of the whole page is saved (docs/viewer.png with --screenshot).
+  - a screenshot of the whole page is saved (docs/viewer.png with --screenshot);
+  - a page served from another local port (a plain static server: another origin) that opens
+    ws://127.0.0.1:PORT/stream and /frames?source=mic is refused: its onerror/onclose fire, no message
+    arrives, and the server counts both in speechface_rejected_total{reason="origin"}.
 usage: test_viewer.py SPEECHFACE_CLI WAV [--screenshot PNG]
 Prints 'viewer: 1 passed, 0 failed' or fails with the reason; exit 77 (skip) only where Chromium
 cannot start and CI is not set.
@@ -22,6 +25,51 @@ def pearson(a, b):
     sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
     sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
     return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+
+EVIL_PAGE = """<!doctype html><title>another site</title><script>
+window.result = {};
+for (const path of ["/stream", "/frames?source=mic"]) {
+  const r = window.result[path] = {opened: false, error: false, closed: false, messages: 0};
+  const ws = new WebSocket("ws://127.0.0.1:%d" + path);
+  ws.onopen = () => { r.opened = true; ws.send(JSON.stringify({sample_rate: 16000})); };
+  ws.onmessage = () => { r.messages++; };
+  ws.onerror = () => { r.error = true; };
+  ws.onclose = () => { r.closed = true; };
+}
+</script>"""
+
+
+def cross_origin(driver, port, tmp):
+    """A page of another origin (http://127.0.0.1:OTHER) must not get the server's WebSockets."""
+    import urllib.request
+    site = os.path.join(tmp, "site"); os.makedirs(site, exist_ok=True)
+    open(os.path.join(site, "index.html"), "w").write(EVIL_PAGE % port)
+    other = free_port()
+    static = subprocess.Popen([sys.executable, "-m", "http.server", str(other), "--bind", "127.0.0.1", "--directory", site],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", other), timeout=0.2).close(); break
+            except OSError:
+                time.sleep(0.05)
+        driver.get("http://127.0.0.1:%d/index.html" % other)
+        deadline = time.time() + 10
+        res = {}
+        while time.time() < deadline:
+            res = driver.execute_script("return window.result")
+            if res and all(r["closed"] for r in res.values()): break
+            time.sleep(0.1)
+        for path, r in res.items():
+            assert r["closed"] and r["error"] and not r["opened"] and r["messages"] == 0, "another origin's page on %s: %s" % (path, r)
+        metrics = urllib.request.urlopen("http://127.0.0.1:%d/metrics" % port, timeout=5).read().decode()
+        n = [float(l.split()[1]) for l in metrics.splitlines() if l.startswith('speechface_rejected_total{reason="origin"}')]
+        assert n and n[0] >= 2, "origin refusals counted: %s" % n
+        print("viewer: a page from http://127.0.0.1:%d: /stream and /frames refused (onerror + onclose, 0 messages; %d origin refusals counted)"
+              % (other, n[0]))
+    finally:
+        static.terminate(); static.wait(timeout=10)
+
 
 def main():
     ap = argparse.ArgumentParser()
@@ -126,6 +174,7 @@ def main():
                 driver.execute_script("window.sf.render(arguments[0])", k_open)
                 driver.save_screenshot(args.screenshot)
                 print("viewer: screenshot %s" % args.screenshot)
+            cross_origin(driver, port, tmp)
         finally:
             driver.quit()
     finally:
