@@ -21,6 +21,7 @@
 #include "dsp/analysis.h"
 #include "dsp/smoother.h"
 #include "engine/frame.h"
+#include "io/frame_text.h"
 #include "io/files.h"
 #include "models/weighter.h"
 
@@ -380,7 +381,7 @@ void BM_JsonFrame(benchmark::State& st) {
   for (auto _ : st) {
     ++f.index;
     f.pose_time_s = f.index / 60.0;
-    benchmark::DoNotOptimize(engine::json_frame(f, layout));
+    benchmark::DoNotOptimize(io::json_frame(f, layout));
   }
 }
 BENCHMARK(BM_JsonFrame);
@@ -399,7 +400,7 @@ void BM_CsvRow(benchmark::State& st) {
   for (auto _ : st) {
     const int r = static_cast<int>(t % kRows);
     if (r == 0) out.clear();
-    engine::append_csv_row(out, t++ / 60.0, &pcs[r * kPcs], kPcs, &points[r * kDims], kDims);
+    io::append_csv_row(out, t++ / 60.0, &pcs[r * kPcs], kPcs, &points[r * kDims], kDims);
     benchmark::DoNotOptimize(out.data());
   }
 }

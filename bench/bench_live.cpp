@@ -1,7 +1,7 @@
 // Live-engine scale, CPU and memory, measured in one process.
 //
 //   bench_live scale --streams N [--threads 2] [--seconds 10] [--candidates 256]
-//     N live pipelines sharing one model read-only, serviced by a LivePool of --threads workers.
+//     N engine::Streams sharing one model read-only, on a StreamPool of --threads workers.
 //     A feeder thread plays real speech into every stream in real time (one 256-sample block per
 //     16 ms per stream, as N microphones or network streams would deliver it). Prints drops,
 //     newest-sample-to-emit latency (block fill + compute + queues) and service latency (arrival
@@ -13,7 +13,7 @@
 //     1 (default) = every stream's block in the same instant, the worst case; 16 = independent
 //     sources (microphones, calls), whose callbacks are not in step.
 //   bench_live rss --streams N
-//     RSS after N idle pipelines are made and started (the memory one stream costs).
+//     RSS after N idle streams are made and added to the pool (the memory one stream costs).
 // Output: one line of key=value pairs, for bench/run.sh.
 #include <sys/resource.h>
 
@@ -27,7 +27,7 @@
 #include <thread>
 #include <vector>
 
-#include "engine/live.h"
+#include "engine/stream_pool.h"
 #include "io/files.h"
 #include "models/model.h"
 
@@ -37,7 +37,11 @@ namespace {
 class NullSink final : public engine::FrameSink {
  public:
   void begin(const engine::FrameLayout&) override {}
-  bool write(const engine::FaceFrame&) override { return true; }
+  bool write(const engine::FaceFrame&) override {
+    ++written;
+    return true;
+  }
+  uint64_t written = 0;  // the pool worker's only
   bool finish() override { return true; }
   std::string error() const override { return ""; }
   std::string description() const override { return "null"; }
@@ -88,22 +92,21 @@ int main(int argc, char** argv) {
   const double rss_model = rss_mb();
   std::vector<float> speech = io::file_exists(audio) ? io::read_audio(audio, 16000) : std::vector<float>(48000, 0.01f);
 
-  engine::LiveConfig cfg;
-  cfg.external_threads = true;
+  engine::StreamConfig cfg;
   cfg.weighter.max_candidates = std::stoi(arg(argc, argv, "--candidates", "256"));
   cfg.weighter.bounded_search = !has_flag(argc, argv, "--full-search");
   cfg.audio_queue_blocks = 64;   // 1 s of 256-sample blocks
-  cfg.frame_queue_frames = 64;   // ~1 s of frames
   const auto calibration = models::calibrate_controls(model);  // one per model, shared by every stream
   cfg.calibration = &calibration;
-  NullSink sink;
-  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
+  std::vector<std::unique_ptr<engine::Stream>> streams;
+  std::vector<NullSink> sinks(static_cast<size_t>(n_streams));
+  std::vector<int> slots;
   const int batch = std::stoi(arg(argc, argv, "--batch", std::to_string(engine::kPoolBatchFrames)));
-  engine::LivePool pool(n_threads, batch);
+  engine::StreamPool pool(n_threads, static_cast<size_t>(n_streams), &model, cfg.weighter, batch);
   for (int s = 0; s < n_streams; ++s) {
-    pipes.push_back(std::make_unique<engine::LivePipeline>(model, cfg));
-    pipes.back()->start(16000, &sink);
-    pool.add(pipes.back().get());
+    streams.push_back(std::make_unique<engine::Stream>(model, cfg, 16000));
+    sinks[static_cast<size_t>(s)].begin(streams.back()->layout());
+    slots.push_back(pool.add(streams.back().get(), &sinks[static_cast<size_t>(s)]));
   }
   const double rss_streams = rss_mb();
   if (mode == "rss") {
@@ -113,7 +116,6 @@ int main(int argc, char** argv) {
     return 0;
   }
 
-  pool.start();
   constexpr uint32_t kBlock = 256;
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = cpu_s();
@@ -125,22 +127,28 @@ int main(int argc, char** argv) {
     for (int g = 0; g < n_phases; ++g) {
       std::this_thread::sleep_until(t0 + std::chrono::duration<double>((tick + 1 + static_cast<double>(g) / n_phases) * kBlockS));
       const double now = engine::steady_now_s();
-      for (size_t s = static_cast<size_t>(g); s < pipes.size(); s += static_cast<size_t>(n_phases))
-        pipes[s]->input().push(speech.data() + pos, kBlock, 1, now);
+      for (size_t s = static_cast<size_t>(g); s < streams.size(); s += static_cast<size_t>(n_phases))
+        streams[s]->push(speech.data() + pos, kBlock, now);
     }
     pos += kBlock;
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = cpu_s() - cpu0;
   const double rss_run = rss_mb();
+  for (int slot : slots) pool.close(slot);
+  for (int slot : slots) {
+    while (!pool.closed(slot)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    pool.release(slot);
+  }
   pool.stop();
   uint64_t audio_drops = 0, frame_drops = 0, frames = 0;
   double p50 = 0, p99_max = 0, max_ms = 0, p99_sum = 0, s_p50 = 0, s_p99_max = 0, s_max = 0;
-  for (auto& p : pipes) {
-    const auto st = p->stats();
+  std::vector<const engine::LatencyHistogram*> all;
+  for (size_t i = 0; i < streams.size(); ++i) {
+    const auto st = streams[i]->stats();
     audio_drops += st.audio_blocks_dropped;
-    frame_drops += st.frames_dropped;
-    frames += st.frames_emitted;
+    frame_drops += st.frames_out - sinks[i].written;  // made but not delivered
+    frames += sinks[i].written;
     p50 += st.newest_latency.p50_ms / n_streams;
     p99_sum += st.newest_latency.p99_ms / n_streams;
     p99_max = std::max(p99_max, st.newest_latency.p99_ms);
@@ -148,10 +156,9 @@ int main(int argc, char** argv) {
     s_p50 += st.service_latency.p50_ms / n_streams;
     s_p99_max = std::max(s_p99_max, st.service_latency.p99_ms);
     s_max = std::max(s_max, st.service_latency.max_ms);
+    all.push_back(&streams[i]->service_histogram());
   }
-  std::vector<const engine::LivePipeline*> all;
-  for (auto& p : pipes) all.push_back(p.get());
-  const auto service_all = engine::LivePipeline::merged_service_latency(all);
+  const auto service_all = engine::LatencyHistogram::merged(all);
   std::printf("mode=scale candidates=%d search=%s batch=%d batched_frames=%lld phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
               "latency_p50_ms=%.2f latency_p99_mean_ms=%.2f latency_p99_worst_ms=%.2f latency_max_ms=%.2f "
               "service_p50_ms=%.2f service_p99_all_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "

@@ -1,257 +1,292 @@
-// The C API (include/speechface/speechface.h) over LivePipeline: one pipeline per stream, run by
-// the popper's thread (external_threads: no thread of the library's own), frames delivered into a
-// fixed ring the popper reads.
+// The C API (include/speechface/speechface.h): a speechface_stream is an engine::Stream; pop is
+// Stream::next on the popper's thread. No ring, no thread of the library's own.
 #include "speechface/speechface.h"
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <memory>
+#include <new>
+#include <stdexcept>
 #include <string>
 
-#include "live.h"
 #include "models/controls.h"
 #include "models/model.h"
+#include "stream.h"
 
 namespace {
 namespace sf = speechface;
 
-thread_local std::string g_error;
+// This thread's last error: trivially destructible, so touching it (clearing it on success, in push
+// too) never allocates or registers a destructor.
+thread_local int t_code = SPEECHFACE_OK;
+thread_local char t_message[512];
 
+void clear_error() noexcept {
+  t_code = SPEECHFACE_OK;
+  t_message[0] = '\0';
+}
+
+void set_error(int code, const char* message) noexcept {
+  t_code = code;
+  std::strncpy(t_message, message, sizeof t_message - 1);
+  t_message[sizeof t_message - 1] = '\0';
+}
+
+// Runs f; an exception becomes the thread's last error and on_error. runtime_error_code: the kind a
+// std::runtime_error is in this function (a model file's, or internal).
 template <typename F>
-auto guarded(F&& f, decltype(f()) on_error) noexcept -> decltype(f()) {
+auto guarded(int runtime_error_code, F&& f, decltype(f()) on_error) noexcept -> decltype(f()) {
   try {
-    g_error.clear();
+    clear_error();
     return f();
+  } catch (const std::bad_alloc&) {
+    set_error(SPEECHFACE_ERROR_NO_MEMORY, "out of memory");
+  } catch (const std::invalid_argument& e) {
+    set_error(SPEECHFACE_ERROR_ARGUMENT, e.what());
   } catch (const std::exception& e) {
-    g_error = e.what();
+    set_error(runtime_error_code, e.what());
   } catch (...) {
-    g_error = "unknown error";
+    set_error(SPEECHFACE_ERROR_INTERNAL, "unknown error");
   }
   return on_error;
 }
 
-// Frames the pipeline delivers during sf_stream_pop, read back by the same thread.
-class RingSink final : public sf::engine::FrameSink {
- public:
-  explicit RingSink(size_t capacity) : ring_(capacity) {}
-  void begin(const sf::engine::FrameLayout&) override {}
-  bool write(const sf::engine::FaceFrame& f) override {
-    if (count_ == ring_.size()) {  // cannot happen while the ring is larger than the frame queue
-      dropped_.fetch_add(1, std::memory_order_relaxed);
-      return true;
-    }
-    ring_[(head_ + count_) % ring_.size()] = f;
-    ++count_;
-    return true;
-  }
-  bool finish() override { return true; }
-  std::string error() const override { return ""; }
-  std::string description() const override { return "C API"; }
-  bool pop(sf::engine::FaceFrame* out) {
-    if (!count_) return false;
-    *out = ring_[head_];
-    head_ = (head_ + 1) % ring_.size();
-    --count_;
-    return true;
-  }
-  uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
+int fail(int code, const char* message) noexcept {
+  set_error(code, message);
+  return -1;
+}
+int fail(int code, const std::string& message) noexcept { return fail(code, message.c_str()); }
 
- private:
-  std::vector<sf::engine::FaceFrame> ring_;
-  size_t head_ = 0, count_ = 0;
-  std::atomic<uint64_t> dropped_{0};  // read by sf_stream_stats from any thread
-};
+// A caller's versioned struct: struct_size must at least cover itself.
+bool bad_size(uint32_t struct_size, const char* what) noexcept {
+  if (struct_size >= sizeof(uint32_t)) return false;
+  char b[160];
+  std::snprintf(b, sizeof b, "%s->struct_size %u (set it to sizeof the struct)", what, static_cast<unsigned>(struct_size));
+  fail(SPEECHFACE_ERROR_ARGUMENT, b);
+  return true;
+}
+
+// The fields of `ours` that fit in the caller's struct_size (its own struct_size kept).
+template <typename T>
+void copy_out(const T& ours, T* theirs) noexcept {
+  const uint32_t size = theirs->struct_size;
+  std::memcpy(reinterpret_cast<char*>(theirs) + sizeof(uint32_t), reinterpret_cast<const char*>(&ours) + sizeof(uint32_t),
+              std::min<size_t>(size, sizeof(T)) - sizeof(uint32_t));
+}
 
 }  // namespace
 
-struct sf_model {
+struct speechface_model {
   std::unique_ptr<sf::models::Model> owned;
   const sf::models::Model* model = nullptr;
   sf::models::ControlCalibration calibration;
 };
 
-struct sf_stream {
-  const sf_model* model = nullptr;
-  std::unique_ptr<RingSink> sink;
-  std::unique_ptr<sf::engine::LivePipeline> pipe;
-  bool finished = false;
-  double budget_ms = 0;
-  std::atomic<uint64_t> popped{0};
+struct speechface_stream {
+  std::unique_ptr<sf::engine::Stream> stream;
+  std::atomic<bool> finished{false};  // set by finish (any thread), read by push
 };
 
 extern "C" {
 
-const char* sf_version(void) { return SPEECHFACE_VERSION; }
-const char* sf_last_error(void) { return g_error.c_str(); }
+const char* speechface_version(void) { return SPEECHFACE_VERSION; }
+const char* speechface_last_error(void) { return t_message; }
+int speechface_last_error_code(void) { return t_code; }
 
-sf_model* sf_model_builtin(void) {
+const char* speechface_strerror(int code) {
+  switch (code) {
+    case SPEECHFACE_OK: return "no error";
+    case SPEECHFACE_ERROR_ARGUMENT: return "bad argument";
+    case SPEECHFACE_ERROR_MODEL_FILE: return "bad model file";
+    case SPEECHFACE_ERROR_NO_MEMORY: return "out of memory";
+    case SPEECHFACE_ERROR_STATE: return "not in this state";
+    case SPEECHFACE_ERROR_INTERNAL: return "internal error";
+    default: return "unknown error code";
+  }
+}
+
+speechface_model* speechface_model_builtin(void) {
   return guarded(
+      SPEECHFACE_ERROR_INTERNAL,
       [] {
-        auto m = std::make_unique<sf_model>();
+        auto m = std::make_unique<speechface_model>();
         m->model = &sf::models::builtin_model();
         m->calibration = sf::models::calibrate_controls(*m->model);
         return m.release();
       },
-      static_cast<sf_model*>(nullptr));
+      static_cast<speechface_model*>(nullptr));
 }
 
-sf_model* sf_model_load(const char* path) {
+speechface_model* speechface_model_load(const char* path) {
   return guarded(
+      SPEECHFACE_ERROR_MODEL_FILE,
       [&] {
-        if (!path) throw std::invalid_argument("sf_model_load: path is NULL");
-        auto m = std::make_unique<sf_model>();
+        if (!path) throw std::invalid_argument("speechface_model_load: path is NULL");
+        auto m = std::make_unique<speechface_model>();
         m->owned = std::make_unique<sf::models::Model>(sf::models::load_model(path));
         m->model = m->owned.get();
         m->calibration = sf::models::calibrate_controls(*m->model);
         return m.release();
       },
-      static_cast<sf_model*>(nullptr));
+      static_cast<speechface_model*>(nullptr));
 }
 
-void sf_model_free(sf_model* model) { delete model; }
+void speechface_model_free(speechface_model* model) { delete model; }
 
-int sf_model_n_coords(const sf_model* m) { return m ? static_cast<int>(m->model->point_columns.size()) : -1; }
+int speechface_model_n_coords(const speechface_model* m) {
+  if (!m) return fail(SPEECHFACE_ERROR_ARGUMENT, "speechface_model_n_coords: model is NULL");
+  clear_error();
+  return static_cast<int>(m->model->point_columns.size());
+}
 
-const char* sf_model_coord_name(const sf_model* m, int i) {
-  if (!m || i < 0 || i >= static_cast<int>(m->model->point_columns.size())) return nullptr;
+const char* speechface_model_coord_name(const speechface_model* m, int i) {
+  if (!m || i < 0 || i >= static_cast<int>(m->model->point_columns.size())) {
+    fail(SPEECHFACE_ERROR_ARGUMENT, m ? "speechface_model_coord_name: index " + std::to_string(i) + " out of range"
+                                      : std::string("speechface_model_coord_name: model is NULL"));
+    return nullptr;
+  }
+  clear_error();
   return m->model->point_columns[static_cast<size_t>(i)].c_str();
 }
 
-int sf_model_supports_control(const sf_model* m, int c) {
-  if (!m || c < 0 || c >= SF_NUM_CONTROLS) return 0;
+int speechface_model_supports_control(const speechface_model* m, int c) {
+  clear_error();
+  if (!m || c < 0 || c >= SPEECHFACE_NUM_CONTROLS) return 0;
   return m->calibration.control_supported[static_cast<size_t>(c)] ? 1 : 0;
 }
 
-const char* sf_control_name(int c, int set) {
+const char* speechface_control_name(int c, int set) {
+  clear_error();
   switch (set) {
-    case SF_NAMES_ARKIT: return sf::models::arkit_name(c);
-    case SF_NAMES_VRM1: return sf::models::vrm1_name(c);
-    case SF_NAMES_VRM0: return sf::models::vrm0_name(c);
+    case SPEECHFACE_NAMES_ARKIT: return sf::models::arkit_name(c);
+    case SPEECHFACE_NAMES_VRM1: return sf::models::vrm1_name(c);
+    case SPEECHFACE_NAMES_VRM0: return sf::models::vrm0_name(c);
     default: return "";
   }
 }
 
-void sf_options_default(sf_options* o) {
-  if (!o) return;
-  std::memset(o, 0, sizeof *o);
-  o->struct_size = sizeof *o;
-  const sf::engine::LiveConfig d;
-  o->max_candidates = d.weighter.max_candidates;
-  o->smoother_ms = d.triangle_ms;
-  o->controls = 1;
-  o->speech_threshold_db = d.speech_threshold_db;
-  o->queue_blocks = static_cast<int32_t>(d.audio_queue_blocks);
+void speechface_options_default(speechface_options* o) {
+  if (!o || bad_size(o->struct_size, "speechface_options_default: options")) return;
+  clear_error();
+  speechface_options d;
+  std::memset(&d, 0, sizeof d);
+  const sf::engine::StreamConfig c;
+  d.max_candidates = c.weighter.max_candidates;
+  d.smoother_ms = c.triangle_ms;
+  d.controls = 1;
+  d.speech_threshold_db = c.speech_threshold_db;
+  d.queue_blocks = static_cast<int32_t>(c.audio_queue_blocks);
+  copy_out(d, o);
 }
 
-sf_stream* sf_stream_create(const sf_model* model, double input_rate_hz, const sf_options* options) {
+speechface_stream* speechface_stream_create(const speechface_model* model, double input_rate_hz, const speechface_options* options) {
   return guarded(
+      SPEECHFACE_ERROR_INTERNAL,
       [&] {
-        if (!model) throw std::invalid_argument("sf_stream_create: model is NULL");
+        if (!model) throw std::invalid_argument("speechface_stream_create: model is NULL");
         if (!(input_rate_hz >= 8000.0 && input_rate_hz <= 192000.0))
-          throw std::invalid_argument("sf_stream_create: input rate " + std::to_string(input_rate_hz) + " Hz outside 8000..192000");
-        sf_options o;
-        sf_options_default(&o);
-        if (options) {
-          if (options->struct_size < sizeof(sf_options))
-            throw std::invalid_argument("sf_stream_create: options->struct_size " + std::to_string(options->struct_size) +
-                                        " < " + std::to_string(sizeof(sf_options)) + " (call sf_options_default first)");
-          o = *options;
+          throw std::invalid_argument("speechface_stream_create: input rate " + std::to_string(input_rate_hz) +
+                                      " Hz outside 8000..192000");
+        speechface_options o;
+        o.struct_size = sizeof o;
+        speechface_options_default(&o);
+        if (options) {  // the fields the caller's struct has, over the defaults
+          if (options->struct_size < sizeof(uint32_t))
+            throw std::invalid_argument("speechface_stream_create: options->struct_size " + std::to_string(options->struct_size) +
+                                        " (set it to sizeof(speechface_options), then call speechface_options_default)");
+          std::memcpy(reinterpret_cast<char*>(&o) + sizeof(uint32_t), reinterpret_cast<const char*>(options) + sizeof(uint32_t),
+                      std::min<size_t>(options->struct_size, sizeof o) - sizeof(uint32_t));
         }
-        if (o.max_candidates < 0) throw std::invalid_argument("sf_stream_create: max_candidates < 0");
-        if (!(o.smoother_ms >= 1.0 && o.smoother_ms <= 1000.0)) throw std::invalid_argument("sf_stream_create: smoother_ms outside 1..1000");
-        if (o.queue_blocks < 4 || o.queue_blocks > 1 << 16) throw std::invalid_argument("sf_stream_create: queue_blocks outside 4..65536");
-        if (!std::isfinite(o.speech_threshold_db)) throw std::invalid_argument("sf_stream_create: speech_threshold_db is not finite");
-        sf::engine::LiveConfig lc;
-        lc.external_threads = true;
-        lc.weighter.max_candidates = o.max_candidates;
-        lc.triangle_ms = o.smoother_ms;
-        lc.controls.enabled = o.controls != 0;
-        lc.speech_threshold_db = o.speech_threshold_db;
-        lc.audio_queue_blocks = static_cast<size_t>(o.queue_blocks);
-        lc.calibration = &model->calibration;
-        auto s = std::make_unique<sf_stream>();
-        s->model = model;
-        s->sink = std::make_unique<RingSink>(2 * lc.frame_queue_frames + 8);
-        s->pipe = std::make_unique<sf::engine::LivePipeline>(*model->model, lc);
-        const double compute_s = s->pipe->measure_compute_s();
-        s->pipe->start(input_rate_hz, s->sink.get());
-        s->budget_ms = 1000.0 * (s->pipe->resampler_delay_s() + s->pipe->half_window_s() + s->pipe->smoother_delay_s() + compute_s);
+        if (o.max_candidates < 0) throw std::invalid_argument("speechface_stream_create: max_candidates < 0");
+        if (!(o.smoother_ms >= 1.0 && o.smoother_ms <= 1000.0))
+          throw std::invalid_argument("speechface_stream_create: smoother_ms outside 1..1000");
+        if (o.queue_blocks < 4 || o.queue_blocks > 1 << 16)
+          throw std::invalid_argument("speechface_stream_create: queue_blocks outside 4..65536");
+        if (!std::isfinite(o.speech_threshold_db)) throw std::invalid_argument("speechface_stream_create: speech_threshold_db is not finite");
+        sf::engine::StreamConfig c;
+        c.weighter.max_candidates = o.max_candidates;
+        c.triangle_ms = o.smoother_ms;
+        c.controls.enabled = o.controls != 0;
+        c.speech_threshold_db = o.speech_threshold_db;
+        c.audio_queue_blocks = static_cast<size_t>(o.queue_blocks);
+        c.calibration = &model->calibration;
+        auto s = std::make_unique<speechface_stream>();
+        s->stream = std::make_unique<sf::engine::Stream>(*model->model, c, input_rate_hz);
         return s.release();
       },
-      static_cast<sf_stream*>(nullptr));
+      static_cast<speechface_stream*>(nullptr));
 }
 
-int sf_stream_push(sf_stream* s, const float* samples, size_t n) {
-  if (!s || (!samples && n) || s->finished) return -1;
-  const double now = sf::engine::steady_now_s();
-  bool ok = true;
-  while (n > 0) {  // BlockQueue::push takes uint32 counts
-    const uint32_t k = static_cast<uint32_t>(std::min<size_t>(n, 1u << 20));
-    ok &= s->pipe->input().push(samples, k, 1, now);
-    samples += k;
-    n -= k;
-  }
-  return ok ? 0 : 1;
+int speechface_stream_push(speechface_stream* s, const float* samples, size_t n) {
+  if (!s) return fail(SPEECHFACE_ERROR_ARGUMENT, "speechface_stream_push: stream is NULL");
+  if (!samples && n) return fail(SPEECHFACE_ERROR_ARGUMENT, "speechface_stream_push: samples is NULL");
+  if (s->finished.load(std::memory_order_acquire))
+    return fail(SPEECHFACE_ERROR_STATE, "speechface_stream_push: after speechface_stream_finish");
+  clear_error();
+  return s->stream->push(samples, n, sf::engine::steady_now_s()) ? 0 : 1;
 }
 
-int sf_stream_pop(sf_stream* s, sf_frame* out) {
-  if (!s || !out) return -1;
-  if (out->struct_size < sizeof(sf_frame)) {
-    g_error = "sf_stream_pop: out->struct_size " + std::to_string(out->struct_size) + " < " + std::to_string(sizeof(sf_frame));
-    return -1;
-  }
+int speechface_stream_pop(speechface_stream* s, speechface_frame* out) {
+  if (!s || !out) return fail(SPEECHFACE_ERROR_ARGUMENT, s ? "speechface_stream_pop: out is NULL" : "speechface_stream_pop: stream is NULL");
+  if (bad_size(out->struct_size, "speechface_stream_pop: out")) return -1;
+  clear_error();
   sf::engine::FaceFrame f;
-  bool got = s->sink->pop(&f);
-  while (!got && s->pipe->service()) got = s->sink->pop(&f);  // analyse what was pushed, deliver to the ring
-  if (!got) return 0;
-  out->index = f.index;
-  out->pose_time_s = f.pose_time_s;
-  out->capture_time_s = f.pose_capture_time_s;
-  out->emit_time_s = f.emit_time_s;
-  out->speech = f.speech ? 1 : 0;
-  out->energy_db = f.energy_db;
-  out->aperture_mm = f.aperture_mm;
-  out->n_pcs = f.n_pcs;
-  out->n_coords = f.n_dims;
-  std::copy(f.pcs, f.pcs + f.n_pcs, out->pcs);
-  std::copy(f.points, f.points + f.n_dims, out->points);
-  out->has_controls = f.has_controls ? 1 : 0;
-  for (int c = 0; c < SF_NUM_CONTROLS; ++c) out->controls[c] = f.has_controls ? f.controls[c] : 0.0f;
-  s->popped.fetch_add(1, std::memory_order_relaxed);
+  if (!s->stream->next(&f)) return 0;
+  speechface_frame r;
+  r.index = f.index;
+  r.pose_time_s = f.pose_time_s;
+  r.capture_time_s = f.pose_capture_time_s;
+  r.emit_time_s = f.emit_time_s;
+  r.speech = f.speech ? 1 : 0;
+  r.energy_db = f.energy_db;
+  r.aperture_mm = f.aperture_mm;
+  r.n_pcs = f.n_pcs;
+  r.n_coords = f.n_dims;
+  std::copy(f.pcs, f.pcs + f.n_pcs, r.pcs);
+  std::fill(r.pcs + f.n_pcs, r.pcs + SPEECHFACE_MAX_PCS, 0.0);
+  std::copy(f.points, f.points + f.n_dims, r.points);
+  std::fill(r.points + f.n_dims, r.points + SPEECHFACE_MAX_POINT_COORDS, 0.0);
+  r.has_controls = f.has_controls ? 1 : 0;
+  for (int c = 0; c < SPEECHFACE_NUM_CONTROLS; ++c) r.controls[c] = f.has_controls ? f.controls[c] : 0.0f;
+  copy_out(r, out);
   return 1;
 }
 
-int sf_stream_finish(sf_stream* s) {
-  if (!s) return -1;
-  s->finished = true;
-  s->pipe->end_input();
+int speechface_stream_finish(speechface_stream* s) {
+  if (!s) return fail(SPEECHFACE_ERROR_ARGUMENT, "speechface_stream_finish: stream is NULL");
+  clear_error();
+  s->finished.store(true, std::memory_order_release);
+  s->stream->end_input();
   return 0;
 }
 
-double sf_stream_latency_budget_ms(const sf_stream* s) { return s ? s->budget_ms : -1.0; }
+double speechface_stream_latency_budget_ms(const speechface_stream* s) {
+  if (!s) return fail(SPEECHFACE_ERROR_ARGUMENT, "speechface_stream_latency_budget_ms: stream is NULL");
+  clear_error();
+  return 1000.0 * s->stream->latency_budget().total_s();
+}
 
-int sf_stream_stats(const sf_stream* s, sf_stats* out) {
-  if (!s || !out || out->struct_size < sizeof(sf_stats)) return -1;
-  const auto st = s->pipe->stats();
-  out->frames_out = s->popped.load(std::memory_order_relaxed);
-  out->frames_dropped = st.frames_dropped + s->sink->dropped();
-  out->audio_blocks_dropped = st.audio_blocks_dropped;
-  out->samples_analysed = st.samples_in;
-  out->compute_mean_ms = st.compute_mean_ms;
-  out->compute_max_ms = st.compute_max_ms;
-  out->latency_p50_ms = st.latency.p50_ms;
-  out->latency_p99_ms = st.latency.p99_ms;
+int speechface_stream_stats(const speechface_stream* s, speechface_stats* out) {
+  if (!s || !out) return fail(SPEECHFACE_ERROR_ARGUMENT, s ? "speechface_stream_stats: out is NULL" : "speechface_stream_stats: stream is NULL");
+  if (bad_size(out->struct_size, "speechface_stream_stats: out")) return -1;
+  clear_error();
+  const auto st = s->stream->stats();
+  speechface_stats r;
+  r.frames_out = st.frames_out;
+  r.audio_blocks_dropped = st.audio_blocks_dropped;
+  r.samples_analysed = st.samples_in;
+  r.compute_mean_ms = st.compute_mean_ms;
+  r.compute_max_ms = st.compute_max_ms;
+  r.latency_p50_ms = st.latency.p50_ms;
+  r.latency_p99_ms = st.latency.p99_ms;
+  copy_out(r, out);
   return 0;
 }
 
-void sf_stream_destroy(sf_stream* s) {
-  if (!s) return;
-  s->pipe->end_input();
-  while (!s->pipe->done()) s->pipe->service();  // the pipeline's own teardown expects a drained stream
-  delete s;
-}
+void speechface_stream_destroy(speechface_stream* s) { delete s; }
 
 }  // extern "C"

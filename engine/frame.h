@@ -1,11 +1,11 @@
-// speechface engine: the 60 Hz face frame, what a stream's frames hold (FrameLayout), the sink
-// interface the edge implements, and the frame's text forms (CSV row, JSON object) shared by every
-// sink, `synth` and the server so that all of them write the same bytes.
+// speechface engine: the 60 Hz face frame, what a stream's frames hold (FrameLayout) and the sink
+// interface the edge implements. The frame's text forms (CSV, JSON) are the edge's: io/frame_text.h.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "models/controls.h"
@@ -44,10 +44,11 @@ struct FrameLayout {
   std::string name_set;            // the visemes' names in JSON: "" (VRM1) | "vrm0"
   // Output name of control c: the rename, else its ARKit / VRM1 name (set "vrm0": VRM0 names).
   std::string name(int c, const std::string& set = "") const;
+  std::string_view name_view(int c, const std::string& set = "") const;  // the same, without a copy
 };
 
-// Implemented at the edge (io: CSV, JSONL, UDP, OSC, VMC; the server). Called from one thread: the
-// pipeline's sink thread, or the pool worker servicing the stream (then write() must not block).
+// Implemented at the edge (io: CSV, JSONL, UDP, OSC, VMC; the server). Called from one thread: a
+// LiveSession's sink thread, or the pool worker servicing the stream (then write() must not block).
 class FrameSink {
  public:
   virtual ~FrameSink() = default;
@@ -58,21 +59,6 @@ class FrameSink {
   virtual std::string error() const = 0;
   virtual std::string description() const = 0;
 };
-
-// Formatting shared with `synth` so that live and offline CSVs are byte-identical.
-// fmt: a printf format for one double ("%.<p>f" and "%.<p>g" take a fast path with the same output);
-// non-finite values print "nan". append_*: onto s, for writers that reuse one buffer.
-std::string format_number(double v, const char* fmt = "%.6g");
-void append_number(std::string& s, double v, const char* fmt = "%.6g");
-void append_csv_row(std::string& s, double time_s, const double* pcs, int n_pcs, const double* points, int n_dims);
-std::string csv_header(const std::vector<std::string>& point_columns, int n_pcs);
-std::string csv_row(double time_s, const double* pcs, int n_pcs, const double* points, int n_dims);
-// Control columns: ",bs_<name>" per blendshape then ",vis_<name>" per viseme (names as the layout's).
-std::string csv_controls_header(const FrameLayout& layout);
-std::string csv_controls(const FrameLayout& layout, const float* controls);
-// The JSON object of one frame (the JSONL line without its newline; the WebSocket message).
-std::string json_frame(const FaceFrame& frame, const FrameLayout& layout);
-
 
 // The layout of a stream's frames: the model's points and PCs, and the supported controls.
 FrameLayout make_frame_layout(const std::vector<std::string>& point_columns, int n_pcs,

@@ -9,21 +9,13 @@
 #include <string>
 
 #include "frame.h"
+#include "latency.h"
 
 namespace speechface::engine {
 
-// Prometheus-style cumulative histogram of capture-to-emit latency, shared by many sinks.
-struct LatencyHistogram {
-  static constexpr int kBuckets = 12;
-  static constexpr double kUpperS[kBuckets] = {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.075, 0.1, 0.15, 0.2, 0.5, 1.0};
-  std::atomic<uint64_t> count[kBuckets + 1]{};  // the last: above every bound (+Inf only)
-  std::atomic<uint64_t> n{0};
-  std::atomic<double> sum_s{0.0};
-  void record(double s) noexcept;
-};
-
 class FrameQueueSink final : public FrameSink {
  public:
+  // histogram: capture of each frame's pose audio -> write(), shared by many sinks (serve's /metrics).
   FrameQueueSink(size_t capacity_frames, LatencyHistogram* histogram = nullptr);
   void begin(const FrameLayout& layout) override { layout_ = layout; }
   bool write(const FaceFrame& frame) override;  // worker thread

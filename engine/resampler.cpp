@@ -13,6 +13,8 @@ StreamResampler::StreamResampler(double in_rate_hz, double out_rate_hz, size_t m
   for (double r : {in_rate_hz, out_rate_hz})
     if (!(r >= 1.0 && r <= 768000.0)) throw std::invalid_argument("resampler: rate " + std::to_string(r) + " Hz outside 1 Hz .. 768 kHz");
   const auto in = static_cast<spx_uint32_t>(std::lround(in_rate_hz)), out = static_cast<spx_uint32_t>(std::lround(out_rate_hz));
+  in_rate_ = in;
+  out_rate_ = out;
   int err = 0;
   st_ = speex_resampler_init(1, in, out, kQuality, &err);
   if (!st_ || err != RESAMPLER_ERR_SUCCESS)
@@ -41,9 +43,18 @@ size_t StreamResampler::process(const float* in, size_t n_in) noexcept {
   }
   for (size_t i = 0; i < done; ++i)
     if (!std::isfinite(out_[i])) out_[i] = 0.0f;
+  in_total_ += static_cast<int64_t>(used);
+  out_total_ += static_cast<int64_t>(done);
   return done;
 }
 
-size_t StreamResampler::drain() noexcept { return process(zeros_.data(), zeros_.size()); }
+size_t StreamResampler::drain() noexcept {
+  // The filter's tail, up to the input's own duration: output samples k with k / out_rate inside the
+  // input, ceil(n_in * out / in) in all (what an offline resampler of the whole input gives).
+  const int64_t in_total = in_total_;
+  const int64_t want = (in_total * out_rate_ + in_rate_ - 1) / in_rate_;
+  const size_t n = process(zeros_.data(), zeros_.size());
+  return static_cast<size_t>(std::clamp<int64_t>(want - (out_total_ - static_cast<int64_t>(n)), 0, static_cast<int64_t>(n)));
+}
 
 }  // namespace speechface::engine

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 struct SpeexResamplerState_;
@@ -22,7 +23,7 @@ class StreamResampler {
   // sample k is the input at time k / out_rate (the filter's start-up delay is skipped), so it
   // trails the input by delay_s().
   size_t process(const float* in, size_t n_in) noexcept;
-  size_t drain() noexcept;  // end of input: the filter's tail
+  size_t drain() noexcept;  // end of input: the filter's tail, up to ceil(input samples * out / in) in all
   const float* out() const { return out_.data(); }
   double delay_s() const { return delay_s_; }  // the filter's group delay at the input side (5 ms at 48 kHz)
   // speexdsp 0-10; 8: a 48 kHz utterance's aperture follows its 16 kHz synthesis at r >= 0.99
@@ -34,6 +35,7 @@ class StreamResampler {
   std::vector<float> out_, zeros_;
   double delay_s_ = 0.0;
   int latency_in_ = 0;
+  int64_t in_rate_ = 1, out_rate_ = 1, in_total_ = 0, out_total_ = 0;  // samples through process()
 };
 
 }  // namespace speechface::engine

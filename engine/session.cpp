@@ -1,46 +1,45 @@
 #include "session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <thread>
 
 namespace speechface::engine {
 namespace {
-std::string ms(double s) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f ms", 1000.0 * s);
-  return b;
+constexpr auto kIdleSleep = std::chrono::microseconds(500);
+constexpr double kIdleSleepS = 0.0005;
+constexpr double kMaxIdleSleepS = 0.02;  // bounds how late end of input is noticed
+
+// Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
+void idle_until(double wake_s) {
+  const double wait_s = wake_s - steady_now_s();
+  if (wait_s > kIdleSleepS)
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(wait_s, kMaxIdleSleepS)));
+  else
+    std::this_thread::sleep_for(kIdleSleep);
 }
 }  // namespace
 
-std::string LatencyBudget::text() const {
-  std::string s = ms(total_s()) + " = device buffer " + ms(device_s);
-  if (resampler_s > 0) s += " + resampler " + ms(resampler_s);
-  s += " + half window " + ms(half_window_s) + " + smoother delay " + ms(smoother_s) + " (" +
-       std::to_string(smoother_frames) + " frames, compensated in pose time) + compute " + ms(compute_s);
-  return s;
-}
-
 LiveSession::LiveSession(const models::Model& model, const SessionConfig& config, const SourceFactory& make_source,
                          FrameSink& sink)
-    : config_(config), sink_(sink), rate_hz_(model.analysis.sample_rate_hz) {
-  LiveConfig lc = config_.live;
-  lc.lossless = config_.lossless;
-  if (config_.record_s > 0) lc.record_max_s = config_.record_s;
-  pipe_ = std::make_unique<LivePipeline>(model, lc);
-  source_ = make_source(pipe_->input());
-  budget_.compute_s = pipe_->measure_compute_s();
-  budget_.device_s = source_->buffer_latency_s();
-  budget_.half_window_s = pipe_->half_window_s();
-  budget_.smoother_s = pipe_->smoother_delay_s();
-  budget_.smoother_frames = pipe_->delay_frames();
-  if (source_->rate_hz() != rate_hz_)  // the stream resampler's delay (known once its rates are)
-    budget_.resampler_s = StreamResampler(source_->rate_hz(), rate_hz_, kMaxBlockFrames).delay_s();
+    : config_(config), sink_(sink), rate_hz_(model.analysis.sample_rate_hz), frames_(config.frame_queue_frames, 1, 0) {
+  frame_token_ = std::make_unique<moodycamel::ProducerToken>(frames_);
+  // The device is opened before its rate is known, so the queue it pushes into is the session's.
+  input_ = std::make_unique<BlockQueue>(config_.stream.audio_queue_blocks);
+  source_ = make_source(*input_);
+  stream_ = std::make_unique<Stream>(model, config_.stream, source_->rate_hz(), input_.get());
+  budget_ = stream_->latency_budget(source_->buffer_latency_s());
 }
 
 LiveSession::~LiveSession() {
   if (source_) source_->stop();
-  if (pipe_) pipe_->finish();
+  if (stream_) stream_->stop();
+  join();
+}
+
+void LiveSession::join() {
+  if (analysis_thread_.joinable()) analysis_thread_.join();
+  if (sink_thread_.joinable()) sink_thread_.join();
 }
 
 std::string LiveSession::describe() const {
@@ -49,9 +48,87 @@ std::string LiveSession::describe() const {
   return source_->description() + " at " + rate + " Hz -> " + sink_.description();
 }
 
+void LiveSession::analysis_loop() {
+  while (!stream_->done()) {
+    if (stream_->next(&analysis_frame_)) {
+      if (config_.lossless) {
+        while (!frames_.try_enqueue(*frame_token_, analysis_frame_)) std::this_thread::sleep_for(kIdleSleep);  // the sink makes room
+      } else if (!frames_.try_enqueue(*frame_token_, analysis_frame_)) {
+        frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+        continue;
+      }
+      frames_ready_.signal();  // a futex wake only if the sink sleeps; never waits
+      continue;
+    }
+    if (stream_->done()) break;
+    idle_until(stream_->input_expected_s());
+    analysis_wakeups_.fetch_add(1, std::memory_order_relaxed);
+  }
+  analysis_done_ = true;
+  frames_ready_.signal();
+}
+
+void LiveSession::deliver(FaceFrame& f) {
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = steady_now_s();
+  const bool late = !config_.lossless && drain_started_s_ >= 0 && steady_now_s() - drain_started_s_ > config_.sink_drain_timeout_s;
+  if (sink_write_failed_ || late) {
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  f.emit_time_s = steady_now_s();
+  if (!sink_.write(f)) {
+    sink_write_failed_ = true;
+    sink_error_ = sink_.error();
+    sink_failed_ = true;
+    frames_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  frames_emitted_.fetch_add(1, std::memory_order_relaxed);
+  if (f.capture_time_s > 0) {
+    newest_hist_.record(1000.0 * (f.emit_time_s - f.capture_time_s));
+    service_hist_.record(1000.0 * (f.emit_time_s - f.ready_time_s));
+    latency_hist_.record(1000.0 * (f.emit_time_s - f.pose_capture_time_s));
+  }
+}
+
+bool LiveSession::sink_step() {
+  if (drain_started_s_ < 0 && analysis_done_.load()) drain_started_s_ = steady_now_s();
+  bool got = false;
+  while (frames_.try_dequeue(sink_frame_)) {
+    got = true;
+    deliver(sink_frame_);
+  }
+  if (!got && drain_started_s_ >= 0) {
+    // Analysis finished before this check: one last look catches a frame enqueued in between.
+    if (frames_.try_dequeue(sink_frame_)) {
+      deliver(sink_frame_);
+      return true;
+    }
+    if (!sink_write_failed_ && !sink_.finish()) sink_error_ = sink_.error();
+    if (sink_error_.empty()) sink_error_ = sink_.error();
+    sink_done_ = true;
+    return true;
+  }
+  return got;
+}
+
+// Idle: wait for the analysis thread's signal (a frame queued, or analysis finished); the timeout
+// only bounds the drain deadline check.
+void LiveSession::sink_loop() {
+  while (!sink_done_.load(std::memory_order_relaxed)) {
+    if (sink_step()) continue;
+    if (frames_ready_.wait(static_cast<std::int64_t>(kMaxIdleSleepS * 1e6)))
+      while (frames_ready_.tryWait()) {
+      }
+    sink_wakeups_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
 SessionOutcome LiveSession::run(const std::atomic<int>* stop_flag) {
   SessionOutcome out;
-  pipe_->start(source_->rate_hz(), &sink_);
+  sink_.begin(stream_->layout());
+  analysis_thread_ = std::thread([this] { analysis_loop(); });
+  sink_thread_ = std::thread([this] { sink_loop(); });
   source_->start();
   const auto t0 = std::chrono::steady_clock::now();
   uint64_t last_callbacks = 0;
@@ -65,11 +142,11 @@ SessionOutcome LiveSession::run(const std::atomic<int>* stop_flag) {
     }
     if (source_->finished()) break;
     if (config_.device && config_.duration_s > 0 && std::chrono::duration<double>(now - t0).count() >= config_.duration_s) break;
-    if (pipe_->sink_failed()) break;
+    if (sink_failed_.load()) break;
     out.error = source_->error();
     if (!out.error.empty()) break;
     if (config_.device) {  // a device that stops delivering: no callbacks for watchdog_s
-      const uint64_t cb = pipe_->input().n_callbacks.load();
+      const uint64_t cb = input_->n_callbacks.load();
       if (cb != last_callbacks) {
         last_callbacks = cb;
         last_progress = now;
@@ -83,11 +160,33 @@ SessionOutcome LiveSession::run(const std::atomic<int>* stop_flag) {
   }
   if (!out.error.empty()) source_->abandon();  // a dead server can hang stream teardown: leave it
   source_->stop();
-  if (out.stopped || !out.error.empty()) pipe_->stop();
-  else pipe_->finish();
-  out.sink_failed = pipe_->sink_failed();
-  out.stats = pipe_->stats();
+  if (out.stopped || !out.error.empty()) stream_->stop();
+  else stream_->end_input();
+  join();
+  out.sink_failed = sink_failed_.load();
+  out.stats = stats();
   return out;
+}
+
+LiveStats LiveSession::stats() const {
+  const StreamStats st = stream_->stats();
+  LiveStats s;
+  s.frames_emitted = frames_emitted_.load();
+  s.frames_dropped = frames_dropped_.load();
+  s.audio_blocks_dropped = st.audio_blocks_dropped;
+  s.xruns = st.xruns;
+  s.audio_blocks_discarded = st.audio_blocks_discarded;
+  s.samples_in = st.samples_in;
+  s.frames_analysed = st.frames_analysed;
+  s.analysis_wakeups = analysis_wakeups_.load();
+  s.sink_wakeups = sink_wakeups_.load();
+  s.compute_max_ms = st.compute_max_ms;
+  s.compute_mean_ms = st.compute_mean_ms;
+  s.latency = latency_hist_.stats();
+  s.newest_latency = newest_hist_.stats();
+  s.service_latency = service_hist_.stats();
+  s.sink_error = sink_done_.load() ? sink_error_ : "";
+  return s;
 }
 
 std::string summary_text(const LiveStats& st, double rate_hz) {

@@ -3,13 +3,31 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 
 namespace speechface::engine {
 namespace {
 constexpr double kIdlePollS = 0.0005;
 constexpr double kMaxIdleS = 0.005;  // bounds how late a new or closing stream is noticed
 }  // namespace
+
+void PoolBatch::fit(const models::Codebook& codebook) {
+  batch.fit(codebook);
+  staged.resize(static_cast<size_t>(batch.capacity()));
+  done.resize(staged.size());
+}
+
+size_t PoolBatch::run() {
+  if (batch.size() == 0) return 0;
+  const double t0 = steady_now_s();
+  const int n = batch.size();
+  batch.run();
+  const double share_s = (steady_now_s() - t0) / n;
+  const size_t n_done = n_staged;
+  std::copy_n(staged.begin(), n_done, done.begin());
+  n_staged = 0;
+  for (size_t i = 0; i < n_done; ++i) done[i]->complete_staged(share_s);
+  return n_done;
+}
 
 StreamPool::StreamPool(int n_threads, size_t max_streams, const models::Model* model,
                        const models::WeighterConfig& weighter, int batch_frames)
@@ -39,17 +57,15 @@ int64_t StreamPool::batched_frames() const {
   return n;
 }
 
-int StreamPool::add(LivePipeline* pipe) {
-  if (!pipe->config_.external_threads) throw std::invalid_argument("StreamPool: pipeline was not made with external_threads");
+int StreamPool::add(Stream* stream, FrameSink* sink) {
   for (size_t i = 0; i < slots_.size(); ++i) {
     int expected = kFree;
     if (!slots_[i].state.compare_exchange_strong(expected, kAdding)) continue;
-    pipe->pooled_ = true;
-    pipe->weighter_.share_scratch(scratch_[i % static_cast<size_t>(n_threads_)].get());  // or keeps its own
-    // Batched when it runs the full pass (a stream of another codebook is then weighed alone in it).
-    PoolBatch* batch = batches_[i % static_cast<size_t>(n_threads_)].get();
-    pipe->batch_ = batch && pipe->weighter_.full_pass() ? batch : nullptr;
-    slots_[i].pipe = pipe;
+    const size_t worker = i % static_cast<size_t>(n_threads_);
+    stream->use_pool(scratch_[worker].get(), batches_[worker].get(), static_cast<int>(i));
+    slots_[i].stream = stream;
+    slots_[i].sink = sink;
+    slots_[i].sink_failed = false;
     slots_[i].state.store(kActive, std::memory_order_release);
     n_open_.fetch_add(1, std::memory_order_relaxed);
     return static_cast<int>(i);
@@ -59,7 +75,7 @@ int StreamPool::add(LivePipeline* pipe) {
 
 void StreamPool::close(int slot) {
   Slot& s = slots_[static_cast<size_t>(slot)];
-  s.pipe->end_input();
+  s.stream->end_input();
   int expected = kActive;
   s.state.compare_exchange_strong(expected, kClosing, std::memory_order_acq_rel);
 }
@@ -68,15 +84,34 @@ bool StreamPool::closed(int slot) const { return slots_[static_cast<size_t>(slot
 
 void StreamPool::release(int slot) {
   Slot& s = slots_[static_cast<size_t>(slot)];
-  s.pipe->weighter_.share_scratch(nullptr);  // its own again: it may outlive the pool
-  s.pipe->batch_ = nullptr;
-  s.pipe = nullptr;
+  s.stream->use_pool(nullptr, nullptr, -1);  // its own scratch again: it may outlive the pool
+  s.stream = nullptr;
+  s.sink = nullptr;
   s.state.store(kFree, std::memory_order_release);
   n_open_.fetch_sub(1, std::memory_order_relaxed);
 }
 
+bool StreamPool::drain(Slot& s, FaceFrame& f) {
+  bool any = false;
+  while (s.stream->next(&f)) {
+    any = true;
+    if (!s.sink_failed && !s.sink->write(f)) s.sink_failed = true;  // the sink says why (error())
+  }
+  return any;
+}
+
 void StreamPool::work(int t) {
   PoolBatch* batch = batches_[static_cast<size_t>(t)].get();
+  FaceFrame f;
+  // A batch run completes the frames of several streams: hand each out at once.
+  auto run_batch = [&] {
+    bool any = false;
+    for (size_t n; batch && (n = batch->run()) > 0;) {
+      any = true;
+      for (size_t i = 0; i < n; ++i) drain(slots_[static_cast<size_t>(batch->done[i]->pool_tag())], f);  // may stage their next
+    }
+    return any;
+  };
   while (!stopping_.load(std::memory_order_relaxed)) {
     bool busy = false;
     double wake_s = std::numeric_limits<double>::infinity();
@@ -84,16 +119,16 @@ void StreamPool::work(int t) {
       Slot& s = slots_[i];
       const int st = s.state.load(std::memory_order_acquire);
       if (st != kActive && st != kClosing) continue;
-      LivePipeline* p = s.pipe;
-      if (batch && batch->batch.full()) busy |= batch->run();
-      busy |= p->service();
-      wake_s = std::min(wake_s, p->input_expected_s());  // before it is handed back: then the owner may free it
-      if (p->done()) {
-        int expected = kClosing;  // only a closing stream is handed back (an active one waits for close())
+      if (batch && batch->batch.full()) busy |= run_batch();
+      busy |= drain(s, f);
+      wake_s = std::min(wake_s, s.stream->input_expected_s());  // before it is handed back: then the owner may free it
+      if (st == kClosing && s.stream->done()) {  // only a closing stream is handed back (an active one waits for close())
+        if (!s.sink_failed) s.sink->finish();
+        int expected = kClosing;
         s.state.compare_exchange_strong(expected, kClosed, std::memory_order_acq_rel);
       }
     }
-    if (batch) busy |= batch->run();
+    busy |= run_batch();
     if (busy) continue;
     const double wait_s = std::min(wake_s - steady_now_s(), kMaxIdleS);
     std::this_thread::sleep_for(std::chrono::duration<double>(wait_s > kIdlePollS ? wait_s : kIdlePollS));

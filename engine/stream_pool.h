@@ -1,8 +1,13 @@
-// speechface engine: many live streams that come and go (a server's connections) on a few worker
-// threads. Unlike LivePool (a fixed set added before start), streams are added and removed while
-// it runs, without locks: a fixed table of slots, each owned by one worker (slot i by worker
-// i mod n). The owner adds a started pipeline (external_threads), later asks to close it (its
-// input ends; the worker services it until its sink has drained) and frees it once closed().
+// speechface engine: many streams on a few worker threads (a server's connections, a benchmark's
+// hundreds of microphones). Streams are added and removed while it runs, without locks: a fixed
+// table of slots, each owned by one worker (slot i by worker i mod n). The owner adds a Stream and
+// the sink its frames go to, later ends its input (close(): a disconnect, the end of audio), and
+// frees both once closed(): the worker has handed out every frame and finished the sink.
+//
+// Each worker's streams share one weigher scratch (models::WeighterScratch), so that it stays in that
+// core's cache from stream to stream, and streams whose weighter runs the full Eq. 5 pass share
+// codebook passes (PoolBatch). After a round with nothing to do a worker sleeps until the earliest
+// time one of its streams can next complete a frame (Stream::input_expected_s).
 #pragma once
 
 #include <atomic>
@@ -10,29 +15,44 @@
 #include <thread>
 #include <vector>
 
-#include "live.h"
+#include "stream.h"
 
 namespace speechface::engine {
 
+// A worker's frames in flight: streams whose weighter runs the full Eq. 5 pass (max_candidates over
+// 256 or 0, or bounded_search off) queue a frame at a time here, up to the analysis of its LSFs;
+// run() weighs them with one pass over the codebook (models::WeighterBatch: bit for bit what each
+// would get alone), then completes each stream's frame (smoother, pose). fit() allocates; run() is
+// real-time safe.
+struct PoolBatch {
+  explicit PoolBatch(int capacity) : batch(capacity) {}
+  void fit(const models::Codebook& codebook);  // room for its frames
+  // Weighs what is staged; done[0 .. returned) are the streams whose frame it completed.
+  size_t run();
+  models::WeighterBatch batch;
+  std::vector<Stream*> staged, done;
+  size_t n_staged = 0;
+};
+inline constexpr int kPoolBatchFrames = 8;  // frames per shared pass (bench_live --batch)
+
 class StreamPool {
  public:
-  // model, weighter: what the streams will weigh with (serve: one model for all). Each worker's
-  // streams then share one weigher scratch, fitted here (models::WeighterScratch); a stream that
-  // does not fit it keeps its own.
-  // batch_frames: frames of full-pass streams weighed per shared codebook pass (PoolBatch, live.h);
-  // <= 1, or no model: each alone.
+  // model, weighter: what the streams will weigh with (one model for all, as serve's). Each worker's
+  // scratch is fitted to it here; a stream that does not fit keeps its own. batch_frames: frames of
+  // full-pass streams weighed per shared codebook pass; <= 1, or no model: each alone.
   StreamPool(int n_threads, size_t max_streams, const models::Model* model = nullptr,
              const models::WeighterConfig& weighter = {}, int batch_frames = kPoolBatchFrames);
-  ~StreamPool();  // stops the workers; every pipeline must have been taken out (release())
+  ~StreamPool();  // stops the workers; every stream must have been taken out (release())
   StreamPool(const StreamPool&) = delete;
   StreamPool& operator=(const StreamPool&) = delete;
 
-  // A pipeline made with external_threads and started. Returns its slot, or -1 when all are taken.
-  int add(LivePipeline* pipe);
-  // End of the stream's input (a disconnect, or the end of audio): it finishes, drains, then closed().
+  // A stream and its sink (begun by the caller: sink->begin(stream->layout())); the worker calls
+  // write() per frame, which must not block (FrameQueueSink). Returns the slot, or -1 when all are taken.
+  int add(Stream* stream, FrameSink* sink);
+  // End of the stream's input: its last frames come out, the sink is finished, then closed().
   void close(int slot);
   bool closed(int slot) const;
-  // After closed(): the slot is free again; the caller may delete the pipeline.
+  // After closed(): the slot is free again; the caller may delete the stream and the sink.
   void release(int slot);
   size_t open_streams() const { return n_open_.load(std::memory_order_relaxed); }
   size_t capacity() const { return slots_.size(); }
@@ -43,9 +63,12 @@ class StreamPool {
   enum State : int { kFree, kAdding, kActive, kClosing, kClosed };
   struct Slot {
     std::atomic<int> state{kFree};
-    LivePipeline* pipe = nullptr;  // written before state becomes kActive (release), read after (acquire)
+    Stream* stream = nullptr;  // written before state becomes kActive (release), read after (acquire)
+    FrameSink* sink = nullptr;
+    bool sink_failed = false;  // worker-side: frames after a failed write are dropped
   };
   void work(int worker);
+  bool drain(Slot& s, FaceFrame& scratch);  // the stream's ready frames to its sink; true if any
   int n_threads_;
   std::vector<Slot> slots_;
   std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker

@@ -17,6 +17,7 @@
 
 #include "capture.h"
 #include "engine/frame_queue_sink.h"
+#include "frame_text.h"
 #include "engine/session.h"
 #include "engine/stream_pool.h"
 #include "models/controls.h"
@@ -42,6 +43,8 @@ constexpr size_t kStreamQueueBlocks = 128;   // per stream: ~2-4 s of audio bloc
 constexpr size_t kStreamFrameQueue = 128;    // per stream: ~2 s of frames, pool -> network thread
 constexpr double kBurstS = 1.0;              // audio allowed ahead of real time before throttling
 constexpr int kSendBufferBytes = 64 * 1024;  // per WebSocket: about 1 s of frames in the kernel
+// /metrics' capture-to-emit histogram buckets (bin edges of engine::LatencyHistogram).
+constexpr double kLatencyBucketsS[] = {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.075, 0.1, 0.15, 0.2, 0.5, 1.0};
 
 std::string mime_of(const std::string& name) {
   const auto dot = name.rfind('.');
@@ -150,7 +153,7 @@ struct Server::Impl {
   std::string metrics_text() const;
 };
 
-// One WebSocket: a client's /stream (its own pipeline on the pool) or a /frames viewer of the mic.
+// One WebSocket: a client's /stream (its own engine::Stream on the pool) or a /frames viewer of the mic.
 class WsSession : public std::enable_shared_from_this<WsSession> {
  public:
   WsSession(tcp::socket socket, Server::Impl& srv, bool viewer) : ws_(std::move(socket)), srv_(srv), viewer_(viewer) {
@@ -173,16 +176,16 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
       engine::FaceFrame f;
       while (sink_->pop(f)) send_frame(f);
     }
-    if (slot_ >= 0 && srv_.pool->closed(slot_)) {  // the pipeline finished (end, disconnect, shutdown)
+    if (slot_ >= 0 && srv_.pool->closed(slot_)) {  // the stream finished (end, disconnect, shutdown)
       engine::FaceFrame f;
       while (sink_->pop(f)) send_frame(f);
-      const auto st = pipe_->stats();
-      srv_.metrics.frames_dropped += st.frames_dropped + sink_->dropped();
+      const auto st = stream_->stats();
+      srv_.metrics.frames_dropped += sink_->dropped();
       srv_.metrics.audio_blocks_dropped += st.audio_blocks_dropped;
       srv_.pool->release(slot_);
       slot_ = -1;
       if (!gone_) {
-        Json end = {{"end", {{"frames", frames_sent_}, {"frames_dropped", st.frames_dropped + sink_->dropped() + send_dropped_},
+        Json end = {{"end", {{"frames", frames_sent_}, {"frames_dropped", sink_->dropped() + send_dropped_},
                              {"audio_blocks_dropped", st.audio_blocks_dropped + throttled_blocks_}}}};
         queue_text(end.dump());
         close_after_writes(close_code_, close_reason_);
@@ -196,10 +199,9 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   bool viewer() const { return viewer_; }
   // Live counts for /metrics (finished streams are in the server's counters).
   void add_live_counts(uint64_t* frames_dropped, uint64_t* blocks_dropped) const {
-    if (slot_ < 0 || !pipe_) return;
-    const auto st = pipe_->stats();
-    *frames_dropped += st.frames_dropped + sink_->dropped();
-    *blocks_dropped += st.audio_blocks_dropped;
+    if (slot_ < 0 || !stream_) return;
+    *frames_dropped += sink_->dropped();
+    *blocks_dropped += stream_->stats().audio_blocks_dropped;
   }
   // SIGTERM: end the input, send what remains, close 1001.
   void shut_down() {
@@ -230,7 +232,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   }
 
   void on_read(beast::error_code ec, size_t) {
-    if (ec) {  // disconnect (mid-stream or after our close): the pipeline finishes on its own
+    if (ec) {  // disconnect (mid-stream or after our close): the stream finishes on its own
       gone_ = true;
       if (slot_ >= 0) srv_.pool->close(slot_);
       return;
@@ -280,22 +282,19 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
   void on_hello(const std::string& text) {
     hello_ = parse_hello(text);
     if (srv_.stopping) throw std::runtime_error("server shutting down");
-    engine::LiveConfig lc = srv_.cfg.live;
-    lc.external_threads = true;
-    lc.audio_queue_blocks = kStreamQueueBlocks;
-    lc.frame_queue_frames = kStreamFrameQueue;
-    lc.calibration = &srv_.calibration;
-    lc.controls.enabled = hello_.controls != "none";
-    pipe_ = std::make_unique<engine::LivePipeline>(srv_.model, lc);
+    engine::StreamConfig sc = srv_.cfg.stream;
+    sc.audio_queue_blocks = kStreamQueueBlocks;
+    sc.calibration = &srv_.calibration;
+    sc.controls.enabled = hello_.controls != "none";
+    stream_ = std::make_unique<engine::Stream>(srv_.model, sc, hello_.sample_rate_hz);
     sink_ = std::make_unique<engine::FrameQueueSink>(kStreamFrameQueue, &srv_.metrics.latency);
-    const double compute_s = pipe_->measure_compute_s();
-    pipe_->start(hello_.sample_rate_hz, sink_.get());
-    layout_ = sink_->layout();
+    sink_->begin(stream_->layout());
+    layout_ = stream_->layout();
     if (hello_.controls == "vrm0" || hello_.controls == "vrm1") layout_.blendshapes.clear();
     if (hello_.controls == "vrm0") layout_.name_set = "vrm0";
-    slot_ = srv_.pool->add(pipe_.get());
+    slot_ = srv_.pool->add(stream_.get(), sink_.get());
     if (slot_ < 0) {
-      pipe_.reset();
+      stream_.reset();
       sink_.reset();
       return fail(websocket::close_code::try_again_later,
                   "server full: " + std::to_string(srv_.cfg.max_streams) + " streams open (--max-streams)");
@@ -303,7 +302,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
     hello_done_ = true;
     srv_.metrics.streams_total++;
     start_s_ = engine::steady_now_s();
-    const double budget_ms = 1000.0 * (pipe_->resampler_delay_s() + pipe_->half_window_s() + pipe_->smoother_delay_s() + compute_s);
+    const double budget_ms = 1000.0 * stream_->latency_budget().total_s();
     Json bs = Json::array(), vis = Json::array();
     for (int c : layout_.blendshapes) bs.push_back(layout_.name(c));
     for (int c : layout_.visemes) vis.push_back(layout_.name(c, layout_.name_set));
@@ -314,7 +313,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
                     {"analysis_rate_hz", srv_.model.analysis.sample_rate_hz},
                     {"frame_rate_hz", srv_.model.analysis.frame_rate_hz},
                     {"latency_budget_ms", std::round(budget_ms * 10) / 10},
-                    {"smoother_delay_frames", pipe_->delay_frames()},
+                    {"smoother_delay_frames", stream_->delay_frames()},
                     {"points", srv_.model.point_columns},
                     {"n_pcs", srv_.model.pca.n_components},
                     {"controls", hello_.controls},
@@ -337,10 +336,10 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
       return;
     }
     samples_in_ += frames;
-    pipe_->input().push(scratch_.data(), static_cast<uint32_t>(frames), hello_.channels, engine::steady_now_s());
+    stream_->input().push(scratch_.data(), static_cast<uint32_t>(frames), hello_.channels, engine::steady_now_s());
   }
 
-  void send_frame(const engine::FaceFrame& f) { queue_frame_text(engine::json_frame(f, layout_)); }
+  void send_frame(const engine::FaceFrame& f) { queue_frame_text(json_frame(f, layout_)); }
 
   void queue_frame_text(std::string text) {
     // A viewer joins when its handshake completes: the mic's frames before that are not its own, and
@@ -416,7 +415,7 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
        closed_ = false;
   websocket::close_code close_code_ = websocket::close_code::normal;
   std::string close_reason_ = "end of stream";
-  std::unique_ptr<engine::LivePipeline> pipe_;
+  std::unique_ptr<engine::Stream> stream_;  // its analysis on the pool (slot_), its frames into sink_
   std::unique_ptr<engine::FrameQueueSink> sink_;
   engine::FrameLayout layout_;
   int slot_ = -1;
@@ -532,7 +531,7 @@ void Server::Impl::pump() {
   std::vector<std::string> mic_frames;
   if (mic_sink) {
     engine::FaceFrame f;
-    while (mic_sink->pop(f)) mic_frames.push_back(engine::json_frame(f, mic_sink->layout()));
+    while (mic_sink->pop(f)) mic_frames.push_back(json_frame(f, mic_sink->layout()));
   }
   for (auto& s : sessions) {
     if (s->viewer())
@@ -562,15 +561,11 @@ std::string Server::Impl::metrics_text() const {
   const auto& h = metrics.latency;
   o << "# HELP speechface_capture_to_emit_seconds Arrival of a pose's audio to its frame leaving the pool.\n"
        "# TYPE speechface_capture_to_emit_seconds histogram\n";
-  uint64_t cum = 0;
-  for (int b = 0; b < engine::LatencyHistogram::kBuckets; ++b) {
-    cum += h.count[b].load();
-    o << "speechface_capture_to_emit_seconds_bucket{le=\"" << engine::LatencyHistogram::kUpperS[b] << "\"} " << cum << "\n";
-  }
-  cum += h.count[engine::LatencyHistogram::kBuckets].load();
-  o << "speechface_capture_to_emit_seconds_bucket{le=\"+Inf\"} " << cum << "\n";
-  o << "speechface_capture_to_emit_seconds_sum " << h.sum_s.load() << "\n";
-  o << "speechface_capture_to_emit_seconds_count " << h.n.load() << "\n";
+  for (double le_s : kLatencyBucketsS)
+    o << "speechface_capture_to_emit_seconds_bucket{le=\"" << le_s << "\"} " << h.count_at_most(1000.0 * le_s) << "\n";
+  o << "speechface_capture_to_emit_seconds_bucket{le=\"+Inf\"} " << h.count() << "\n";
+  o << "speechface_capture_to_emit_seconds_sum " << h.sum_ms() / 1000.0 << "\n";
+  o << "speechface_capture_to_emit_seconds_count " << h.count() << "\n";
   return o.str();
 }
 
@@ -590,7 +585,7 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
     }
   if (!d.files.count("index.html"))
     throw std::runtime_error("serve: the viewer's files are not at '" + d.web_dir + "' (index.html missing; see --web-dir)");
-  d.pool = std::make_unique<engine::StreamPool>(config.threads, config.max_streams, &d.model, config.live.weighter);
+  d.pool = std::make_unique<engine::StreamPool>(config.threads, config.max_streams, &d.model, config.stream.weighter);
   beast::error_code bec;
   const auto addr = net::ip::make_address(config.host, bec);
   if (bec) throw std::runtime_error("serve: --listen " + config.host + ": not an IP address");
@@ -604,7 +599,7 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
                                              config.token);
   if (config.mic) {
     engine::SessionConfig sc;
-    sc.live = config.live;
+    sc.stream = config.stream;
     sc.device = true;
     d.mic_sink = std::make_unique<engine::FrameQueueSink>(kStreamFrameQueue, &d.metrics.latency);
     CaptureConfig cc;

@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/live.h"
+#include "engine/stream.h"
 #include "models/model.h"
 
 namespace speechface::io {
@@ -40,7 +40,7 @@ struct ServeConfig {
   size_t max_message_bytes = 1 << 20;
   double max_speed = 4.0;          // audio faster than this x real time (after a 1 s burst) is dropped, counted
   size_t send_queue_frames = 120;  // frames waiting for a slow client; beyond: dropped, counted
-  engine::LiveConfig live;         // analysis settings for every stream
+  engine::StreamConfig stream;     // analysis settings for every stream
   std::string model_name = "built-in";
   bool mic = false;                // also run the server's microphone pipeline for /frames?source=mic
   std::string mic_backend = "portaudio", mic_device;

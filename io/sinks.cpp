@@ -12,9 +12,10 @@
 #include <stdexcept>
 
 #include "files.h"
+#include "frame_text.h"
 
 namespace speechface::io {
-using namespace engine;  // the frame type and its text forms
+using namespace engine;  // the frame type
 
 namespace {
 

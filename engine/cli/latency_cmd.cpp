@@ -63,10 +63,10 @@ int run_latency(const LatencyOptions& o) {
   lo.backend = o.backend;
   lo.device = o.device.empty() ? client : o.device;
   lo.rate_hz = rate;
-  lo.block_frames = o.block_frames ? o.block_frames : (o.low_latency ? 64 : 256);
-  if (o.low_latency) lo.live.triangle_ms = 66.6;
+  if (o.block_frames) lo.block_frames = o.block_frames;
+  if (o.low_latency) apply_low_latency(lo, o.block_frames != 0, false);
   engine::SessionConfig sc;
-  sc.live = lo.live;
+  sc.stream = lo.stream;
   sc.device = true;
   const double train_s = static_cast<double>(player.train().samples.size()) / rate;
   ProbeSink sink(static_cast<size_t>((train_s + 30) * 60));

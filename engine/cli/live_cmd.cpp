@@ -78,15 +78,15 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
                  std::unique_ptr<engine::Source> (*make_source)(const LiveOptions&, engine::BlockQueue&), engine::FrameSink& sink) {
   install_signals();
   engine::SessionConfig sc;
-  sc.live = opt.live;
-  sc.live.controls = controls_config(opt.controls_config, opt.no_controls);
+  sc.stream = opt.stream;
+  sc.stream.controls = controls_config(opt.controls_config, opt.no_controls);
   sc.device = opt.input.empty() && opt.backend != "memory";
   sc.lossless = !opt.input.empty() && !opt.realtime;  // a file as fast as possible: nothing dropped
   sc.duration_s = opt.duration_s;
-  if (!opt.record.empty()) sc.record_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
+  if (!opt.record.empty()) sc.stream.record_max_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
   engine::LiveSession session(model, sc, [&](engine::BlockQueue& q) { return make_source(opt, q); }, sink);
   if (!opt.quiet) {
-    if (sc.live.controls.enabled) std::cerr << "live: controls: " << models::describe_support(session.calibration()) << "\n";
+    if (sc.stream.controls.enabled) std::cerr << "live: controls: " << models::describe_support(session.calibration()) << "\n";
     std::cerr << "live: " << session.describe() << "\n";
     std::cerr << "live: latency budget " << session.budget().text() << "\n";
   }
@@ -111,6 +111,11 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
     return 1;
   }
   return 0;
+}
+
+void apply_low_latency(LiveOptions& lo, bool block_given, bool smoother_given) {
+  if (!block_given) lo.block_frames = kLowLatencyBlockFrames;
+  if (!smoother_given) lo.stream.triangle_ms = kLowLatencyTriangleMs;
 }
 
 int run_live(const LiveOptions& opt) {
@@ -254,7 +259,7 @@ int run_serve(ServeOptions opt) {
     throw std::invalid_argument("--listen " + opt.listen + ": port must be a number");
   }
   if (opt.server.port < 0 || opt.server.port > 65535) throw std::invalid_argument("--listen " + opt.listen + ": port must be 0-65535");
-  opt.server.live.controls = controls_config(opt.controls_config, false);
+  opt.server.stream.controls = controls_config(opt.controls_config, false);
   opt.server.model_name = opt.model.empty() ? "built-in (stem-pooled)" : opt.model;
   const auto& model = load_model_or_builtin(opt.model);
   install_signals();

@@ -1,7 +1,7 @@
 #pragma once
 #include <string>
 
-#include "engine/live.h"
+#include "engine/session.h"
 #include "io/capture.h"
 #include "io/server.h"
 #include "io/sinks.h"
@@ -19,10 +19,15 @@ struct LiveOptions {
   bool realtime = false;     // file input paced in real time
   bool list_devices = false;
   bool quiet = false;        // no budget/summary on stderr
-  engine::LiveConfig live;
+  engine::StreamConfig stream;
 };
 
 int run_live(const LiveOptions& opt);
+// --low-latency (live and latency alike): a 64-frame device buffer and a 66.6 ms causal triangle (one
+// frame of smoother delay instead of two); a --block or --smoother-ms given explicitly wins.
+inline constexpr int kLowLatencyBlockFrames = 64;
+inline constexpr double kLowLatencyTriangleMs = 66.6;
+void apply_low_latency(LiveOptions& lo, bool block_given, bool smoother_given);
 // The device (or --input file) a LiveOptions names.
 std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::BlockQueue& q);
 // The model file at path, or the built-in model (embedded in the library) when path is empty.

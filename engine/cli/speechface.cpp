@@ -21,6 +21,7 @@
 #include "engine/cli/live_cmd.h"
 #include "io/corpus.h"
 #include "io/files.h"
+#include "io/frame_text.h"
 #include "io/sinks.h"
 #include "io/temp_file.h"
 #include "models/model.h"
@@ -119,10 +120,10 @@ void synth_one(const sf::models::Model& model, const std::string& model_name, co
         fmt(1000.0 * r.delay_frames / model.analysis.frame_rate_hz, "%.1f") + " ms), compensated in time_s");
   sf::io::AtomicFile file(out);
   auto& os = file.stream();
-  os << sf::engine::csv_header(model.point_columns, r.n_pcs);
+  os << sf::io::csv_header(model.point_columns, r.n_pcs);
   std::string rows;  // written 64 KiB at a time
   for (int64_t t = 0; t < r.n_frames; ++t) {
-    sf::engine::append_csv_row(rows, t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
+    sf::io::append_csv_row(rows, t / model.analysis.frame_rate_hz, &r.pcs[t * r.n_pcs], r.n_pcs, &r.points[t * r.n_dims], r.n_dims);
     if (rows.size() >= 65536 || t + 1 == r.n_frames) {
       os.write(rows.data(), static_cast<std::streamsize>(rows.size()));
       rows.clear();
@@ -133,10 +134,10 @@ void synth_one(const sf::models::Model& model, const std::string& model_name, co
     const auto ctl = sf::models::compute_controls(*cal, cc, model.analysis.frame_rate_hz, -45.0, r.points.data(), r.n_dims,
                                                   features.energy_db.data(), r.n_frames);
     sf::io::AtomicFile cf(controls_out);
-    cf.stream() << "time_s" << sf::engine::csv_controls_header(layout) << "\n";
+    cf.stream() << "time_s" << sf::io::csv_controls_header(layout) << "\n";
     for (int64_t t = 0; t < r.n_frames; ++t)
-      cf.stream() << sf::engine::format_number(t / model.analysis.frame_rate_hz, "%.6f")
-                  << sf::engine::csv_controls(layout, &ctl[static_cast<size_t>(t) * sf::models::kNumControls]) << "\n";
+      cf.stream() << sf::io::format_number(t / model.analysis.frame_rate_hz, "%.6f")
+                  << sf::io::csv_controls(layout, &ctl[static_cast<size_t>(t) * sf::models::kNumControls]) << "\n";
     cf.commit();
     if (say) say("synth: wrote " + std::to_string(r.n_frames) + " control rows to " + controls_out);
   }
@@ -463,15 +464,15 @@ int main(int argc, char** argv) {
   live->add_flag("--realtime", lo.realtime, "pace --input in real time (default: as fast as possible)");
   live->add_flag("--list-devices", lo.list_devices, "print what each backend sees and exit");
   live->add_option("--record", lo.record, "also write the 16 kHz input the pipeline analysed to this WAV");
-  live->add_option("--smoother-ms", lo.live.triangle_ms, "causal triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
-  live->add_option("--speech-threshold-db", lo.live.speech_threshold_db, "speech flag: frame energy above this dBFS")->capture_default_str();
+  live->add_option("--smoother-ms", lo.stream.triangle_ms, "causal triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
+  live->add_option("--speech-threshold-db", lo.stream.speech_threshold_db, "speech flag: frame energy above this dBFS")->capture_default_str();
   live->add_flag("--quiet", lo.quiet, "no budget or summary on stderr");
   bool low_latency = false;
   live->add_flag("--low-latency", low_latency,
                  "64-frame device buffer and a 66.6 ms causal triangle (1 frame delay): budget ~36 ms at 16 kHz when "
                  "the device (a JACK server: its period) delivers 64 frames at a time, aperture r about 0.02 below the default "
                  "(bench/RESULTS.md)");
-  live->add_option("--max-candidates", lo.live.weighter.max_candidates, "softmax over the K nearest codewords (0 = whole codebook)")
+  live->add_option("--max-candidates", lo.stream.weighter.max_candidates, "softmax over the K nearest codewords (0 = whole codebook)")
       ->capture_default_str()->check(CLI::Range(0, 1 << 30));
 
   auto* demo = app.add_subcommand("demo", "built-in model + built-in speech through the live pipeline in real time");
@@ -505,7 +506,7 @@ int main(int argc, char** argv) {
   serve->add_option("--web-dir", so.server.web_dir, "viewer files (default: installed share/speechface/web, else web/)");
   serve->add_option("--max-message-bytes", so.server.max_message_bytes, "largest WebSocket message (close 1009 above)")
       ->capture_default_str()->check(CLI::Range(1024, 64 << 20));
-  serve->add_option("--max-candidates", so.server.live.weighter.max_candidates, "softmax over the K nearest codewords")
+  serve->add_option("--max-candidates", so.server.stream.weighter.max_candidates, "softmax over the K nearest codewords")
       ->capture_default_str()->check(CLI::Range(0, 1 << 30));
   serve->add_option("--controls-config", so.controls_config, "JSON: per-control gain, smoothing_ms, rename");
   serve->add_option("--send-queue-frames", so.server.send_queue_frames, "frames waiting for a slow client; beyond: dropped, counted")
@@ -541,10 +542,7 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
   signal(SIGXFSZ, SIG_IGN);
   sf::io::install_temp_file_cleanup();
-  if (low_latency) {  // explicit --block / --smoother-ms win
-    if (!live->count("--block")) lo.block_frames = 64;
-    if (!live->count("--smoother-ms")) lo.live.triangle_ms = 66.6;
-  }
+  if (low_latency) sf::cli::apply_low_latency(lo, live->count("--block") > 0, live->count("--smoother-ms") > 0);
   try {
     if (!segment_frames.empty()) {
       tc.auto_segment_frames = segment_frames[0];

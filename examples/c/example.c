@@ -12,9 +12,9 @@
 
 #define BLOCK 256
 
-static void print_frame(const sf_frame* f) {
+static void print_frame(const speechface_frame* f) {
   printf("%lld %.6f %.4f %.4f\n", (long long)f->index, f->pose_time_s, f->aperture_mm,
-         f->has_controls ? f->controls[SF_JAW_OPEN] : 0.0f);
+         f->has_controls ? f->controls[SPEECHFACE_JAW_OPEN] : 0.0f);
 }
 
 int main(int argc, char** argv) {
@@ -23,37 +23,37 @@ int main(int argc, char** argv) {
     return 2;
   }
   const double rate = atof(argv[1]);
-  sf_model* model = sf_model_builtin();
+  speechface_model* model = speechface_model_builtin();
   if (!model) {
-    fprintf(stderr, "example: %s\n", sf_last_error());
+    fprintf(stderr, "example: %s\n", speechface_last_error());
     return 1;
   }
-  sf_stream* stream = sf_stream_create(model, rate, NULL);
+  speechface_stream* stream = speechface_stream_create(model, rate, NULL);
   if (!stream) {
-    fprintf(stderr, "example: %s\n", sf_last_error());
-    sf_model_free(model);
+    fprintf(stderr, "example: %s\n", speechface_last_error());
+    speechface_model_free(model);
     return 1;
   }
-  fprintf(stderr, "example: speechface %s, latency budget %.1f ms (plus your device buffer)\n", sf_version(),
-          sf_stream_latency_budget_ms(stream));
+  fprintf(stderr, "example: speechface %s, latency budget %.1f ms (plus your device buffer)\n", speechface_version(),
+          speechface_stream_latency_budget_ms(stream));
 
   float block[BLOCK];
-  sf_frame frame;
+  speechface_frame frame;
   frame.struct_size = sizeof frame;
   size_t n;
   while ((n = fread(block, sizeof block[0], BLOCK, stdin)) > 0) {
-    sf_stream_push(stream, block, n);             /* what an audio callback would do */
-    while (sf_stream_pop(stream, &frame) == 1) print_frame(&frame);
+    speechface_stream_push(stream, block, n);             /* what an audio callback would do */
+    while (speechface_stream_pop(stream, &frame) == 1) print_frame(&frame);
   }
-  sf_stream_finish(stream);                       /* end of input: the last frames */
-  while (sf_stream_pop(stream, &frame) == 1) print_frame(&frame);
+  speechface_stream_finish(stream);                       /* end of input: the last frames */
+  while (speechface_stream_pop(stream, &frame) == 1) print_frame(&frame);
 
-  sf_stats stats;
+  speechface_stats stats;
   stats.struct_size = sizeof stats;
-  sf_stream_stats(stream, &stats);
+  speechface_stream_stats(stream, &stats);
   fprintf(stderr, "example: %llu frames, %llu audio blocks dropped\n", (unsigned long long)stats.frames_out,
           (unsigned long long)stats.audio_blocks_dropped);
-  sf_stream_destroy(stream);
-  sf_model_free(model);
+  speechface_stream_destroy(stream);
+  speechface_model_free(model);
   return 0;
 }

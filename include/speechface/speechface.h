@@ -1,27 +1,42 @@
 /* speechface: speech in, 60 Hz face frames out (Arslan & Talkin, "Speech driven 3-D face point
  * trajectory synthesis"). The embeddable engine: no device, file or network library behind it.
  *
- *   sf_model*  model  = sf_model_builtin();                 // or sf_model_load("my.sfm")
- *   sf_stream* stream = sf_stream_create(model, 48000, NULL);
- *   audio thread:  sf_stream_push(stream, samples, n);      // mono float, any block size
- *   your thread:   sf_frame f; f.struct_size = sizeof f;
- *                  while (sf_stream_pop(stream, &f) == 1) use(&f);
- *   sf_stream_destroy(stream); sf_model_free(model);
+ *   speechface_model*  model  = speechface_model_builtin();      // or speechface_model_load("my.sfm")
+ *   speechface_stream* stream = speechface_stream_create(model, 48000, NULL);
+ *   audio thread:  speechface_stream_push(stream, samples, n);   // mono float, any block size
+ *   your thread:   speechface_frame f; f.struct_size = sizeof f;
+ *                  while (speechface_stream_pop(stream, &f) == 1) use(&f);
+ *   speechface_stream_destroy(stream); speechface_model_free(model);
+ *
+ * A whole file at once (a batch job, a game baking lip-sync): make the queue hold it
+ * (options.queue_blocks, blocks of up to 512 samples, at most 65536 = 33.5 M samples), push it,
+ * speechface_stream_finish, then pop until 0: every frame comes out, none is dropped. The default
+ * queue holds 512 blocks (each push is cut into blocks of up to 512 samples: one push of 16 s at
+ * 16 kHz, 5.4 s at 48 kHz; 512 pushes of a 256-sample callback); a push that does not fit returns 1
+ * and counts what it dropped in speechface_stats.audio_blocks_dropped. Pop while pushing to keep up.
  *
  * Units: seconds, Hz, millimetres (points, aperture), dBFS (energy); controls in [0, 1].
  * Threads: each stream has ONE pusher (typically the audio callback) and ONE popper (any other
- *   thread, or the same one); sf_stream_stats may be called from any thread. Streams are
- *   independent: many may run at once on many threads. Models are immutable once made and may be
- *   shared by any number of streams and threads.
+ *   thread, or the same one). speechface_stream_finish is called by the pusher after its last push,
+ *   or by any thread once the pusher has stopped (it sets an atomic flag; a push after it returns
+ *   -1). speechface_stream_stats may be called from any thread. Streams are independent: many may
+ *   run at once on many threads. Models are immutable once made and may be shared by any number of
+ *   streams and threads.
  * Lifetimes: a model must outlive every stream made from it. A frame is a plain struct the caller
  *   owns. Strings returned by the library live as long as their model (names) or the process
- *   (sf_version, sf_control_name); sf_last_error's until the next call on that thread.
- * Real time: sf_stream_push never allocates, locks, blocks or logs; when the stream's queue is full
- *   the block is dropped and counted (sf_stats.audio_blocks_dropped). The analysis (resampling to
- *   16 kHz, LPC/LSF, the codebook weighting of Eq. 5-8, the causal smoother) runs inside
- *   sf_stream_pop, on the popper's thread (sf_stats.compute_mean_ms: its cost per 60 Hz frame).
+ *   (speechface_version, speechface_control_name, speechface_strerror); speechface_last_error's
+ *   until the next call on that thread.
+ * Real time: speechface_stream_push never allocates, locks, blocks or logs. The analysis
+ *   (resampling to 16 kHz, LPC/LSF, the codebook weighting of Eq. 5-8, the causal smoother) runs
+ *   inside speechface_stream_pop, on the popper's thread, just enough of it to return the next
+ *   frame (speechface_stats.compute_mean_ms: its cost per 60 Hz frame). The library starts no thread.
  * Errors: functions returning a pointer return NULL, those returning int return -1; then
- *   sf_last_error() says what and where. Nothing aborts or throws across this interface.
+ *   speechface_last_error_code() says which kind (speechface_error) and speechface_last_error()
+ *   what and where. Every call clears both when it succeeds. Nothing aborts or throws across this
+ *   interface.
+ * Versioned structs: each starts with struct_size; set it to sizeof the struct of the header you
+ *   compiled with. The library reads and writes only the fields that fit in struct_size (an older
+ *   caller's smaller struct), and only the fields it knows (a newer caller's larger one).
  */
 #ifndef SPEECHFACE_H
 #define SPEECHFACE_H
@@ -34,32 +49,42 @@ extern "C" {
 #endif
 
 #if defined(__GNUC__)
-#define SF_API __attribute__((visibility("default")))
+#define SPEECHFACE_API __attribute__((visibility("default")))
 #else
-#define SF_API
+#define SPEECHFACE_API
 #endif
 
-#define SF_MAX_PCS 64
-#define SF_MAX_POINT_COORDS 192
+#define SPEECHFACE_MAX_PCS 64
+#define SPEECHFACE_MAX_POINT_COORDS 192
 
-/* The avatar controls, indices into sf_frame.controls (ARKit blendshapes, then VRM visemes). */
+/* What went wrong (speechface_last_error_code). */
+typedef enum speechface_error {
+  SPEECHFACE_OK = 0,
+  SPEECHFACE_ERROR_ARGUMENT = 1,    /* a NULL, a value out of range, a struct_size too small */
+  SPEECHFACE_ERROR_MODEL_FILE = 2,  /* a model file missing, unreadable, truncated or corrupt */
+  SPEECHFACE_ERROR_NO_MEMORY = 3,
+  SPEECHFACE_ERROR_STATE = 4,       /* not now: a push after speechface_stream_finish */
+  SPEECHFACE_ERROR_INTERNAL = 5     /* a bug: please report it with the message */
+} speechface_error;
+
+/* The avatar controls, indices into speechface_frame.controls (ARKit blendshapes, then VRM visemes). */
 enum {
-  SF_JAW_OPEN, SF_MOUTH_CLOSE, SF_MOUTH_FUNNEL, SF_MOUTH_PUCKER,
-  SF_MOUTH_STRETCH_LEFT, SF_MOUTH_STRETCH_RIGHT, SF_MOUTH_SMILE_LEFT, SF_MOUTH_SMILE_RIGHT,
-  SF_MOUTH_LOWER_DOWN_LEFT, SF_MOUTH_LOWER_DOWN_RIGHT, SF_MOUTH_UPPER_UP_LEFT, SF_MOUTH_UPPER_UP_RIGHT,
-  SF_VISEME_AA, SF_VISEME_IH, SF_VISEME_OU, SF_VISEME_EE, SF_VISEME_OH,
-  SF_NUM_CONTROLS
+  SPEECHFACE_JAW_OPEN, SPEECHFACE_MOUTH_CLOSE, SPEECHFACE_MOUTH_FUNNEL, SPEECHFACE_MOUTH_PUCKER,
+  SPEECHFACE_MOUTH_STRETCH_LEFT, SPEECHFACE_MOUTH_STRETCH_RIGHT, SPEECHFACE_MOUTH_SMILE_LEFT, SPEECHFACE_MOUTH_SMILE_RIGHT,
+  SPEECHFACE_MOUTH_LOWER_DOWN_LEFT, SPEECHFACE_MOUTH_LOWER_DOWN_RIGHT, SPEECHFACE_MOUTH_UPPER_UP_LEFT,
+  SPEECHFACE_MOUTH_UPPER_UP_RIGHT,
+  SPEECHFACE_VISEME_AA, SPEECHFACE_VISEME_IH, SPEECHFACE_VISEME_OU, SPEECHFACE_VISEME_EE, SPEECHFACE_VISEME_OH,
+  SPEECHFACE_NUM_CONTROLS
 };
-/* Name sets for sf_control_name. */
-enum { SF_NAMES_ARKIT = 0, SF_NAMES_VRM1 = 1, SF_NAMES_VRM0 = 2 };
+/* Name sets for speechface_control_name. */
+enum { SPEECHFACE_NAMES_ARKIT = 0, SPEECHFACE_NAMES_VRM1 = 1, SPEECHFACE_NAMES_VRM0 = 2 };
 
-typedef struct sf_model sf_model;
-typedef struct sf_stream sf_stream;
+typedef struct speechface_model speechface_model;
+typedef struct speechface_stream speechface_stream;
 
-/* One 60 Hz pose. Versioned by size: set struct_size = sizeof(sf_frame) before sf_stream_pop; the
- * library fills the fields that fit (a newer library never writes past struct_size). */
-typedef struct sf_frame {
-  uint32_t struct_size;
+/* One 60 Hz pose, written by speechface_stream_pop. */
+typedef struct speechface_frame {
+  uint32_t struct_size;          /* sizeof(speechface_frame) */
   int64_t index;                 /* pose n */
   double pose_time_s;            /* n / 60: the stream time of the pose (delay-compensated) */
   double capture_time_s;         /* CLOCK_MONOTONIC seconds when the pose's own audio was pushed */
@@ -68,60 +93,64 @@ typedef struct sf_frame {
   double energy_db;              /* frame energy, dBFS */
   double aperture_mm;            /* upper minus lower lip, vertical (NaN if the model lacks them) */
   int32_t n_pcs, n_coords;       /* valid entries of pcs / points */
-  double pcs[SF_MAX_PCS];        /* principal components (Eq. 8, smoothed) */
-  double points[SF_MAX_POINT_COORDS];  /* point coordinates, mm, named by sf_model_coord_name */
+  double pcs[SPEECHFACE_MAX_PCS];                /* principal components (Eq. 8, smoothed) */
+  double points[SPEECHFACE_MAX_POINT_COORDS];    /* point coordinates, mm, named by speechface_model_coord_name */
   int32_t has_controls;          /* 0 when the stream was made with controls off */
-  float controls[SF_NUM_CONTROLS];     /* [0, 1]; 0 where the model cannot support a control */
-} sf_frame;
+  float controls[SPEECHFACE_NUM_CONTROLS];       /* [0, 1]; 0 where the model cannot support a control */
+} speechface_frame;
 
-typedef struct sf_options {
-  uint32_t struct_size;          /* sizeof(sf_options) */
+typedef struct speechface_options {
+  uint32_t struct_size;          /* sizeof(speechface_options) */
   int32_t max_candidates;        /* softmax over the K nearest codewords (default 20; 0 = whole codebook) */
   double smoother_ms;            /* causal triangle length (100 ms: 2 frames of delay) */
   int32_t controls;              /* 1: compute the avatar controls (default), 0: leave them out */
   double speech_threshold_db;    /* speech flag and controls gate (-45 dBFS) */
-  int32_t queue_blocks;          /* input queue, in blocks of up to 512 samples (512) */
-} sf_options;
+  int32_t queue_blocks;          /* input queue, in blocks of up to 512 samples (512; 4 .. 65536) */
+} speechface_options;
 
-typedef struct sf_stats {
-  uint32_t struct_size;          /* sizeof(sf_stats) */
+typedef struct speechface_stats {
+  uint32_t struct_size;          /* sizeof(speechface_stats) */
   uint64_t frames_out;           /* frames popped */
-  uint64_t frames_dropped;       /* analysed but not popped in time (frame queue full) */
   uint64_t audio_blocks_dropped; /* pushed while the input queue was full */
   int64_t samples_analysed;      /* 16 kHz samples analysed */
   double compute_mean_ms, compute_max_ms;  /* analysis per frame */
   double latency_p50_ms, latency_p99_ms;   /* push of a pose's audio -> its pop */
-} sf_stats;
+} speechface_stats;
 
-SF_API const char* sf_version(void);   /* "0.2.0" */
-SF_API const char* sf_last_error(void); /* this thread's last error, "" if none */
+SPEECHFACE_API const char* speechface_version(void);          /* "0.3.0" */
+SPEECHFACE_API const char* speechface_last_error(void);       /* this thread's last error, "" if none */
+SPEECHFACE_API int speechface_last_error_code(void);          /* a speechface_error; SPEECHFACE_OK if none */
+SPEECHFACE_API const char* speechface_strerror(int code);     /* "bad argument", ...; never NULL */
 
-SF_API sf_model* sf_model_builtin(void);            /* embedded in the library; never NULL unless out of memory */
-SF_API sf_model* sf_model_load(const char* path);   /* a .sfm file from `speechface train` */
-SF_API void sf_model_free(sf_model* model);         /* NULL is fine */
-SF_API int sf_model_n_coords(const sf_model* model);
-SF_API const char* sf_model_coord_name(const sf_model* model, int i);  /* "UL_z" ...; NULL out of range */
-/* 1 if the model's points support control c (e.g. no lip corners: no width-based controls). */
-SF_API int sf_model_supports_control(const sf_model* model, int control);
-SF_API const char* sf_control_name(int control, int name_set);  /* "jawOpen", "aa", "A"; "" if none */
+SPEECHFACE_API speechface_model* speechface_model_builtin(void);           /* embedded in the library */
+SPEECHFACE_API speechface_model* speechface_model_load(const char* path);  /* a .sfm file from `speechface train` */
+SPEECHFACE_API void speechface_model_free(speechface_model* model);        /* NULL is fine */
+SPEECHFACE_API int speechface_model_n_coords(const speechface_model* model);
+SPEECHFACE_API const char* speechface_model_coord_name(const speechface_model* model, int i);  /* "UL_z" ...; NULL out of range */
+/* 1 if the model's points support control c (e.g. no lip corners: no width-based controls), else 0. */
+SPEECHFACE_API int speechface_model_supports_control(const speechface_model* model, int control);
+SPEECHFACE_API const char* speechface_control_name(int control, int name_set);  /* "jawOpen", "aa", "A"; "" if none */
 
-SF_API void sf_options_default(sf_options* options);  /* sets struct_size and the defaults */
+/* Fills the fields that fit in options->struct_size with the defaults (set struct_size first). */
+SPEECHFACE_API void speechface_options_default(speechface_options* options);
 /* input_rate_hz: the rate of the samples you push (8000 .. 192000); resampled inside. options may
  * be NULL (the defaults). */
-SF_API sf_stream* sf_stream_create(const sf_model* model, double input_rate_hz, const sf_options* options);
+SPEECHFACE_API speechface_stream* speechface_stream_create(const speechface_model* model, double input_rate_hz,
+                                                           const speechface_options* options);
 /* Real-time safe. Mono float samples, any n (split into blocks inside). Returns 0, or 1 if some
- * were dropped (queue full), -1 on a bad argument. */
-SF_API int sf_stream_push(sf_stream* stream, const float* samples, size_t n);
-/* Runs the analysis of what was pushed; 1: a frame was written to *out, 0: none ready yet, -1: error. */
-SF_API int sf_stream_pop(sf_stream* stream, sf_frame* out);
-/* End of input: analyse the rest (zero padding, as offline) and flush the smoother; the remaining
- * frames then come out of sf_stream_pop. No push after it. */
-SF_API int sf_stream_finish(sf_stream* stream);
+ * were dropped (queue full; counted), -1 on a bad argument or after finish. */
+SPEECHFACE_API int speechface_stream_push(speechface_stream* stream, const float* samples, size_t n);
+/* Runs just enough of the analysis of what was pushed for the next frame; 1: a frame was written to
+ * *out, 0: none ready yet (or, after finish, none left), -1: error. */
+SPEECHFACE_API int speechface_stream_pop(speechface_stream* stream, speechface_frame* out);
+/* End of input: the rest is analysed (zero padding, as offline) and the smoother flushed; the
+ * remaining frames then come out of speechface_stream_pop. No push after it (see Threads). */
+SPEECHFACE_API int speechface_stream_finish(speechface_stream* stream);
 /* Audio -> poppable frame, excluding your device buffer: resampler + half the analysis window +
- * smoother delay + compute. */
-SF_API double sf_stream_latency_budget_ms(const sf_stream* stream);
-SF_API int sf_stream_stats(const sf_stream* stream, sf_stats* out);  /* any thread */
-SF_API void sf_stream_destroy(sf_stream* stream);  /* NULL is fine; no push or pop may be running */
+ * smoother delay + compute. -1 for a NULL stream. */
+SPEECHFACE_API double speechface_stream_latency_budget_ms(const speechface_stream* stream);
+SPEECHFACE_API int speechface_stream_stats(const speechface_stream* stream, speechface_stats* out);  /* any thread */
+SPEECHFACE_API void speechface_stream_destroy(speechface_stream* stream);  /* NULL is fine; no push or pop may be running */
 
 #ifdef __cplusplus
 }

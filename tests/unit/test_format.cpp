@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "engine/frame.h"
+#include "io/frame_text.h"
 
 using namespace speechface;
 
@@ -41,17 +42,17 @@ TEST(Format, AppendNumberEqualsSnprintf) {
       char want[512];
       std::snprintf(want, sizeof want, fmt, v);
       std::string got;
-      engine::append_number(got, v, fmt);
+      io::append_number(got, v, fmt);
       ASSERT_EQ(got, want) << fmt << " of " << v;
       ++compared;
     }
   }
-  EXPECT_EQ(engine::format_number(NAN, "%.4f"), "nan");
-  EXPECT_EQ(engine::format_number(INFINITY), "nan");
-  EXPECT_EQ(engine::format_number(1.5, "%8.3f"), "   1.500");  // not the fast path: snprintf
+  EXPECT_EQ(io::format_number(NAN, "%.4f"), "nan");
+  EXPECT_EQ(io::format_number(INFINITY), "nan");
+  EXPECT_EQ(io::format_number(1.5, "%8.3f"), "   1.500");  // not the fast path: snprintf
   char huge[512];
   std::snprintf(huge, sizeof huge, "%.4f", -1e300);
-  EXPECT_EQ(engine::format_number(-1e300, "%.4f"), huge);  // 306 characters: whole, not cut
+  EXPECT_EQ(io::format_number(-1e300, "%.4f"), huge);  // 306 characters: whole, not cut
   EXPECT_GT(compared, 100000);
 }
 
@@ -80,7 +81,7 @@ TEST(Format, CsvRowEqualsSnprintf) {
         for (double v : pts) want += "," + num("%.4f", v);
         want += "\n";
         std::string got = "prefix,";
-        engine::append_csv_row(got, t, pcs.data(), n_pcs, pts.data(), n_dims);
+        io::append_csv_row(got, t, pcs.data(), n_pcs, pts.data(), n_dims);
         ASSERT_EQ(got, "prefix," + want) << n_pcs << " PCs, " << n_dims << " points, rep " << rep;
         ++rows;
       }
@@ -161,7 +162,7 @@ TEST(Format, JsonFrameEqualsIndependentReference) {
       for (int d = 0; d < f.n_dims; ++d) f.points[d] = u(rng) / 7;
       f.has_controls = i % 4 != 1;
       for (int c = 0; c < models::kNumControls; ++c) f.controls[c] = static_cast<float>(c01(rng));
-      ASSERT_EQ(engine::json_frame(f, layout), reference_json(f, layout)) << "variant " << variant << " frame " << i;
+      ASSERT_EQ(io::json_frame(f, layout), reference_json(f, layout)) << "variant " << variant << " frame " << i;
       ++compared;
     }
   }

@@ -1,5 +1,6 @@
-// The live pipeline without a device: real-time sections allocate nothing, a stalled sink never
-// stalls analysis (drops are counted, shutdown works), network sinks deliver.
+// Live streams without a device (LiveSession on its own threads, StreamPool, the C API across two
+// threads): real-time sections allocate nothing, a stalled sink never stalls analysis (drops are
+// counted, shutdown works), network sinks deliver, pooled streams equal streams alone.
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <lo/lo.h>
@@ -11,16 +12,18 @@
 #include <algorithm>
 #include <atomic>
 #include <fstream>
+#include <functional>
 #include <chrono>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "engine/live.h"
+#include "engine/session.h"
 #include "engine/stream_pool.h"
 #include "speechface/speechface.h"
 #include "io/capture.h"
 #include "io/playback.h"
+#include "io/frame_text.h"
 #include "io/sinks.h"
 #include "models/model.h"
 
@@ -121,21 +124,26 @@ class CountingSink final : public engine::FrameSink {
 };
 }  // namespace
 
+namespace {
+// A session over samples in memory: paced like a device, or as fast as the stream takes them.
+engine::SessionOutcome run_session(const models::Model& model, engine::SessionConfig sc, const std::vector<float>& x, double rate,
+                                   bool paced, engine::FrameSink& sink, const std::function<void()>& before_run = {}) {
+  sc.device = false;
+  engine::LiveSession session(model, sc, [&](engine::BlockQueue& q) { return io::open_memory_source(x, rate, paced, 256, q, "test"); }, sink);
+  if (before_run) before_run();
+  return session.run(nullptr);
+}
+}  // namespace
+
 TEST(Live, RealTimeSectionsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto model = models::load_model(kModel);
-  engine::LiveConfig cfg;
-  engine::LivePipeline pipe(model, cfg);
   CountingSink sink;
-  auto source = io::open_memory_source(test_speech(3.0), 16000, false, 256, pipe.input(), "test");
-  g_rt_allocs = 0;
-  g_rt_sections = 0;
-  engine::g_rt_probe = &probe;
-  pipe.start(16000, &sink);
-  source->start();
-  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  source->stop();
-  pipe.finish();
+  run_session(model, {}, test_speech(3.0), 16000, false, sink, [] {
+    g_rt_allocs = 0;
+    g_rt_sections = 0;
+    engine::g_rt_probe = &probe;
+  });
   engine::g_rt_probe = nullptr;
   EXPECT_GT(g_rt_sections.load(), 180u + 180u);  // ~188 blocks pushed + 180 frames analysed
   EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations inside the audio callback / per-frame analysis";
@@ -149,29 +157,23 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto model = models::load_model(kModel);
   for (double rate : {44100.0, 48000.0}) {
-    engine::LiveConfig cfg;
-    engine::LivePipeline pipe(model, cfg);
     CountingSink sink;
-    auto source = io::open_memory_source(test_speech(3.0, rate), rate, false, 256, pipe.input(), "test");
-    g_rt_allocs = 0;
-    g_rt_sections = 0;
-    engine::g_rt_probe = &probe;
-    pipe.start(rate, &sink);
-    source->start();
-    while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    source->stop();
-    pipe.finish();
+    run_session(model, {}, test_speech(3.0, rate), rate, false, sink, [] {
+      g_rt_allocs = 0;
+      g_rt_sections = 0;
+      engine::g_rt_probe = &probe;
+    });
     engine::g_rt_probe = nullptr;
     EXPECT_GT(g_rt_sections.load(), 500u) << rate;
     EXPECT_EQ(g_rt_allocs.load(), 0u) << rate << " Hz: allocations in the callback / analysis (resampler path)";
     EXPECT_NEAR(static_cast<double>(sink.n), 180.0, 1.0) << rate;
   }
-  sf_model* m = sf_model_builtin();
-  ASSERT_NE(m, nullptr) << sf_last_error();
-  sf_stream* s = sf_stream_create(m, 48000, nullptr);
-  ASSERT_NE(s, nullptr) << sf_last_error();
+  speechface_model* m = speechface_model_builtin();
+  ASSERT_NE(m, nullptr) << speechface_last_error();
+  speechface_stream* s = speechface_stream_create(m, 48000, nullptr);
+  ASSERT_NE(s, nullptr) << speechface_last_error();
   const auto x = test_speech(2.0, 48000);
-  sf_frame f;
+  speechface_frame f;
   f.struct_size = sizeof f;
   uint64_t n_frames = 0;
   g_rt_allocs = 0;
@@ -179,15 +181,15 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   engine::g_rt_probe = &probe;
   for (size_t i = 0; i < x.size(); i += 480) {
     probe(true);  // the whole push call, as an audio callback would make it
-    sf_stream_push(s, x.data() + i, std::min<size_t>(480, x.size() - i));
+    speechface_stream_push(s, x.data() + i, std::min<size_t>(480, x.size() - i));
     probe(false);
-    while (sf_stream_pop(s, &f) == 1) ++n_frames;
+    while (speechface_stream_pop(s, &f) == 1) ++n_frames;
   }
   engine::g_rt_probe = nullptr;
-  EXPECT_EQ(g_rt_allocs.load(), 0u) << "sf_stream_push or the analysis inside sf_stream_pop allocated";
+  EXPECT_EQ(g_rt_allocs.load(), 0u) << "speechface_stream_push or the analysis inside speechface_stream_pop allocated";
   EXPECT_GT(n_frames, 110u);
-  sf_stream_destroy(s);
-  sf_model_free(m);
+  speechface_stream_destroy(s);
+  speechface_model_free(m);
 }
 
 namespace {
@@ -216,6 +218,41 @@ struct SearchCase {
 };
 constexpr SearchCase kSearchCases[] = {{20, true, false, "K 20"}, {256, true, false, "K 256, the bounded search"},
                                        {256, false, true, "K 256, every distance in shared passes"}};
+namespace {
+// Streams fed from memory into their own queues, then serviced by a StreamPool of two workers that
+// hands their frames to sinks: the way serve's connections run. Every stream's whole input is queued
+// before it is added (125 blocks; the queue holds 512), so a worker's streams (slot i on worker
+// i mod 2, so one model each) have frames ready together, and with every distance share passes
+// whatever the scheduling. (Fed after their add, a stream's burst could be weighed alone before the
+// next one's began: 1 run in 30.) Returns the pool's batched frames.
+template <typename Sink>
+int64_t run_pool(const std::vector<const models::Model*>& models_of, const engine::StreamConfig& cfg, const std::vector<float>& speech,
+                 std::vector<Sink>& sinks, std::vector<std::unique_ptr<engine::Stream>>& streams, const std::function<void()>& before_add = {}) {
+  std::vector<std::unique_ptr<io::Source>> sources;
+  for (size_t s = 0; s < models_of.size(); ++s) {
+    streams.push_back(std::make_unique<engine::Stream>(*models_of[s], cfg, 16000));
+    sinks[s].begin(streams.back()->layout());
+    sources.push_back(io::open_memory_source(speech, 16000, false, 256, streams.back()->input(), "pooled"));
+    sources.back()->start();
+  }
+  for (auto& src : sources)
+    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  engine::StreamPool pool(2, models_of.size(), models_of[0], cfg.weighter, engine::kPoolBatchFrames);
+  if (before_add) before_add();
+  std::vector<int> slots;
+  for (size_t s = 0; s < models_of.size(); ++s) {
+    slots.push_back(pool.add(streams[s].get(), &sinks[s]));
+    EXPECT_GE(slots.back(), 0);
+  }
+  for (int slot : slots) pool.close(slot);
+  for (int slot : slots) {
+    while (!pool.closed(slot)) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    pool.release(slot);
+  }
+  pool.stop();
+  return pool.batched_frames();
+}
+}  // namespace
 
 // A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
 // straight to the sink): nothing allocates in the real-time sections either, at the default K = 20,
@@ -226,44 +263,27 @@ TEST(Live, PooledStreamsAllocateNothing) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
   for (const SearchCase c : kSearchCases) {
-  SCOPED_TRACE(c.what);
-  engine::LiveConfig cfg;
-  cfg.external_threads = true;
-  cfg.lossless = true;
-  cfg.weighter.max_candidates = c.k;
-  cfg.weighter.bounded_search = c.bounded;
-  constexpr int kStreams = 4;
-  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
-  std::vector<CountingSink> sinks(kStreams);
-  std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2, engine::kPoolBatchFrames);
-  const auto speech = test_speech(2.0);
-  for (int s = 0; s < kStreams; ++s) {
-    pipes.push_back(std::make_unique<engine::LivePipeline>(s % 2 ? half : full, cfg));
-    pipes.back()->start(16000, &sinks[s]);
-    pool.add(pipes.back().get());
-    sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
-  }
-  g_rt_allocs = 0;
-  g_rt_sections = 0;
-  engine::g_rt_probe = &probe;
-  // Every stream's whole input queued before the workers start (125 blocks; the queue holds 512), so
-  // a worker's streams have frames ready together and at K = 256 share passes whatever the
-  // scheduling; stop() drains them.
-  for (auto& src : sources) src->start();
-  for (auto& src : sources)
-    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  pool.start();
-  pool.stop();
-  engine::g_rt_probe = nullptr;
-  EXPECT_GT(g_rt_sections.load(), kStreams * 240u);  // ~125 blocks pushed + 120 frames analysed each
-  EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations in a pooled stream's callback / analysis / delivery";
-  for (int s = 0; s < kStreams; ++s) {
-    EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
-    EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
-  }
-  if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
+    SCOPED_TRACE(c.what);
+    engine::StreamConfig cfg;
+    cfg.weighter.max_candidates = c.k;
+    cfg.weighter.bounded_search = c.bounded;
+    constexpr int kStreams = 4;
+    std::vector<CountingSink> sinks(kStreams);
+    std::vector<std::unique_ptr<engine::Stream>> streams;
+    const int64_t batched = run_pool({&full, &half, &full, &half}, cfg, test_speech(2.0), sinks, streams, [] {
+      g_rt_allocs = 0;
+      g_rt_sections = 0;
+      engine::g_rt_probe = &probe;
+    });
+    engine::g_rt_probe = nullptr;
+    EXPECT_GT(g_rt_sections.load(), kStreams * 240u);  // ~125 blocks taken + 120 frames analysed each
+    EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations in a pooled stream's analysis / delivery";
+    for (int s = 0; s < kStreams; ++s) {
+      EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
+      EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
+    }
+    if (c.shared) EXPECT_GT(batched, 0) << "no frame was weighed in a shared pass";
+    else EXPECT_EQ(batched, 0) << "the bounded search: each frame alone";
   }
 }
 
@@ -277,26 +297,20 @@ TEST(Live, SelfCheckTheAllocationCounterCanFail) {
   EXPECT_GT(g_rt_allocs.load(), 0u);
 }
 
+
 TEST(Live, StalledSinkNeverStallsAnalysis) {
   const auto model = models::load_model(kModel);
-  engine::LiveConfig cfg;
-  cfg.frame_queue_frames = 16;
-  engine::LivePipeline pipe(model, cfg);
+  engine::SessionConfig sc;
+  sc.frame_queue_frames = 16;
   CountingSink sink(0.2);  // 5 frames/s against 60 produced: the sink falls behind at once
-  auto source = io::open_memory_source(test_speech(3.0), 16000, true, 256, pipe.input(), "test");
   const auto t0 = std::chrono::steady_clock::now();
-  pipe.start(16000, &sink);
-  source->start();
-  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  source->stop();
-  pipe.finish();
+  const auto st = run_session(model, sc, test_speech(3.0), 16000, true, sink).stats;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const auto st = pipe.stats();
   EXPECT_EQ(st.audio_blocks_dropped, 0u) << "analysis stalled behind the sink";
   EXPECT_EQ(st.frames_analysed, 180u);
   EXPECT_GT(st.frames_dropped, 100u);
   EXPECT_EQ(st.frames_emitted + st.frames_dropped, 180u) << "frames lost without being counted";
-  EXPECT_LT(wall, 3.0 + cfg.sink_drain_timeout_s + 1.0) << "shutdown waited too long for a stalled sink";
+  EXPECT_LT(wall, 3.0 + sc.sink_drain_timeout_s + 1.0) << "shutdown waited too long for a stalled sink";
 }
 
 TEST(Live, IdleThreadsSleepUntilTheNextCallbackIsDue) {
@@ -304,16 +318,9 @@ TEST(Live, IdleThreadsSleepUntilTheNextCallbackIsDue) {
   // callback completing the next frame is due and the sink waits for frames. Polling every 0.5 ms
   // would wake each thread about 2000 times per second.
   const auto model = models::load_model(kModel);
-  engine::LivePipeline pipe(model, {});
   CountingSink sink;
   const double seconds = 2.0;
-  auto source = io::open_memory_source(test_speech(seconds), 16000, true, 256, pipe.input(), "test");
-  pipe.start(16000, &sink);
-  source->start();
-  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  source->stop();
-  pipe.finish();
-  const auto st = pipe.stats();
+  const auto st = run_session(model, {}, test_speech(seconds), 16000, true, sink).stats;
   EXPECT_EQ(sink.n, 120u);
   EXPECT_EQ(sink.gaps, 0u);
   EXPECT_EQ(st.audio_blocks_dropped + st.frames_dropped, 0u);
@@ -334,13 +341,7 @@ TEST(Live, UdpJsonSinkDeliversFrames) {
   setsockopt(rx, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   const auto model = models::load_model(kModel);
   auto sink = io::make_sink("udp://127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), "");
-  engine::LivePipeline pipe(model, {});
-  auto source = io::open_memory_source(test_speech(0.5), 16000, false, 256, pipe.input(), "test");
-  pipe.start(16000, sink.get());
-  source->start();
-  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  source->stop();
-  pipe.finish();
+  run_session(model, {}, test_speech(0.5), 16000, false, *sink);
   char buf[65536];
   int n_rx = 0;
   int64_t last = -1;
@@ -379,13 +380,7 @@ TEST(Live, OscSinkDeliversFrames) {
   const int port = lo_server_thread_get_port(st);
   const auto model = models::load_model(kModel);
   auto sink = io::make_sink("osc://127.0.0.1:" + std::to_string(port), "");
-  engine::LivePipeline pipe(model, {});
-  auto source = io::open_memory_source(test_speech(0.5), 16000, false, 256, pipe.input(), "test");
-  pipe.start(16000, sink.get());
-  source->start();
-  while (!source->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  source->stop();
-  pipe.finish();
+  run_session(model, {}, test_speech(0.5), 16000, false, *sink);
   for (int i = 0; i < 100 && n_rx.load() < 30; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   lo_server_thread_stop(st);
   lo_server_thread_free(st);
@@ -398,12 +393,13 @@ TEST(Live, BadSinkSpecsAreClearErrors) {
   EXPECT_THROW(io::make_sink("udp://nohostport", ""), std::invalid_argument);
 }
 
+
 namespace {
 class RecordingSink final : public engine::FrameSink {
  public:
   void begin(const engine::FrameLayout&) override {}
   bool write(const engine::FaceFrame& f) override {
-    rows.push_back(engine::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
+    rows.push_back(io::csv_row(f.pose_time_s, f.pcs, f.n_pcs, f.points, f.n_dims));
     return true;
   }
   bool finish() override { return true; }
@@ -411,76 +407,23 @@ class RecordingSink final : public engine::FrameSink {
   std::string description() const override { return "recording"; }
   std::vector<std::string> rows;
 };
-// The frames of one stream on its own threads (the reference the pools are held to); returns their count.
-size_t run_alone(const models::Model& model, const engine::LiveConfig& cfg, const std::vector<float>& speech,
+// The frames of one stream in a session of its own (the reference the pools are held to); returns their count.
+size_t run_alone(const models::Model& model, const engine::StreamConfig& cfg, const std::vector<float>& speech,
                  RecordingSink* sink) {
-  engine::LivePipeline pipe(model, cfg);
-  auto src = io::open_memory_source(speech, 16000, false, 256, pipe.input(), "alone");
-  pipe.start(16000, sink);
-  src->start();
-  while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  pipe.finish();
+  engine::SessionConfig sc;
+  sc.stream = cfg;
+  sc.lossless = true;
+  run_session(model, sc, speech, 16000, false, *sink);
   return sink->rows.size();
 }
-
 }  // namespace
 
-// Many streams on a pool of two threads give exactly the frames each would give on its own threads.
-// A pool of streams of two different models (the built-in one and a model of half its codebook:
-// other sizes, another k-d layout), serviced together: each stream's frames equal that model's
-// stream run alone, bit for bit (each stream's weighter reads only its own model). At the default
-// K = 20, at K = 256 (the bounded search), and at K = 256 with every distance, where each worker
-// weighs its streams' frames in shared passes over each model's codebook (models::WeighterBatch),
-// never one model's frames in another's pass.
-TEST(Live, PoolOfStreamsEqualsSingleStreams) {
-  const auto full = models::load_model(kModel);
-  const models::Model half = half_model(full);
-  const models::Model* models_[2] = {&full, &half};
-  const auto speech = test_speech(2.0);
-  for (const SearchCase c : kSearchCases) {
-  SCOPED_TRACE(c.what);
-  engine::LiveConfig own;
-  own.lossless = true;
-  own.weighter.max_candidates = c.k;
-  own.weighter.bounded_search = c.bounded;
-  RecordingSink alone[2];
-  for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
-  ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
-
-  constexpr int kStreams = 6;
-  engine::LiveConfig pooled = own;
-  pooled.external_threads = true;
-  std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
-  std::vector<RecordingSink> sinks(kStreams);
-  std::vector<std::unique_ptr<io::Source>> sources;
-  engine::LivePool pool(2, engine::kPoolBatchFrames);
-  for (int s = 0; s < kStreams; ++s) {
-    pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
-    pipes.back()->start(16000, &sinks[s]);
-    pool.add(pipes.back().get());
-    sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
-  }
-  // Every stream's whole input queued before the workers start (as in PooledStreamsAllocateNothing):
-  // shared passes whatever the scheduling; stop() drains them.
-  for (auto& src : sources) src->start();
-  for (auto& src : sources)
-    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  pool.start();
-  pool.stop();
-  for (int s = 0; s < kStreams; ++s) {
-    EXPECT_TRUE(pipes[s]->done());
-    EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
-    EXPECT_EQ(pipes[s]->stats().frames_dropped, 0u);
-  }
-  if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-  else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
-  }
-}
-
-// Streams that come and go (serve's StreamPool): streams of two models added to a running pool of two
-// workers, closed at the end of their input, drained and released give exactly the frames each gives
-// alone, at K = 20, at K = 256 (the bounded search) and at K = 256 with every distance (frames weighed
-// in the workers' shared passes, one codebook per pass).
+// Streams that come and go (serve's StreamPool): streams of two models (the built-in one and a model
+// of half its codebook: other sizes, another k-d layout) added to a running pool of two workers,
+// closed at the end of their input, drained and released give exactly the frames each gives alone,
+// bit for bit (each stream's weighter reads only its own model): at K = 20, at K = 256 (the bounded
+// search) and at K = 256 with every distance (frames weighed in the workers' shared passes, one
+// codebook per pass, never one model's frames in another's pass).
 TEST(Live, StreamPoolEqualsSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
@@ -488,46 +431,85 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
   const auto speech = test_speech(2.0);
   for (const SearchCase c : kSearchCases) {
     SCOPED_TRACE(c.what);
-    engine::LiveConfig own;
-    own.lossless = true;
-    own.weighter.max_candidates = c.k;
-    own.weighter.bounded_search = c.bounded;
+    engine::StreamConfig cfg;
+    cfg.weighter.max_candidates = c.k;
+    cfg.weighter.bounded_search = c.bounded;
     RecordingSink alone[2];
-    for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], own, speech, &alone[m]), 120u);
+    for (int m = 0; m < 2; ++m) ASSERT_EQ(run_alone(*models_[m], cfg, speech, &alone[m]), 120u);
+    ASSERT_NE(alone[0].rows, alone[1].rows) << "the two models should give different frames";
     constexpr int kStreams = 6;
-    engine::LiveConfig pooled = own;
-    pooled.external_threads = true;
-    engine::StreamPool pool(2, 8, &full, pooled.weighter, engine::kPoolBatchFrames);
-    std::vector<std::unique_ptr<engine::LivePipeline>> pipes;
     std::vector<RecordingSink> sinks(kStreams);
-    std::vector<std::unique_ptr<io::Source>> sources;
-    std::vector<int> slots;
-    // Each stream's whole input queued first (125 blocks; the queue holds 512), then the streams added
-    // while the workers run: a worker's streams (slot i on worker i mod 2, so one model each) then
-    // have frames ready together, and with every distance share passes whatever the scheduling. (Fed after
-    // their add, a stream's burst could be weighed alone before the next one's began: 1 run in 30.)
+    std::vector<std::unique_ptr<engine::Stream>> streams;
+    std::vector<const models::Model*> of;
+    for (int s = 0; s < kStreams; ++s) of.push_back(models_[s % 2]);
+    const int64_t batched = run_pool(of, cfg, speech, sinks, streams);
     for (int s = 0; s < kStreams; ++s) {
-      pipes.push_back(std::make_unique<engine::LivePipeline>(*models_[s % 2], pooled));
-      pipes.back()->start(16000, &sinks[s]);
-      sources.push_back(io::open_memory_source(speech, 16000, false, 256, pipes.back()->input(), "pooled"));
-      sources.back()->start();
-    }
-    for (int s = 0; s < kStreams; ++s)
-      while (!sources[s]->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    for (int s = 0; s < kStreams; ++s) {
-      slots.push_back(pool.add(pipes[s].get()));
-      ASSERT_GE(slots.back(), 0);
-    }
-    for (int s = 0; s < kStreams; ++s) pool.close(slots[s]);
-    for (int s = 0; s < kStreams; ++s) {
-      while (!pool.closed(slots[s])) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      pool.release(slots[s]);
+      EXPECT_TRUE(streams[s]->done());
       EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     }
-    pool.stop();
-    if (c.shared) EXPECT_GT(pool.batched_frames(), 0) << "no frame was weighed in a shared pass";
-    else EXPECT_EQ(pool.batched_frames(), 0) << "the bounded search: each frame alone";
+    if (c.shared) EXPECT_GT(batched, 0) << "no frame was weighed in a shared pass";
+    else EXPECT_EQ(batched, 0) << "the bounded search: each frame alone";
   }
+}
+
+// The C API across two threads, as an application runs it: the "audio thread" pushes 20 ms blocks at
+// 48 kHz as fast as it can (the queue holds them all), the popper pops on its own thread until the
+// end; TSan (scripts/test.sh stage 3) checks the hand-off. Every frame arrives, in order, and equals
+// the frames of the same audio pushed and popped on one thread.
+TEST(Live, CApiPushAndPopOnTwoThreads) {
+  speechface_model* m = speechface_model_builtin();
+  ASSERT_NE(m, nullptr) << speechface_last_error();
+  const auto x = test_speech(3.0, 48000);
+  speechface_options o;
+  o.struct_size = sizeof o;
+  speechface_options_default(&o);
+  o.queue_blocks = 4096;
+  auto collect = [&](bool two_threads) {
+    speechface_stream* s = speechface_stream_create(m, 48000, &o);
+    EXPECT_NE(s, nullptr) << speechface_last_error();
+    std::vector<speechface_frame> frames;
+    std::atomic<bool> pushed{false};
+    auto pusher = [&] {
+      for (size_t i = 0; i < x.size(); i += 960) EXPECT_EQ(speechface_stream_push(s, x.data() + i, std::min<size_t>(960, x.size() - i)), 0);
+      EXPECT_EQ(speechface_stream_finish(s), 0);  // the pusher's own, after its last push
+      pushed = true;
+    };
+    auto popper = [&] {
+      speechface_frame f;
+      f.struct_size = sizeof f;
+      for (;;) {
+        const bool end = pushed.load();  // read before the pop: a 0 after the end was seen means none left
+        const int r = speechface_stream_pop(s, &f);
+        EXPECT_GE(r, 0) << speechface_last_error();
+        if (r == 1) frames.push_back(f);
+        else if (end) break;
+        else std::this_thread::yield();
+      }
+    };
+    if (two_threads) {
+      std::thread a(pusher), b(popper);
+      a.join();
+      b.join();
+    } else {
+      pusher();
+      popper();
+    }
+    speechface_stats st;
+    st.struct_size = sizeof st;
+    EXPECT_EQ(speechface_stream_stats(s, &st), 0);
+    EXPECT_EQ(st.audio_blocks_dropped, 0u);
+    EXPECT_EQ(st.frames_out, frames.size());
+    speechface_stream_destroy(s);
+    return frames;
+  };
+  const auto one = collect(false), two = collect(true);
+  ASSERT_EQ(one.size(), 180u);
+  ASSERT_EQ(two.size(), one.size());
+  for (size_t t = 0; t < one.size(); ++t) {
+    ASSERT_EQ(two[t].index, static_cast<int64_t>(t));
+    for (int d = 0; d < one[t].n_coords; ++d) ASSERT_EQ(two[t].points[d], one[t].points[d]) << "frame " << t;
+  }
+  speechface_model_free(m);
 }
 
 namespace {
@@ -538,34 +520,67 @@ double rss_mb() {
     if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
   return 0;
 }
+
+// total_samples of a loop over x at 16 kHz, as fast as the queue takes them, RSS sampled every 5 %.
+class LoopSource final : public engine::Source {
+ public:
+  LoopSource(const std::vector<float>& x, int64_t total_samples, engine::BlockQueue& q) : x_(x), total_(total_samples), q_(q) {}
+  ~LoopSource() override { stop(); }
+  void start() override {
+    thread_ = std::thread([this] {
+      int64_t pos = 0;
+      while (pos < total_ && !stop_) {
+        const uint32_t n = static_cast<uint32_t>(std::min<int64_t>(256, total_ - pos));
+        while (!stop_ && q_.size_approx() + 2 >= q_.capacity()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+        q_.push(x_.data() + (pos % static_cast<int64_t>(x_.size() - 256)), n, 1, engine::steady_now_s());
+        pos += n;
+        if (pos % (total_ / 20 / 256 * 256 + 256) < 256) rss.push_back(rss_mb());
+      }
+      done_ = true;
+    });
+  }
+  void stop() noexcept override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  double rate_hz() const override { return 16000; }
+  double buffer_latency_s() const override { return 0; }
+  bool finished() const override { return done_; }
+  std::string error() const override { return ""; }
+  std::string description() const override { return "loop"; }
+  std::vector<double> rss;  // read after stop()
+
+ private:
+  const std::vector<float>& x_;
+  int64_t total_;
+  engine::BlockQueue& q_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false}, done_{false};
+};
 }  // namespace
 
-// Soak: an hour of audio (SPEECHFACE_SOAK_S overrides) through the pipeline as fast as it runs, a
+// Soak: an hour of audio (SPEECHFACE_SOAK_S overrides) through a session as fast as it runs, a
 // consumer that keeps up: no drops, the exact frame count, and resident memory flat after warm-up.
 TEST(Live, SoakOneHourFlatMemoryExactCount) {
   const char* env = std::getenv("SPEECHFACE_SOAK_S");
   const double soak_s = env ? std::atof(env) : 3600.0;
   const auto model = models::load_model(kModel);
   const auto speech = test_speech(20.0);
-  engine::LiveConfig cfg;
-  cfg.lossless = true;
-  engine::LivePipeline pipe(model, cfg);
+  engine::SessionConfig sc;
+  sc.device = false;
+  sc.lossless = true;
   CountingSink sink;
   const int64_t total = static_cast<int64_t>(soak_s * 16000);
-  std::vector<double> rss;  // sampled every 5 % of the input
-  pipe.start(16000, &sink);
+  LoopSource* source = nullptr;
+  engine::LiveSession session(model, sc, [&](engine::BlockQueue& q) {
+    auto s = std::make_unique<LoopSource>(speech, total, q);
+    source = s.get();
+    return s;
+  }, sink);
   const auto t0 = std::chrono::steady_clock::now();
-  int64_t pos = 0;
-  while (pos < total) {
-    const uint32_t n = static_cast<uint32_t>(std::min<int64_t>(256, total - pos));
-    while (pipe.input().size_approx() + 2 >= pipe.input().capacity()) std::this_thread::sleep_for(std::chrono::microseconds(200));
-    pipe.input().push(speech.data() + (pos % static_cast<int64_t>(speech.size() - 256)), n, 1, engine::steady_now_s());
-    pos += n;
-    if (pos % (total / 20 / 256 * 256 + 256) < 256) rss.push_back(rss_mb());
-  }
-  pipe.finish();
+  const auto st = session.run(nullptr).stats;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const auto st = pipe.stats();
+  const std::vector<double>& rss = source->rss;
   dsp::AnalysisConfig ac = model.analysis;
   EXPECT_EQ(st.frames_emitted, static_cast<uint64_t>(ac.n_frames(total))) << "frame count";
   EXPECT_EQ(sink.n, st.frames_emitted);

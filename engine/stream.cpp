@@ -1,0 +1,337 @@
+#include "stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "stream_pool.h"
+
+namespace speechface::engine {
+namespace {
+constexpr int64_t kMinRingSamples = 1 << 12;  // the ring's least size (0.26 s at 16 kHz)
+constexpr size_t kClockEntries = 64;
+constexpr double kArrivalMarginPeriods = 0.25;  // wake this much of a callback period early (jitter),
+constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
+}  // namespace
+
+Stream::Stream(const models::Model& model, const StreamConfig& config, double input_rate_hz, BlockQueue* input)
+    : model_(model), config_(config), ac_(model.analysis), input_rate_hz_(input_rate_hz), input_(input) {
+  if (!(input_rate_hz > 0) || !std::isfinite(input_rate_hz))
+    throw std::invalid_argument("stream: input rate " + std::to_string(input_rate_hz) + " Hz must be positive");
+  if (model.pca.n_components > kMaxFramePcs || model.pca.n_dims > kMaxFrameDims)
+    throw std::invalid_argument("model has " + std::to_string(model.pca.n_components) + " PCs and " +
+                                std::to_string(model.pca.n_dims) + " point coordinates; a stream takes at most " +
+                                std::to_string(kMaxFramePcs) + " and " + std::to_string(kMaxFrameDims));
+  if (!input_) {
+    own_input_ = std::make_unique<BlockQueue>(config.audio_queue_blocks);
+    input_ = own_input_.get();
+  }
+  ratio_ = ac_.sample_rate_hz / input_rate_hz;
+  if (input_rate_hz != ac_.sample_rate_hz)
+    resampler_ = std::make_unique<StreamResampler>(input_rate_hz, ac_.sample_rate_hz, kMaxBlockFrames);
+  analyzer_.prepare(ac_);
+  weighter_.prepare(model.codebook, config.weighter);
+  energy_ref_db_ = model.energy_ref_db;
+  smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz);
+  window_buf_.resize(static_cast<size_t>(ac_.window_samples() + 1));
+  lsf_.resize(ac_.lpc_order);
+  pcs_.resize(model.pca.n_components);
+  smoothed_.resize(model.pca.n_components);
+  energy_ring_.assign(static_cast<size_t>(2 * smoother_.delay() + 2), -120.0);
+  clock_time_.assign(kClockEntries, 0.0);
+  clock_sample_.assign(kClockEntries, -1);
+  // The ring holds what a frame's window reads: the window, one frame hop, and one block's samples
+  // (a block's frames are analysed before the next block is taken), twice over and a power of two.
+  // Small, so that hundreds of pooled streams' rings stay in cache.
+  const double need = ac_.window_samples() + 2.0 + ac_.sample_rate_hz / ac_.frame_rate_hz + std::ceil(kMaxBlockFrames * ratio_) + 64.0;
+  int64_t ring = kMinRingSamples;
+  while (ring < 2.0 * need) ring *= 2;
+  ring_.assign(static_cast<size_t>(ring), 0.0f);
+  ring_mask_ = ring - 1;
+  const auto calibration = config.calibration ? *config.calibration
+                                               : models::calibrate_controls(model, config.lower_lip, config.upper_lip);
+  mapper_.prepare(calibration, config.controls, ac_.frame_rate_hz, config.speech_threshold_db);
+  c_ll_ = calibration.points.ll_v;
+  c_ul_ = calibration.points.ul_v;
+  layout_ = make_frame_layout(model.point_columns, model.pca.n_components, calibration, config.controls);
+  if (config.record_max_s > 0) record_.reserve(static_cast<size_t>(config.record_max_s * ac_.sample_rate_hz));
+  frame_.n_pcs = model.pca.n_components;
+  frame_.n_dims = model.pca.n_dims;
+  compute_s_ = measure_compute_s();
+}
+
+double Stream::measure_compute_s() {
+  // A representative frame (flat spectrum) through analysis + the whole-codebook weighter.
+  std::vector<float> noise(window_buf_.size());
+  uint32_t seed = 12345;
+  for (float& v : noise) {
+    seed = seed * 1664525u + 1013904223u;
+    v = static_cast<float>(static_cast<int32_t>(seed) / 2147483648.0 * 0.1);
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 5; ++i) {
+    const double t0 = steady_now_s();
+    double e, e_lpc;
+    analyzer_.analyze(noise.data(), lsf_.data(), &e, &e_lpc);
+    weighter_.process(lsf_.data(), models::energy_norm(e_lpc, energy_ref_db_), nullptr, 0, pcs_.data());
+    best = std::min(best, steady_now_s() - t0);
+  }
+  return best;
+}
+
+LatencyBudget Stream::latency_budget(double device_buffer_s) const {
+  LatencyBudget b;
+  b.device_s = device_buffer_s;
+  b.resampler_s = resampler_ ? resampler_->delay_s() : 0.0;
+  b.half_window_s = 0.5 * ac_.window_samples() / ac_.sample_rate_hz;
+  b.smoother_s = smoother_.delay() / ac_.frame_rate_hz;
+  b.smoother_frames = smoother_.delay();
+  b.compute_s = compute_s_;
+  return b;
+}
+
+bool Stream::push(const float* samples, size_t n, double capture_time_s) noexcept {
+  bool ok = true;
+  while (n > 0) {  // BlockQueue::push takes 32-bit counts
+    const uint32_t k = static_cast<uint32_t>(std::min<size_t>(n, 1u << 20));
+    ok &= input_->push(samples, k, 1, capture_time_s);
+    samples += k;
+    n -= k;
+  }
+  return ok;
+}
+
+void Stream::use_pool(models::WeighterScratch* scratch, PoolBatch* batch, int tag) {
+  weighter_.share_scratch(scratch);  // or keeps its own, when it does not fit
+  batch_ = batch && weighter_.full_pass() ? batch : nullptr;  // batched only when it runs the full pass
+  pool_tag_ = batch || scratch ? tag : -1;
+}
+
+double Stream::capture_time_of(int64_t sample) const {
+  const size_t last = (clock_pos_ + kClockEntries - 1) % kClockEntries;
+  if (clock_sample_[last] < 0) return 0.0;
+  return clock_time_[last] - static_cast<double>(clock_sample_[last] - sample) / ac_.sample_rate_hz;
+}
+
+void Stream::append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample) {
+  // Into the ring in at most two runs (the second from its start); n is at most the ring (blocks are
+  // far shorter), so only the last ring's worth of x matters either way.
+  const size_t ring = ring_.size(), keep = std::min(n, ring);
+  const size_t at = static_cast<size_t>((n_samples_ + static_cast<int64_t>(n - keep)) & ring_mask_);
+  const size_t first = std::min(keep, ring - at);
+  std::copy(x + (n - keep), x + (n - keep) + first, ring_.data() + at);
+  std::copy(x + (n - keep) + first, x + n, ring_.data());
+  if (config_.record_max_s > 0)
+    for (size_t i = 0; i < n && record_.size() < record_.capacity(); ++i) record_.push_back(x[i]);
+  n_samples_ += static_cast<int64_t>(n);
+  samples_published_.store(n_samples_, std::memory_order_relaxed);
+  clock_time_[clock_pos_] = capture_time_s;
+  clock_sample_[clock_pos_] = clock_sample;
+  clock_pos_ = (clock_pos_ + 1) % kClockEntries;
+}
+
+void Stream::emit_pose(const double* pcs, int64_t pose) {
+  frame_.index = pose;
+  frame_.pose_time_s = pose / ac_.frame_rate_hz;
+  frame_.pose_capture_time_s = capture_time_of(std::min(ac_.frame_centre(pose), n_samples_ - 1));
+  frame_.energy_db = energy_ring_[static_cast<size_t>(pose) % energy_ring_.size()];
+  frame_.speech = frame_.energy_db > config_.speech_threshold_db;
+  for (int k = 0; k < frame_.n_pcs; ++k) frame_.pcs[k] = pcs[k];
+  model_.pca.reconstruct(pcs, frame_.points);
+  frame_.aperture_mm = (c_ll_ >= 0 && c_ul_ >= 0) ? frame_.points[c_ul_] - frame_.points[c_ll_]
+                                                   : std::numeric_limits<double>::quiet_NaN();
+  frame_.has_controls = config_.controls.enabled;
+  if (frame_.has_controls) mapper_.map(frame_.points, frame_.energy_db, frame_.controls);
+  pending_ = true;
+}
+
+// Real-time: fixed buffers only. A frame's analysis up to the weighter: the window, LSFs (into lsf_) and
+// energy; returns the energy term's e_t.
+double Stream::begin_frame(int64_t m) {
+  const int n_win = ac_.window_samples();
+  const int64_t start = ac_.window_start(m) - 1;  // one extra sample for pre-emphasis
+  // Samples [start, start + n_win] from the ring, zeros before the first and past the last: the
+  // valid run copied in at most two pieces (where it wraps).
+  float* out = window_buf_.data();
+  const int64_t lo = std::clamp<int64_t>(-start, 0, n_win + 1), hi = std::clamp<int64_t>(n_samples_ - start, lo, n_win + 1);
+  std::fill(out, out + lo, 0.0f);
+  const int64_t ring = static_cast<int64_t>(ring_.size());
+  for (int64_t i = lo; i < hi;) {
+    const int64_t at = (start + i) & ring_mask_, run = std::min(hi - i, ring - at);
+    std::copy(ring_.data() + at, ring_.data() + at + run, out + i);
+    i += run;
+  }
+  std::fill(out + hi, out + n_win + 1, 0.0f);
+  double energy, lpc_energy;
+  analyzer_.analyze(window_buf_.data(), lsf_.data(), &energy, &lpc_energy);
+  energy_ring_[static_cast<size_t>(m) % energy_ring_.size()] = energy;
+  // The energy term's E_ref live: max(P, the loudest frame so far); offline it is the utterance's
+  // loudest (the only difference between the two).
+  energy_ref_db_ = std::max(energy_ref_db_, lpc_energy);
+  frame_.capture_time_s = capture_time_of(std::min(start + n_win, n_samples_ - 1));
+  frame_.ready_time_s = clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries];
+  return models::energy_norm(lpc_energy, energy_ref_db_);
+}
+
+// After the weighter (PCs in pcs_): the smoother, the pose it completes, the frame's counters.
+void Stream::end_frame(int64_t m, double compute_s) {
+  if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
+  if (compute_s > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(compute_s, std::memory_order_relaxed);
+  compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + compute_s, std::memory_order_relaxed);
+  frames_analysed_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void Stream::analyse_frame(int64_t m) {
+  const RtSection rt;
+  const double t0 = steady_now_s();
+  const double e = begin_frame(m);
+  weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
+  end_frame(m, steady_now_s() - t0);
+  ++next_frame_;
+}
+
+// A pool's batched weighing: the frame up to the weighter now, queued in the worker's batch; the pool
+// runs the batch and calls complete_staged().
+void Stream::stage_frame(int64_t m) {
+  const RtSection rt;
+  const double t0 = steady_now_s();
+  const double e = begin_frame(m);
+  if (!batch_->batch.add(&weighter_, lsf_.data(), e, pcs_.data()) || batch_->n_staged == batch_->staged.size()) {
+    weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // no room (the pool keeps some): alone
+    end_frame(m, steady_now_s() - t0);
+    ++next_frame_;
+    return;
+  }
+  batch_->staged[batch_->n_staged++] = this;
+  staged_ = true;
+  staged_compute_s_ = steady_now_s() - t0;
+}
+
+void Stream::complete_staged(double batch_share_s) {
+  const RtSection rt;
+  const double t0 = steady_now_s();
+  staged_ = false;
+  end_frame(next_frame_, staged_compute_s_ + batch_share_s + (steady_now_s() - t0));
+  ++next_frame_;
+}
+
+bool Stream::frame_ready() const {
+  const int64_t m = next_frame_;
+  if (phase_ == Phase::kFinalFrames) return ac_.frame_centre(m) <= n_samples_ - 1;  // the offline frame count
+  return ac_.window_start(m) + ac_.window_samples() - 1 < n_samples_;            // its look-ahead is here
+}
+
+// Real-time: resampling and re-blocking use fixed buffers only.
+void Stream::handle_block(const AudioBlock& b) {
+  const RtSection rt;
+  if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
+    if (last_clock_frame_ >= 0) {
+      callback_frames_ = b.clock_frame - last_clock_frame_;
+      paced_ = b.capture_time_s - last_arrival_s_ >= 0.9 * static_cast<double>(callback_frames_) / input_rate_hz_;
+    }
+    last_clock_frame_ = b.clock_frame;
+    last_arrival_s_ = b.capture_time_s;
+  }
+  if (resampler_) {
+    const size_t n = resampler_->process(b.samples, b.n);
+    append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
+  } else {
+    append_samples(b.samples, b.n, b.capture_time_s, b.clock_frame);
+  }
+}
+
+// End of input: the resampler's tail; then the last frames (zero padding as offline) and the
+// smoother's flush, one frame at a time as next() asks.
+void Stream::begin_final() {
+  if (resampler_) {
+    const size_t n = resampler_->drain();
+    append_samples(resampler_->out(), n, clock_time_[(clock_pos_ + kClockEntries - 1) % kClockEntries], n_samples_ + static_cast<int64_t>(n) - 1);
+  }
+  phase_ = Phase::kFinalFrames;
+}
+
+void Stream::hand_out(FaceFrame* out) {
+  pending_ = false;
+  frame_.emit_time_s = steady_now_s();
+  *out = frame_;
+  frames_out_.fetch_add(1, std::memory_order_relaxed);
+  if (frame_.capture_time_s > 0) {
+    newest_hist_.record(1000.0 * (frame_.emit_time_s - frame_.capture_time_s));
+    service_hist_.record(1000.0 * (frame_.emit_time_s - frame_.ready_time_s));
+    latency_hist_.record(1000.0 * (frame_.emit_time_s - frame_.pose_capture_time_s));
+  }
+}
+
+bool Stream::next(FaceFrame* out) {
+  for (;;) {
+    if (pending_) {
+      hand_out(out);
+      return true;
+    }
+    if (staged_) return false;  // its frame waits in the pool's batch
+    switch (phase_) {
+      case Phase::kRunning:
+        if (stop_requested_.load(std::memory_order_acquire)) {  // stop now: what is queued is not analysed
+          while (input_->pop(block_)) blocks_discarded_.fetch_add(1, std::memory_order_relaxed);
+          begin_final();
+        } else if (frame_ready()) {
+          if (batch_) stage_frame(next_frame_);
+          else analyse_frame(next_frame_);
+        } else if (input_->pop(block_)) {
+          handle_block(block_);
+        } else if (input_done_.load(std::memory_order_acquire)) {
+          if (input_->pop(block_)) handle_block(block_);  // pushed just before the end was set
+          else begin_final();
+        } else {
+          return false;  // the look-ahead is not here yet
+        }
+        break;
+      case Phase::kFinalFrames:
+        if (frame_ready()) {
+          analyse_frame(next_frame_);
+        } else {
+          flush_pose_ = std::max<int64_t>(next_frame_ - smoother_.delay(), 0);
+          phase_ = Phase::kFlushing;
+        }
+        break;
+      case Phase::kFlushing:
+        if (smoother_.flush(smoothed_.data())) emit_pose(smoothed_.data(), flush_pose_++);
+        else phase_ = Phase::kDone;
+        break;
+      case Phase::kDone:
+        return false;
+    }
+  }
+}
+
+double Stream::input_expected_s() const {
+  if (done()) return std::numeric_limits<double>::infinity();
+  if (phase_ != Phase::kRunning || pending_ || !paced_ || callback_frames_ <= 0 || input_done_.load(std::memory_order_relaxed))
+    return 0.0;
+  // The next frame needs 16 kHz samples up to the end of its window; callbacks bring callback_frames_
+  // device frames every callback period.
+  const double missing = static_cast<double>(ac_.window_start(next_frame_) + ac_.window_samples() - n_samples_);
+  if (missing <= 0) return 0.0;
+  const double period_s = static_cast<double>(callback_frames_) / input_rate_hz_;
+  const double callbacks = std::ceil(missing / ratio_ / static_cast<double>(callback_frames_));
+  return last_arrival_s_ + callbacks * period_s - std::min(kArrivalMarginPeriods * period_s, kMaxArrivalMarginS);
+}
+
+StreamStats Stream::stats() const {
+  StreamStats s;
+  s.frames_out = frames_out_.load(std::memory_order_relaxed);
+  s.audio_blocks_dropped = input_->n_dropped_blocks.load();
+  s.xruns = input_->n_xruns.load();
+  s.audio_blocks_discarded = blocks_discarded_.load();
+  s.samples_in = samples_published_.load(std::memory_order_relaxed);
+  s.frames_analysed = frames_analysed_.load();
+  s.compute_max_ms = 1000.0 * compute_max_s_.load();
+  s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / static_cast<double>(s.frames_analysed) : 0.0;
+  s.latency = latency_hist_.stats();
+  s.newest_latency = newest_hist_.stats();
+  s.service_latency = service_hist_.stats();
+  return s;
+}
+
+}  // namespace speechface::engine
