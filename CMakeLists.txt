@@ -53,6 +53,7 @@ add_subdirectory(dsp)
 add_subdirectory(models)
 add_subdirectory(engine)
 add_subdirectory(io)
+add_subdirectory(cli)
 
 # The installable library: the core's objects (dsp, models, engine) as libspeechface.so (exporting
 # only the C API of include/speechface/speechface.h) and libspeechface.a.

@@ -5,7 +5,7 @@
 // round trip p50/p99 (the send time of the pose's audio sample to the frame's arrival), the server's
 // CPU (cores, from /proc) and RSS. The client shares the 2 cores with the server: its own CPU is
 // reported too.
-//   bench_serve --cli build/engine/cli/speechface --wav F.wav --streams 1,50,100 --seconds 60
+//   bench_serve --cli build/cli/speechface --wav F.wav --streams 1,50,100 --seconds 60
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -175,7 +175,7 @@ std::string arg(int argc, char** argv, const std::string& key, const std::string
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string cli = arg(argc, argv, "--cli", "build/engine/cli/speechface");
+  const std::string cli = arg(argc, argv, "--cli", "build/cli/speechface");
   const std::string wav = arg(argc, argv, "--wav", std::string(SPEECHFACE_DATA_DIR) + "/stem-e2va/audio/CXYFNE10.wav");
   const double seconds = std::stod(arg(argc, argv, "--seconds", "60"));
   std::vector<int> counts;

@@ -95,7 +95,7 @@ PY
     PLAYER=$!
     sleep 0.5
     DUR=22; [ "$SMOKE" = 1 ] && DUR=3
-    ./build/engine/cli/speechface live --model models/builtin/stem-pooled.sfm --backend portaudio --device sfbenchmic \
+    ./build/cli/speechface live --model models/builtin/stem-pooled.sfm --backend portaudio --device sfbenchmic \
       --block "$3" --smoother-ms "$4" --duration "$DUR" --out "$OUT/frames-$1.csv" 2> "$OUT/live-$1.log" || true
     kill "$PLAYER" 2>/dev/null || true; wait "$PLAYER" 2>/dev/null || true
     kill "$JACKD" 2>/dev/null || true; wait "$JACKD" 2>/dev/null || true
@@ -108,8 +108,8 @@ echo "bench: latency measured from outside (bench/latency.sh)" >&2
 if [ "${BENCH_SKIP_LATENCY:-0}" != 1 ]; then bash bench/latency.sh; fi  # =1 keeps bench/out/latency.jsonl from its own run
 
 echo "bench: serve (N WebSocket clients in real time)" >&2
-if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null
-else $B/bench_serve --cli ./build/engine/cli/speechface --streams 1,50,100,200,400 --seconds 60 > "$OUT/serve.md" 2>/dev/null; fi
+if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null
+else $B/bench_serve --cli ./build/cli/speechface --streams 1,50,100,200,400 --seconds 60 > "$OUT/serve.md" 2>/dev/null; fi
 
 echo "bench: synth at process level (10-minute file) and in batch (all.tsv, 1 and 2 jobs)" >&2
 BENCH_SMOKE="$SMOKE" bash bench/synth.sh

@@ -27,7 +27,8 @@ TABLE="$OUT/serve-ab.md"
 } > "$TABLE"
 for rep in $(seq "$REPS"); do
   for side in base head; do
-    if [ "$side" = base ]; then CLI="$BLD/engine/cli/speechface" LABEL="$BASE"; else CLI=./build/engine/cli/speechface LABEL="$HEAD_REV"; fi
+    if [ "$side" = base ]; then CLI="$BLD/cli/speechface" LABEL="$BASE"; else CLI=./build/cli/speechface LABEL="$HEAD_REV"; fi
+    [ -x "$CLI" ] || CLI="$BLD/engine/cli/speechface"  # before the CLI moved to the top level
     ./build/bench/bench_serve --cli "$CLI" --streams "$STREAMS" --seconds "$SECONDS_EACH" 2>/dev/null |
       grep -E '^\| [0-9]' | sed "s/^| /| $LABEL | $rep | /" >> "$TABLE"
   done

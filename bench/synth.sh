@@ -12,7 +12,7 @@ SMOKE="${BENCH_SMOKE:-0}"
 mkdir -p "$OUT"
 SPEECHFACE_DATA="${SPEECHFACE_DATA:-$(realpath ../shared/data 2>/dev/null || echo ../shared/data)}"
 : > "$OUT/synth.txt"
-SFB=./build/engine/cli/speechface
+SFB=./build/cli/speechface
 CW=$($SFB train --manifest "$SPEECHFACE_DATA/stem-e2va/CXY-all.tsv" --out "$OUT/cxy.sfm" 2>&1 | grep -o '([0-9]* codewords' | grep -o '[0-9]*')
 LONG_S=600; [ "$SMOKE" = 1 ] && LONG_S=30
 LIST=(); for i in 1 2 3; do for f in "$SPEECHFACE_DATA"/stem-e2va/audio/CXY*.wav; do LIST+=("$f"); done; done
@@ -25,7 +25,8 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ]; then
   git worktree add --detach "$OUT/baseline-src" "$SYNTH_BASELINE_REV" >/dev/null 2>&1
   cmake -S "$OUT/baseline-src" -B "$OUT/baseline" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build "$OUT/baseline" --target speechface >/dev/null
-  BASE_BIN="$OUT/baseline/engine/cli/speechface"
+  BASE_BIN="$OUT/baseline/cli/speechface"  # engine/cli/ before the CLI moved to the top level
+  [ -x "$BASE_BIN" ] || BASE_BIN="$OUT/baseline/engine/cli/speechface"
   BASE_REV=$(git rev-parse --short "$SYNTH_BASELINE_REV")
   # Its own model of the same corpus (an older build may not read this one's file format).
   $BASE_BIN train --manifest "$SPEECHFACE_DATA/stem-e2va/CXY-all.tsv" --out "$OUT/cxy-baseline.sfm" >/dev/null 2>&1

@@ -24,7 +24,6 @@ bool BlockQueue::push(const float* in, uint32_t n_frames, int n_channels, double
   uint32_t done = 0;
   while (done < n_frames) {
     const uint32_t n = std::min<uint32_t>(kMaxBlockFrames, n_frames - done);
-    scratch_.first_frame = base + done;
     scratch_.n = n;
     scratch_.capture_time_s = capture_time_s;
     scratch_.clock_frame = base + n_frames - 1;

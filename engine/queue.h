@@ -17,7 +17,6 @@ namespace speechface::engine {
 inline constexpr int kMaxBlockFrames = 512;
 
 struct AudioBlock {
-  int64_t first_frame = 0;     // index of samples[0] in the stream (device rate)
   double capture_time_s = 0;   // steady-clock time at which frame `clock_frame` arrived
   int64_t clock_frame = 0;     // the newest frame of the callback that delivered this block
   uint32_t n = 0;
@@ -27,7 +26,6 @@ struct AudioBlock {
   // callback's block is half the bytes, in queue slots that are cold at hundreds of streams.
   AudioBlock(const AudioBlock& o) noexcept { *this = o; }
   AudioBlock& operator=(const AudioBlock& o) noexcept {
-    first_frame = o.first_frame;
     capture_time_s = o.capture_time_s;
     clock_frame = o.clock_frame;
     n = o.n < kMaxBlockFrames ? o.n : kMaxBlockFrames;

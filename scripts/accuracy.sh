@@ -7,7 +7,7 @@
 #   4. other attempts (see docs/ACCURACY.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SF=./build/engine/cli/speechface
+SF=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 D="$DATA/stem-e2va"
 OUT="${OUT:-/tmp/speechface-accuracy}"

@@ -5,4 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 mkdir -p docs out
-./build/engine/cli/speechface demo --out out/demo-frames.csv --svg docs/demo-lips.svg --controls-svg docs/demo-controls.svg
+./build/cli/speechface demo --out out/demo-frames.csv --svg docs/demo-lips.svg --controls-svg docs/demo-controls.svg

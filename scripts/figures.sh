@@ -10,7 +10,7 @@
 # Run after scripts/setup.sh (and scripts/test.sh for the sanitizer builds' counts).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-CLI=./build/engine/cli/speechface
+CLI=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 TMP=$(mktemp -d /tmp/speechface-figures-XXXXXX)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$TMP"' EXIT

@@ -63,7 +63,7 @@ random.seed(1); frame("noise", [random.gauss(0, 0.3) for _ in range(n)])
 PY
 # Seed model: a small labelled model (hprc), and it truncated.
 if [ -f "$DATA/fixtures/hprc/labelled.tsv" ]; then
-  ./build/engine/cli/speechface train --manifest "$DATA/fixtures/hprc/labelled.tsv" --out "$C/model/hprc.sfm" 2>/dev/null
+  ./build/cli/speechface train --manifest "$DATA/fixtures/hprc/labelled.tsv" --out "$C/model/hprc.sfm" 2>/dev/null
   head -c 5000 "$C/model/hprc.sfm" > "$C/model/hprc-truncated.sfm"
 fi
 

@@ -10,9 +10,9 @@ mkdir -p out
 if [ "${SPEECHFACE_MAIN:-demo}" = eval ]; then
   DATA="${SPEECHFACE_DATA:-../shared/data}"
   SPK="${SPK:-CXY}"
-  ./build/engine/cli/speechface train --manifest "$DATA/stem-e2va/$SPK-train.tsv" --out "out/$SPK.sfm"
-  ./build/engine/cli/speechface eval --model "out/$SPK.sfm" --manifest "$DATA/stem-e2va/$SPK-dev.tsv"
+  ./build/cli/speechface train --manifest "$DATA/stem-e2va/$SPK-train.tsv" --out "out/$SPK.sfm"
+  ./build/cli/speechface eval --model "out/$SPK.sfm" --manifest "$DATA/stem-e2va/$SPK-dev.tsv"
 else
-  ./build/engine/cli/speechface demo --out out/demo-frames.csv --svg out/demo-lips.svg --controls-svg out/demo-controls.svg
+  ./build/cli/speechface demo --out out/demo-frames.csv --svg out/demo-lips.svg --controls-svg out/demo-controls.svg
   echo "main: frames in out/demo-frames.csv, plots in out/demo-lips.svg and out/demo-controls.svg" >&2
 fi

@@ -3,7 +3,7 @@
 # and the text-assisted path on the labelled fixtures. Prints markdown tables.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SF=./build/engine/cli/speechface
+SF=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 OUT="${OUT:-/tmp/speechface-results}"
 mkdir -p "$OUT"

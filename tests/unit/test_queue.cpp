@@ -14,6 +14,8 @@ using namespace speechface;
 
 namespace {
 constexpr int64_t kWrap = 1 << 23;  // sample value = frame index mod 2^23 (exact in float)
+// A block's first frame, from its first sample's value (the streams here are shorter than kWrap).
+int64_t first_frame(const engine::AudioBlock& b) { return static_cast<int64_t>(b.samples[0]); }
 
 void jitter(std::mt19937& rng) {
   const int r = static_cast<int>(rng() % 100);
@@ -30,6 +32,7 @@ struct Outcome {
 // stall_every > 0: every stall_every blocks the consumer stops reading until the writer overflows (a reader that falls
 // behind in bursts, so that the small queue certainly overflows whatever the machine's speed).
 Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_every = 0) {
+  EXPECT_LT(total_frames, kWrap) << "first_frame() reads the frame index from the sample value";
   engine::BlockQueue q(capacity);
   Outcome o;
   std::atomic<bool> done{false};
@@ -52,11 +55,12 @@ Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_e
     int64_t expect = 0;
     for (;;) {
       if (q.pop(b)) {
-        if (b.first_frame < expect) o.order_ok = false;
-        if (b.first_frame > expect) ++o.gap_blocks;  // the next block starts later: something was dropped
+        const int64_t first = first_frame(b);
+        if (first < expect) o.order_ok = false;
+        if (first > expect) ++o.gap_blocks;  // the next block starts later: something was dropped
         for (uint32_t i = 0; i < b.n; ++i)
-          if (b.samples[i] != static_cast<float>((b.first_frame + i) % kWrap)) o.values_ok = false;
-        expect = b.first_frame + b.n;
+          if (b.samples[i] != static_cast<float>((first + i) % kWrap)) o.values_ok = false;
+        expect = first + b.n;
         o.frames_received += b.n;
         ++o.blocks_received;
         jitter(rng);
@@ -69,8 +73,8 @@ Outcome stress(size_t capacity, int64_t total_frames, uint32_t seed, int stall_e
       } else if (done.load()) {
         if (!q.pop(b)) break;
         // One more arrived between the checks: handle it the same way.
-        if (b.first_frame < expect) o.order_ok = false;
-        expect = b.first_frame + b.n;
+        if (first_frame(b) < expect) o.order_ok = false;
+        expect = first_frame(b) + b.n;
         o.frames_received += b.n;
         ++o.blocks_received;
       }
@@ -116,7 +120,6 @@ TEST(QueueStress, OverflowDropsAreCountedNeverSilent) {
 // the array: a block of 3 and one claiming more than kMaxBlockFrames.
 TEST(AudioBlockCopy, CopiesHeaderAndHeldSamples) {
   engine::AudioBlock a;
-  a.first_frame = 12345;
   a.capture_time_s = 6.5;
   a.clock_frame = 12400;
   a.n = 3;
@@ -124,7 +127,6 @@ TEST(AudioBlockCopy, CopiesHeaderAndHeldSamples) {
   engine::AudioBlock b;
   for (float& v : b.samples) v = -1.0f;
   b = a;
-  EXPECT_EQ(b.first_frame, 12345);
   EXPECT_EQ(b.capture_time_s, 6.5);
   EXPECT_EQ(b.clock_frame, 12400);
   ASSERT_EQ(b.n, 3u);

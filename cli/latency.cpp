@@ -11,13 +11,26 @@
 #include <stdexcept>
 #include <thread>
 
+#include "commands.h"
 #include "engine/session.h"
 #include "io/loopback.h"
 #include "io/plot.h"
-#include "live_cmd.h"
+#include "live.h"
 
 namespace speechface::cli {
 namespace {
+
+// `speechface latency`: tone bursts through JACK into the live engine, measured from outside.
+struct LatencyOptions {
+  bool jack_dummy = false;   // start (and stop) a JACK dummy server of our own at rate / period
+  int rate_hz = 0;           // --jack-dummy: the server's rate (default 48000); else must match the server's
+  int period_frames = 256;
+  std::string backend = "portaudio", device, model, svg;
+  int bursts = 100;
+  int block_frames = 0;      // 0: live's default (256; 64 with --low-latency)
+  bool low_latency = false, json = false;
+  unsigned seed = 1;
+};
 
 // Keeps what the measurement needs of every frame (sink thread; reserved up front).
 class ProbeSink final : public engine::FrameSink {
@@ -39,8 +52,6 @@ std::string ms(double v) {
   std::snprintf(b, sizeof b, "%.1f", v);
   return b;
 }
-
-}  // namespace
 
 int run_latency(const LatencyOptions& o) {
   if (o.bursts < 1 || o.bursts > 10000) throw std::invalid_argument("--bursts must be in 1..10000");
@@ -136,6 +147,28 @@ int run_latency(const LatencyOptions& o) {
   if (report.detected < report.bursts)
     std::cerr << "latency: warning: " << report.bursts - report.detected << " bursts never showed in the frames\n";
   return report.detected > 0 ? 0 : 3;
+}
+
+}  // namespace
+
+Subcommand add_latency(CLI::App& app) {
+  auto f = std::make_shared<LatencyOptions>();
+  auto* latency = app.add_subcommand("latency", "how late the mouth moves, measured from outside: tone bursts through JACK into the live engine");
+  latency->add_flag("--jack-dummy", f->jack_dummy, "start a JACK dummy server of our own at --rate / --period (and stop it after)");
+  latency->add_option("--rate", f->rate_hz, "--jack-dummy: its rate (default 48000); else checked against the running server")
+      ->check(CLI::IsMember({16000, 22050, 32000, 44100, 48000, 96000}));
+  latency->add_option("--period", f->period_frames, "--jack-dummy: JACK period in frames")->capture_default_str()->check(CLI::Range(16, 4096));
+  latency->add_option("--backend", f->backend, "portaudio | rtaudio")->capture_default_str()->check(CLI::IsMember({"portaudio", "rtaudio"}));
+  latency->add_option("--device", f->device, "capture this device and play the bursts out of the sound card (acoustic loopback)");
+  latency->add_option("--bursts", f->bursts, "tone bursts, at random intervals of 0.4-0.8 s")->capture_default_str()->check(CLI::Range(1, 10000));
+  latency->add_option("--block", f->block_frames, "device buffer in frames (default: live's, 256; 64 with --low-latency)")->check(CLI::Range(16, 8192));
+  latency->add_flag("--low-latency", f->low_latency, "live's --low-latency setting");
+  latency->add_option("--model", f->model, "model file (default: the built-in model)");
+  latency->add_option("--svg", f->svg, "also write the latencies as an SVG histogram");
+  latency->add_option("--seed", f->seed, "burst intervals' random seed")->capture_default_str();
+  latency->add_flag("--json", f->json, "one JSON object: bursts, detected, p50_ms, p99_ms, max_ms, budget_ms, capture_stamps, ...");
+
+  return {latency, [f] { return run_latency(*f); }};
 }
 
 }  // namespace speechface::cli

@@ -1,0 +1,38 @@
+// speechface CLI: `speechface live`'s options and its run, shared by `demo` and `latency`.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "common.h"
+#include "engine/session.h"
+#include "io/sinks.h"
+
+namespace speechface::cli {
+
+struct LiveOptions {
+  std::string model, backend = "portaudio", device, sink = "csv", out, input, record, svg;
+  std::string controls_config;  // JSON: per-control gain / smoothing / rename
+  bool no_controls = false;
+  io::SinkOptions sink_options;
+  double duration_s = 0;     // 0 = until SIGINT / end of input
+  double rate_hz = 0;        // device rate (0 = device default)
+  int block_frames = 256;
+  bool realtime = false;     // file input paced in real time
+  bool list_devices = false;
+  bool quiet = false;        // no budget/summary on stderr
+  engine::StreamConfig stream;
+};
+
+// --low-latency (live and latency alike): a 64-frame device buffer and a 66.6 ms causal triangle (one
+// frame of smoother delay instead of two); a --block or --smoother-ms given explicitly wins.
+inline constexpr int kLowLatencyBlockFrames = 64;
+inline constexpr double kLowLatencyTriangleMs = 66.6;
+void apply_low_latency(LiveOptions& lo, bool block_given, bool smoother_given);
+// The device (or --input file) a LiveOptions names.
+std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::BlockQueue& q);
+// Flags -> engine::LiveSession on make_source's source into sink; prints the budget and the summary.
+int run_pipeline(const LiveOptions& opt, const models::Model& model,
+                 std::unique_ptr<engine::Source> (*make_source)(const LiveOptions&, engine::BlockQueue&), engine::FrameSink& sink);
+
+}  // namespace speechface::cli
