@@ -53,8 +53,6 @@ struct SynthFlags {
     app->add_option("--max-candidates", cfg.weighter.max_candidates, "softmax over the K nearest codewords (0 = the whole codebook)")->capture_default_str();
     app->add_option("--energy-weight", cfg.weighter.energy_weight, "beta of Eq. 5's energy term (0 = the paper's Eq. 5)")
         ->capture_default_str()->check(CLI::Range(0.0, 100.0));
-    app->add_option("--continuity-weight", cfg.weighter.continuity_weight, "experimental: pull toward codewords near the previous output (docs/ACCURACY.md)")
-        ->capture_default_str()->check(CLI::Range(0.0, 1000.0));
     app->add_option("--energy-ref", energy_ref, "energy term's E_ref: utterance (its loudest frame) | live (max(P, loudest so far), as live)")
         ->capture_default_str()->check(CLI::IsMember({"utterance", "live"}));
   }

@@ -59,8 +59,6 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
   if (config.normalisation != "utterance" && config.normalisation != "none")
     throw std::invalid_argument("--normalise must be 'utterance' or 'none', got '" + config.normalisation + "'");
   if (config.auto_segment_frames < 1) throw std::invalid_argument("--segment-frames must be >= 1");
-  for (int s : config.more_segment_frames)
-    if (s < 1) throw std::invalid_argument("--segment-frames must be >= 1");
   const int dim = static_cast<int>(point_columns.size());
   const int order = analysis.lpc_order;
   for (const auto& u : corpus) {
@@ -201,18 +199,14 @@ Model train(const std::vector<TrainUtterance>& corpus, const std::vector<std::st
         add_segment(u, pd.per_utt[ui], f0, f1, &ctx);
       }
     } else {
-      std::vector<int> lengths = {config.auto_segment_frames};
-      lengths.insert(lengths.end(), config.more_segment_frames.begin(), config.more_segment_frames.end());
-      for (const int S : lengths)
-        for (int64_t f0 = 0; f0 < u.features.n_frames; f0 += S)
-          add_segment(u, pd.per_utt[ui], f0, std::min<int64_t>(f0 + S, u.features.n_frames), nullptr);
+      const int S = config.auto_segment_frames;
+      for (int64_t f0 = 0; f0 < u.features.n_frames; f0 += S)
+        add_segment(u, pd.per_utt[ui], f0, std::min<int64_t>(f0 + S, u.features.n_frames), nullptr);
     }
   }
   if (cb.n_codewords() == 0) throw std::invalid_argument("training produced no codewords (no tracked frames)");
   model.info.normalisation = config.normalisation;
   model.info.segmentation = labelled ? "labels" : "fixed-" + std::to_string(config.auto_segment_frames);
-  if (!labelled)
-    for (int S : config.more_segment_frames) model.info.segmentation += "+" + std::to_string(S);
   model.info.n_utterances = static_cast<int64_t>(corpus.size());
   model.info.n_frames = n_frames_total;
   if (with_energy) model.energy_ref_db = e_max_sum / static_cast<double>(corpus.size());  // P: the live E_ref floor

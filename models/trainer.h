@@ -24,7 +24,6 @@ struct TrainConfig {
   int max_components = 0;      // ... capped at this many (0 = no cap)
   std::string normalisation = "utterance";  // "utterance": each utterance's mean pose removed; "none"
   int auto_segment_frames = 5; // automatic segmentation when there are no labels: fixed 5-frame segments
-  std::vector<int> more_segment_frames;  // further lengths whose segments join the same codebook (mixed lengths)
   double nu = 10.0;            // Eq. 3
   bool energy = true;          // store each codeword's e_c for Eq. 5's energy term (beyond the paper)
 };

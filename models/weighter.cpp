@@ -1059,8 +1059,6 @@ void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
   n_prev_ = 0;
   h_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
   w_hat_.assign(static_cast<size_t>(codebook.lsf_order), 0.0);
-  prev_pcs_.assign(static_cast<size_t>(codebook.n_pcs), 0.0);
-  have_prev_ = false;
 }
 
 // The k nearest of the searched codewords by (distance, index): one pass keeping a max-heap of the
@@ -1314,17 +1312,6 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
   }
   res.n_candidates = n_cand;
   const float* F = cb.pcs.data();
-  if (config_.continuity_weight > 0.0 && have_prev_ && n_cand > 0) {  // experimental continuity term
-    double lo = std::numeric_limits<double>::infinity();
-    for (int64_t c = 0; c < n_cand; ++c) {
-      const float* fi = F + static_cast<int64_t>(s_->cand[c]) * n_pcs;
-      double dp = 0.0;
-      for (int k = 0; k < n_pcs; ++k) dp += std::fabs(fi[k] - prev_pcs_[k]);
-      s_->cand_d[c] += config_.continuity_weight * dp;
-      lo = std::min(lo, s_->cand_d[c]);
-    }
-    for (int64_t c = 0; c < n_cand; ++c) s_->cand_d[c] -= lo;
-  }
 
   // Eq. 6-7: gamma search on the grid, criterion = Eq. 5 distance between w and w^. For every gamma
   // at once, chunk by chunk of candidates: numerators v_i = exp(-gamma (d_i - d_min)), advanced by
@@ -1385,10 +1372,6 @@ WeighterResult Weighter::finish(const Codebook& cb, const double* lsf, const int
     }
   }
   for (int k = 0; k < n_pcs; ++k) pcs[k] /= s_->g_wsum[best_g];
-  if (config_.continuity_weight > 0.0) {
-    for (int k = 0; k < n_pcs; ++k) prev_pcs_[k] = pcs[k];
-    have_prev_ = true;
-  }
   return res;
 }
 

@@ -25,7 +25,7 @@
 // (40 nats: < 1e-12 relative for a million codewords).
 // process() is real-time safe after prepare(): noexcept, no allocation, no locks. Its output depends
 // only on its inputs (the bounded search's state from the previous call changes the work, never
-// the result), unless the experimental continuity term is on.
+// the result).
 #pragma once
 
 #include <cstdint>
@@ -41,10 +41,6 @@ struct WeighterConfig {
   double gamma_min = 0.2, gamma_max = 2.0, gamma_step = 0.2;  // Eq. 6-7 search grid
   double prune_nats = 40.0;  // exact pruning bound (see above); <= 0 disables it
   int max_candidates = 20;   // > 0: softmax over this many nearest codewords (20: docs/ACCURACY.md); 0 = the whole codebook
-  // Experimental (docs/ACCURACY.md, off by default): the candidates' distances gain
-  // continuity_weight * sum_k |F_ik - p_{t-1,k}|, pulling toward codewords near the previous frame's
-  // output (causal: no look-ahead). Makes process() depend on the previous call.
-  double continuity_weight = 0.0;
   // Exact speed-up of the text-free search when max_candidates (up to 256) selects: Eq. 5 only in the
   // blocks of the k-d ordered codebook whose bounds could hold a codeword within the
   // max_candidates-th nearest found so far (starting from the previous frame's nearest). Same
@@ -159,8 +155,6 @@ class Weighter {
   std::vector<int32_t> prev_;                // the previous frame's nearest (the bounded search)
   int64_t n_prev_ = 0;
   std::vector<double> h_, w_hat_;
-  std::vector<double> prev_pcs_;  // continuity: the previous output
-  bool have_prev_ = false;
 };
 
 // Frames of several weighters weighed together (a live pool's tick, one frame from each of many

@@ -48,22 +48,13 @@ python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA" --e
 echo "Default:"
 python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
 echo
-echo "### 4a. Temporal continuity (causal): candidates' distances + lambda * L1(F_i - previous output), dev aperture r"
-echo "| lambda | CXY | DPM | JJW | mean |"
-echo "|---|---|---|---|---|"
-for L in 0 0.01 0.03 0.1 0.3 1; do
-  row=""; sum=0
-  for S in CXY DPM JJW; do
-    v=$($SF eval --model "$OUT/$S.sfm" --manifest "$D/$S-dev.tsv" --continuity-weight $L --json 2>/dev/null | ap)
-    row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
-  done
-  echo "| $L$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
-done
-echo
-echo "### 4b. Segment lengths mixed in one codebook (train --segment-frames A,B,...), dev aperture r"
+# 4a (temporal continuity, --continuity-weight) and the mixed lengths of 4b (--segment-frames A,B) were
+# experiments that lost; their code went in 0.3.0 (git log -S continuity_weight), their tables stay in
+# docs/ACCURACY.md section 4.
+echo "### 4b. Segment lengths (train --segment-frames S), dev aperture r"
 echo "| segments | CXY | DPM | JJW | mean |"
 echo "|---|---|---|---|---|"
-for SEG in 3 5 10 15 5,15 3,5,10; do
+for SEG in 3 5 10 15; do
   row=""; sum=0
   for S in CXY DPM JJW; do
     $SF train --manifest "$D/$S-train.tsv" --segment-frames $SEG --out "$OUT/$S-seg.sfm" 2>/dev/null
