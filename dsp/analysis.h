@@ -44,9 +44,6 @@ void autocorrelation(const double* f, int n, int order, double* r) noexcept;
 // the AVX-512 CPU use 4, 0 undoes it: for tests and benchmarks, before any analysis thread starts.
 int vector_lanes() noexcept;
 void force_vector_lanes(int lanes) noexcept;
-// The CPU has what GCC's x86-64-v4 clones need (AVX-512 F, VL, BW, CD, DQ): the one test of every
-// kernel picked at load time.
-bool cpu_runs_x86_64_v4() noexcept;
 
 // Levinson-Durbin recursion (Makhoul 1975, eq. 38). in: r[0..order]; out: a[0..order], a[0] = 1,
 // A(z) = sum a_k z^-k. Returns the prediction error power (>= 0). Iteration-safe: a reflection

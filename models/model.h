@@ -57,7 +57,7 @@ struct Codebook {
   // - Bounding boxes for the bounded search of each group of block blocks (group_lo / group_hi,
   //   transposed in runs of `block` groups, [((g / block) * D + k) * block + g % block]). Padding
   //   groups' boxes hold kPadLsfRad.
-  // - The bounded search's cells (cell_bound.h): per dimension the origin and width of 256 cells, and
+  // - The bounded search's cells (weighter/cell_bound.h): per dimension the origin and width of 256 cells, and
   //   each codeword's cells and each block's lowest and highest, one byte per dimension.
   // Codewords per block (one SIMD value): 16 where the CPU has AVX-512, else 8 (preferred_block()).
   // The results do not depend on it: distances are summed the same way per codeword, and selections

@@ -15,7 +15,7 @@
 // the max_candidates nearest so far (in a heap up to 64, beyond in a buffer cut to them a few times a
 // frame), starting from the blocks of the previous frame's nearest, and
 // never computes Eq. 5 for a block whose group's bounding box, or whose 8-bit cell bound
-// (cell_bound.h: of its box, then of each codeword) lies beyond the max_candidates-th of them. The softmax of
+// (weighter/cell_bound.h: of its box, then of each codeword) lies beyond the max_candidates-th of them. The softmax of
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
 // same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
 // gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
@@ -26,6 +26,11 @@
 // process() is real-time safe after prepare(): noexcept, no allocation, no locks. Its output depends
 // only on its inputs (the bounded search's state from the previous call changes the work, never
 // the result).
+//
+// Where it lives (models/weighter/): reference.cpp (the equations, plainly: read it first),
+// selection.cpp (the k nearest from distance keys), distances.h/.cpp (Eq. 5 per ISA),
+// bounded_search.cpp, cell_bound.cpp, softmax.cpp (Eq. 6-8), weighter.cpp (this class), batch.cpp
+// (WeighterBatch), layout.cpp (the codebook's search layout, declared in model.h).
 #pragma once
 
 #include <cstdint>

@@ -12,7 +12,7 @@
 
 #include "dsp/analysis.h"
 #include "io/files.h"
-#include "models/cell_bound.h"
+#include "models/weighter/cell_bound.h"
 #include "models/model.h"
 #include "models/weighter.h"
 
@@ -520,7 +520,7 @@ double eq5_at(const models::Codebook& cb, int64_t pos, const float* wf, const fl
 }
 }  // namespace
 
-// The cell bound (models/cell_bound.h) on real speech and the built-in codebook, in blocks of 8 and
+// The cell bound (models/weighter/cell_bound.h) on real speech and the built-in codebook, in blocks of 8 and
 // of 16: each codeword's bound is at most its Eq. 5 distance, each block box's at most its codewords'
 // bounds, and it does its job: at the 20th nearest's distance it keeps under 1 % of the codewords.
 TEST(CellBound, LowerBoundsEq5OnRealSpeech) {

@@ -7,7 +7,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "model.h"
+#include "dsp/simd.h"
+#include "models/model.h"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -28,15 +29,8 @@ double cell_of(double v, double origin, double width, double lo, double hi) {
 }
 
 #ifdef SF_CELL_X86
-const bool g_vnni = [] {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-         __builtin_cpu_supports("avx512vnni");
-}();
-const bool g_avx2 = [] {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
-}();
+const bool g_vnni = simd::avx512_vnni();
+const bool g_avx2 = simd::avx2();
 #else
 constexpr bool g_vnni = false, g_avx2 = false;
 #endif
@@ -97,9 +91,8 @@ int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr,
 // frame's constants stay in registers across a group's blocks. Per quad: the cells' distance beyond
 // one, max(lo - above, 0) | max(below - hi, 0) (at most one is nonzero), times hq, the four products
 // of a lane added to it in 32 bits (vpdpbusd: exact), the even and the odd quads in two sums added at
-// the end (exact either way; each chain of dependent vpdpbusd half as long: BM_WeighterOptimised/16384/20
-// min 24.9 us against 34.9, BM_WeighterDefault 8.8 against 10.6, 6 interleaved rounds of 10; three
-// sums gained nothing more). The AVX2 kernel (blocks of 8): pairs summed
+// the end (exact either way; each chain of dependent vpdpbusd half as long, so two run at once). The
+// AVX2 kernel (blocks of 8): pairs summed
 // (pmaddubsw) and accumulated with saturation (paddsw); at the end the pairs summed to 32-bit lanes.
 template <int Q>
 SF_AVX512_VNNI int filter16(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
