@@ -192,6 +192,17 @@ if ab:
     for r in ab:
         md.append(f"| {r['candidates']} | {r['streams']} | {r['ab']}{' (' + r['rev'] + ')' if 'rev' in r else ''} | {r['audio_drops']} | {r['frame_drops']} | "
                   f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} | {r['rss_mb']} |")
+    # current / baseline at each point: the mean of its two runs each (ABBA), CPU and service p99
+    points = sorted({(int(r["candidates"]), int(r["streams"])) for r in ab})
+    md += ["", "Current / baseline at each point (the mean of each build's two runs):", "",
+           "| softmax K | streams | CPU cores, current / baseline | service p99 (all frames), current / baseline |", "|---|---|---|---|"]
+    for k, n in points:
+        def mean(side, field):
+            v = [float(r[field]) for r in ab if r["ab"] == side and int(r["candidates"]) == k and int(r["streams"]) == n and field in r]
+            return sum(v) / len(v) if v else float("nan")
+        cpu = mean("current", "cpu_cores") / mean("baseline", "cpu_cores")
+        p99 = mean("current", "service_p99_all_ms") / mean("baseline", "service_p99_all_ms")
+        md.append(f"| {k} | {n} | {cpu:.3f} | {p99:.3f} |")
     md.append("")
 bab = [r for r in live_all if "batch_ab" in r]
 if bab:

@@ -4,7 +4,7 @@
 # BENCH_SKIP_LATENCY=1: leave out bench/latency.sh (25 minutes) and report its last bench/out/latency.jsonl.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh >/dev/null
+bash scripts/ci/setup.sh >/dev/null
 B=./build/bench
 OUT=bench/out
 SMOKE="${BENCH_SMOKE:-0}"
@@ -64,7 +64,7 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
   current() { $B/bench_live scale --streams $2 --seconds $SECS --candidates $1 | sed "s/^/ab=current /" >> "$OUT/live.txt"; }
   # ABBA at each point, so that neither build always runs first: with the baseline always first, the
   # order moved a point's figures more than the builds did (issue 11's notes; by hand, ABBA).
-  for point in "20 600" "20 800" "256 300" "256 500"; do
+  for point in "20 600" "20 800" "256 300" "256 500" "256 800"; do
     set -- $point
     baseline $1 $2; current $1 $2; current $1 $2; baseline $1 $2
   done

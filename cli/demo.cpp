@@ -68,7 +68,7 @@ std::vector<float> demo_speech(const std::string& text) {
   const std::string cmd = "espeak-ng -v en-us -s 140 -w '" + wav + "' '" + quoted + "' 2>/dev/null";
   if (std::system(cmd.c_str()) != 0) {
     std::remove(wav.c_str());
-    throw std::runtime_error("demo: espeak-ng failed or is not installed (run scripts/setup.sh)");
+    throw std::runtime_error("demo: espeak-ng failed or is not installed (run scripts/ci/setup.sh)");
   }
   auto samples = io::read_audio(wav, kDemoRateHz);
   std::remove(wav.c_str());

@@ -11,7 +11,7 @@ bool FrameQueueSink::write(const FaceFrame& f) {
     return true;  // a slow consumer is not a failed sink: count and go on
   }
   delivered_.fetch_add(1, std::memory_order_relaxed);
-  if (hist_ && f.pose_capture_time_s > 0) hist_->record(1000.0 * (f.emit_time_s - f.pose_capture_time_s));
+  if (hist_ && f.pose_capture_time_s > 0) hist_->record_shared(1000.0 * (f.emit_time_s - f.pose_capture_time_s));
   return true;
 }
 

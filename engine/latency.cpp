@@ -57,6 +57,15 @@ LatencyHistogram::LatencyHistogram() : bins_(new std::atomic<uint64_t>[kLastBin 
 }
 
 void LatencyHistogram::record(double ms) noexcept {
+  constexpr auto r = std::memory_order_relaxed;
+  if (ms > max_ms_.load(r)) max_ms_.store(ms, r);
+  auto& bin = bins_[bin_of(ms)];
+  bin.store(bin.load(r) + 1, r);
+  n_.store(n_.load(r) + 1, r);
+  sum_ms_.store(sum_ms_.load(r) + ms, r);
+}
+
+void LatencyHistogram::record_shared(double ms) noexcept {
   double cur = max_ms_.load(std::memory_order_relaxed);
   while (ms > cur && !max_ms_.compare_exchange_weak(cur, ms, std::memory_order_relaxed)) {
   }

@@ -24,7 +24,11 @@ struct LatencyStats {
 class LatencyHistogram {
  public:
   LatencyHistogram();
-  void record(double ms) noexcept;  // relaxed atomics: several threads may record at once
+  // One writer (a stream's consumer): plain relaxed loads and stores, no locked instruction; readers
+  // on other threads see each counter whole.
+  void record(double ms) noexcept;
+  // Several writers at once (a server's histogram over all its streams): atomic read-modify-writes.
+  void record_shared(double ms) noexcept;
   LatencyStats stats() const;       // percentiles at bin centres; max exact
   uint64_t count() const { return n_.load(std::memory_order_relaxed); }
   uint64_t count_at_most(double ms) const;  // Prometheus' cumulative bucket (ms a bin edge)

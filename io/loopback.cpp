@@ -59,7 +59,7 @@ JackDummyServer::JackDummyServer(int rate_hz, int period_frames) {
     if (waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
       shutdown(/*keep_log=*/true);
-      throw std::runtime_error("jack: jackd exited at start (is it installed? run scripts/setup.sh); see " + log_);
+      throw std::runtime_error("jack: jackd exited at start (is it installed? run scripts/ci/setup.sh); see " + log_);
     }
     jack_status_t st;
     if (jack_client_t* c = jack_client_open("speechface-probe", JackNoStartServer, &st)) {

@@ -19,7 +19,7 @@
 // Eq. 6-8 then runs on the max_candidates nearest codewords (default 20), selected exactly: the
 // same set (by distance, then index) a full sort would give. Beyond them the weights are small at the
 // gammas Eq. 7 picks on speech: with the energy term, 20 scored higher on the dev sets than 256 or
-// the whole codebook (docs/ACCURACY.md, scripts/accuracy.sh).
+// the whole codebook (docs/ACCURACY.md, scripts/reproduce/accuracy.sh).
 // max_candidates = 0 runs the softmax over the whole codebook, pruned only by the exact bound:
 // codewords with gamma * (d_i - d_min) > prune_nats weigh less than e^-prune_nats of the best one
 // (40 nats: < 1e-12 relative for a million codewords).

@@ -5,7 +5,7 @@
 # SPEECHFACE_MAIN=eval instead trains a speaker model on STEM-E2VA and prints Table 2 for its dev set.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/ci/setup.sh
 mkdir -p out
 if [ "${SPEECHFACE_MAIN:-demo}" = eval ]; then
   DATA="${SPEECHFACE_DATA:-../shared/data}"

@@ -6,18 +6,18 @@
 #      the soak shortened to 10 minutes of audio)
 #   3. the live pipeline, pool and queue-stress tests under ThreadSanitizer (build-tsan/)
 #   4. a fuzz smoke: each libFuzzer target for FUZZ_SECONDS (default 15, fixed seed 1) on its seed corpus
-# After each stage: the count of tests run and skipped (scripts/skips.py); with CI=true a skip that
+# After each stage: the count of tests run and skipped (scripts/ci/skips.py); with CI=true a skip that
 # tests/allowed-skips.txt does not list (by design: the allocation counts under sanitizers) fails.
 # SPEECHFACE_QUICK=1 runs stage 1 only. On 2 cores the whole run takes about 20 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 T0=$SECONDS
-bash scripts/setup.sh
+bash scripts/ci/setup.sh
 took() { echo "test: $1 took $((SECONDS - T0)) s" >&2; T0=$SECONDS; }
 took "set-up (packages, Release build)"
 echo "test: 1/4 Release suite" >&2
 (cd build && ctest -j2 --output-on-failure --timeout 900 --output-junit junit.xml)
-/usr/bin/python3 scripts/skips.py release build/junit.xml
+/usr/bin/python3 scripts/ci/skips.py release build/junit.xml
 took "stage 1/4"
 [ "${SPEECHFACE_QUICK:-0}" = 1 ] && exit 0
 
@@ -26,7 +26,7 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE
 cmake --build build-asan
 (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions="$PWD/../tests/lsan.supp" \
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 SPEECHFACE_SOAK_S=600 ctest -j2 --output-on-failure --timeout 1800 --output-junit junit.xml)
-/usr/bin/python3 scripts/skips.py asan build-asan/junit.xml
+/usr/bin/python3 scripts/ci/skips.py asan build-asan/junit.xml
 took "stage 2/4 (incl. build)"
 
 echo "test: 3/4 ThreadSanitizer: pipeline, pool, queues" >&2
@@ -35,9 +35,9 @@ cmake --build build-tsan --target live_tests queue_tests
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp"
 SPEECHFACE_SOAK_S=30 ./build-tsan/tests/live_tests --gtest_output=xml:build-tsan/live_tests.xml
 ./build-tsan/tests/queue_tests --gtest_output=xml:build-tsan/queue_tests.xml
-/usr/bin/python3 scripts/skips.py tsan build-tsan/live_tests.xml build-tsan/queue_tests.xml
+/usr/bin/python3 scripts/ci/skips.py tsan build-tsan/live_tests.xml build-tsan/queue_tests.xml
 took "stage 3/4 (incl. build)"
 
 echo "test: 4/4 fuzz smoke" >&2
-FUZZ_SEED="${FUZZ_SEED:-1}" FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/fuzz.sh
+FUZZ_SEED="${FUZZ_SEED:-1}" FUZZ_SECONDS="${FUZZ_SECONDS:-15}" FUZZ_RUNS=100000000 bash scripts/ci/fuzz.sh
 took "stage 4/4 (incl. build)"

@@ -1,5 +1,8 @@
-# tests/unit: kernels against independent references (SPTK, closed forms, hand-worked cases).
-# tests/functional: the real recordings in ../shared/data (skipped with a message when absent).
+# tests/unit: kernels against independent references (SPTK, closed forms, hand-worked cases, RFCs).
+# tests/engine: the engine's streams as their users drive them (the C API, LiveSession, StreamPool,
+#   the block queue), threads included: run under TSan too (scripts/test.sh stage 3).
+# tests/functional: the real recordings in ../shared/data, the command line, the outside latency rule
+#   (skipped with a message when the data are absent; a failure under CI=true).
 find_package(GTest REQUIRED)
 find_library(SPTK_LIBRARY NAMES SPTK libSPTK.a REQUIRED)
 find_path(SPTK_INCLUDE_DIR SPTK.h REQUIRED)
@@ -8,25 +11,25 @@ set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the s
 
 add_executable(unit_tests
   unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
-  unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp unit/test_capi.cpp unit/test_loopback.cpp
-  unit/test_format.cpp unit/test_audio_io.cpp unit/test_request_policy.cpp)
+  unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp unit/test_format.cpp unit/test_audio_io.cpp
+  unit/test_request_policy.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
 target_link_libraries(unit_tests PRIVATE sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE m)
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
 pkg_check_modules(LIBLO_T REQUIRED IMPORTED_TARGET liblo)
-add_executable(live_tests unit/test_live.cpp)
+add_executable(live_tests engine/test_live.cpp engine/test_capi.cpp)
 target_link_libraries(live_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
-target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
-add_executable(queue_tests unit/test_queue.cpp)
+add_executable(queue_tests engine/test_queue.cpp)
 target_link_libraries(queue_tests PRIVATE sf_engine GTest::gtest_main)
 gtest_discover_tests(queue_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp
-  functional/test_vmc.cpp)
+  functional/test_vmc.cpp functional/test_loopback.cpp)
 target_link_libraries(functional_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

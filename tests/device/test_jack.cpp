@@ -121,7 +121,7 @@ class Jack : public ::testing::Test {
     if (rate_hz != 16000) {
       wav = dir + "/played.wav";
       ASSERT_EQ(std::system(("sox '" + wav16 + "' -b 32 -e floating-point -r " + std::to_string(rate_hz) + " '" + wav + "' 2>/dev/null").c_str()), 0)
-          << "sox (scripts/setup.sh)";
+          << "sox (scripts/ci/setup.sh)";
     }
     const std::string client = "sfplay_" + backend;
     const std::string live_csv = dir + "/live.csv", rec = dir + "/rec.wav", off_csv = dir + "/off.csv";

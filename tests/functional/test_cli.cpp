@@ -331,7 +331,7 @@ TEST(Cli, LiveAt48kHzFollowsOffline16kHz) {
 
 // Unseen speakers, as every user of the built-in model is: each STEM-E2VA speaker held out of
 // training and evaluated on its dev set. Floors a broken pipeline cannot reach (the figures are in
-// scripts/results.sh's table).
+// scripts/reproduce/results.sh's table).
 TEST(Cli, LeaveOneSpeakerOutBeatsFloors) {
   REQUIRE_DATA("stem-e2va/CXY-train.tsv");
   std::string args = "eval --leave-one-speaker-out --json";
@@ -428,7 +428,7 @@ TEST(Cli, LiveInputErrorsAreNamed) {
 
 // The README's main job: built-in model, espeak-ng speech, real-time pipeline, summary and plot.
 TEST(Cli, DemoRunsEndToEnd) {
-  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) SKIP_OR_FAIL("espeak-ng not installed (scripts/setup.sh)");
+  if (std::system("command -v espeak-ng >/dev/null 2>&1") != 0) SKIP_OR_FAIL("espeak-ng not installed (scripts/ci/setup.sh)");
   const std::string svg = tmp("demo.svg"), out = tmp("demo.csv"), csvg = tmp("demo-controls.svg");
   const auto r = run("demo --text 'hello world' --out " + out + " --svg " + svg + " --controls-svg " + csvg);
   EXPECT_NE(slurp(csvg).find("jawOpen"), std::string::npos) << "controls plot";

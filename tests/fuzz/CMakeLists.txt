@@ -1,5 +1,5 @@
 # libFuzzer targets (clang, -DSPEECHFACE_FUZZ=ON): every parser and the per-frame analysis.
-# scripts/fuzz.sh builds them in build-fuzz/ and runs them on seeds from tests/fuzz/seeds and
+# scripts/ci/fuzz.sh builds them in build-fuzz/ and runs them on seeds from tests/fuzz/seeds and
 # ../shared/data.
 foreach(t manifest trajectory labels audio model analysis stream request)
   add_executable(fuzz_${t} fuzz_${t}.cpp)

@@ -7,9 +7,9 @@
 #   3. a paced 10-minute run of `live --input FILE --realtime`: frames, drops, xruns, CPU, peak RSS
 #      (FIGURES_LONG=0 skips it: it takes ten minutes);
 #   4. test counts: ctest per build (Release, ASan), the TSan stage's binaries, the fuzz targets.
-# Run after scripts/setup.sh (and scripts/test.sh for the sanitizer builds' counts).
+# Run after scripts/ci/setup.sh (and scripts/test.sh for the sanitizer builds' counts).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 CLI=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 TMP=$(mktemp -d /tmp/speechface-figures-XXXXXX)
@@ -60,5 +60,5 @@ done
 if [ -x build-tsan/tests/live_tests ]; then
   echo "build-tsan: live_tests $(build-tsan/tests/live_tests --gtest_list_tests | grep -c '^  '), queue_tests $(build-tsan/tests/queue_tests --gtest_list_tests | grep -c '^  ')"
 fi
-T=$(grep -o 'FUZZ_TARGETS:-[a-z ]*' scripts/fuzz.sh | cut -d- -f2)
+T=$(grep -o 'FUZZ_TARGETS:-[a-z ]*' scripts/ci/fuzz.sh | cut -d- -f2)
 echo "fuzz targets: $(wc -w <<< "$T") ($T)"

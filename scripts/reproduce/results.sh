@@ -2,7 +2,7 @@
 # Section-6 results: per speaker (train -> dev, text-free) for every smoother, the pooled model,
 # and the text-assisted path on the labelled fixtures. Prints markdown tables.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 SF=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 OUT="${OUT:-/tmp/speechface-results}"
@@ -67,4 +67,4 @@ m = j['mean']
 print('| mean | %s |' % ' | '.join(f(m[k]) for k in ('lower', 'upper', 'aperture', 'whole')))"
 echo
 echo "### Cross-corpus: the built-in model (Mandarin) on the English and German fixtures (tiny: a report, not a target)"
-python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
+python3 scripts/reproduce/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"

@@ -6,7 +6,7 @@
 #   3. the built-in model on the English and German fixtures, with and without the term;
 #   4. other attempts (see docs/ACCURACY.md).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 SF=./build/cli/speechface
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 D="$DATA/stem-e2va"
@@ -44,9 +44,9 @@ done
 echo
 echo "### 3. Cross-corpus, the built-in model: the paper's Eq. 5 (beta 0, K 256) against the default (beta 0.25, K 20)"
 echo "Paper's Eq. 5:"
-python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA" --energy-weight 0 --max-candidates 256
+python3 scripts/reproduce/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA" --energy-weight 0 --max-candidates 256
 echo "Default:"
-python3 scripts/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
+python3 scripts/reproduce/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
 echo
 # 4a (temporal continuity, --continuity-weight) and the mixed lengths of 4b (--segment-frames A,B) were
 # experiments that lost; their code went in 0.3.0 (git log -S continuity_weight), their tables stay in

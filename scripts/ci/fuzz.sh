@@ -10,14 +10,14 @@
 # Exit status 1 if any target found a crash, a leak, UB or a timeout (its reproducer is kept in
 # build-fuzz/findings/). Prints one line per target with its execution count.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 RUNS="${FUZZ_RUNS:-1000000}"
 SECS="${FUZZ_SECONDS:-1800}"
 SEED="${FUZZ_SEED:-0}"
 DATA="${SPEECHFACE_DATA:-../shared/data}"
 TARGETS="${FUZZ_TARGETS:-manifest trajectory labels audio model analysis stream request}"
 if [ "${FUZZ_NO_BUILD:-0}" != 1 ]; then
-  bash scripts/setup.sh >/dev/null  # packages, and the normal build (it makes the seed model)
+  bash scripts/ci/setup.sh >/dev/null  # packages, and the normal build (it makes the seed model)
   cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
     -DCMAKE_CXX_COMPILER=clang++-14 -DSPEECHFACE_FUZZ=ON >/dev/null
   cmake --build build-fuzz >/dev/null

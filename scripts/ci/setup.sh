@@ -2,7 +2,7 @@
 # Installs every Debian package the build, tests and demo need (idempotent, non-interactive,
 # quick when already installed), then configures and builds into build/.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config

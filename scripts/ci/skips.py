@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 stage, files = sys.argv[1], sys.argv[2:]
 allowed = set()
 here = os.path.dirname(os.path.abspath(__file__))
-for line in open(os.path.join(here, "..", "tests", "allowed-skips.txt")):
+for line in open(os.path.join(here, "..", "..", "tests", "allowed-skips.txt")):
     parts = line.split()
     if len(parts) == 2 and not line.startswith("#") and parts[0] == stage:
         allowed.add(parts[1])
