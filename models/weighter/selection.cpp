@@ -71,7 +71,6 @@ __attribute__((target("avx512f,popcnt"))) size_t split_keys_avx512(uint64_t* key
   return n_edge;
 }
 #else
-constexpr bool g_avx512f = false;
 inline size_t split_keys_avx512(uint64_t*, size_t, uint32_t, int, uint32_t, uint64_t*) noexcept { return 0; }
 #endif
 // keys[0, k) made the k smallest of keys[0, n) (0 < k < n; in no order). Few keys: partitioned
