@@ -234,8 +234,9 @@ int speechface_stream_pop(speechface_stream* s, speechface_frame* out) {
   if (!s || !out) return fail(SPEECHFACE_ERROR_ARGUMENT, s ? "speechface_stream_pop: out is NULL" : "speechface_stream_pop: stream is NULL");
   if (bad_size(out->struct_size, "speechface_stream_pop: out")) return -1;
   clear_error();
-  sf::engine::FaceFrame f;
-  if (!s->stream->next(&f)) return 0;
+  const sf::engine::FaceFrame* fp = s->stream->next();
+  if (!fp) return 0;
+  const sf::engine::FaceFrame& f = *fp;
   speechface_frame r;
   r.index = f.index;
   r.pose_time_s = f.pose_time_s;

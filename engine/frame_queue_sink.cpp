@@ -2,7 +2,7 @@
 
 namespace speechface::engine {
 
-FrameQueueSink::FrameQueueSink(size_t capacity, LatencyHistogram* histogram)
+FrameQueueSink::FrameQueueSink(size_t capacity, SharedLatencyHistogram* histogram)
     : queue_(capacity, 1, 0), token_(std::make_unique<moodycamel::ProducerToken>(queue_)), hist_(histogram) {}
 
 bool FrameQueueSink::write(const FaceFrame& f) {

@@ -16,7 +16,7 @@ namespace speechface::engine {
 class FrameQueueSink final : public FrameSink {
  public:
   // histogram: capture of each frame's pose audio -> write(), shared by many sinks (serve's /metrics).
-  FrameQueueSink(size_t capacity_frames, LatencyHistogram* histogram = nullptr);
+  FrameQueueSink(size_t capacity_frames, SharedLatencyHistogram* histogram = nullptr);
   void begin(const FrameLayout& layout) override { layout_ = layout; }
   bool write(const FaceFrame& frame) override;  // worker thread
   bool finish() override { return true; }
@@ -32,7 +32,7 @@ class FrameQueueSink final : public FrameSink {
   moodycamel::ConcurrentQueue<FaceFrame> queue_;
   std::unique_ptr<moodycamel::ProducerToken> token_;
   FrameLayout layout_;
-  LatencyHistogram* hist_;
+  SharedLatencyHistogram* hist_;
   std::atomic<uint64_t> dropped_{0}, delivered_{0};
 };
 

@@ -50,10 +50,10 @@ std::string LiveSession::describe() const {
 
 void LiveSession::analysis_loop() {
   while (!stream_->done()) {
-    if (stream_->next(&analysis_frame_)) {
+    if (const FaceFrame* f = stream_->next()) {
       if (config_.lossless) {
-        while (!frames_.try_enqueue(*frame_token_, analysis_frame_)) std::this_thread::sleep_for(kIdleSleep);  // the sink makes room
-      } else if (!frames_.try_enqueue(*frame_token_, analysis_frame_)) {
+        while (!frames_.try_enqueue(*frame_token_, *f)) std::this_thread::sleep_for(kIdleSleep);  // the sink makes room
+      } else if (!frames_.try_enqueue(*frame_token_, *f)) {
         frames_dropped_.fetch_add(1, std::memory_order_relaxed);
         continue;
       }

@@ -103,7 +103,7 @@ class LiveSession {
   std::unique_ptr<moodycamel::ProducerToken> frame_token_;
   moodycamel::LightweightSemaphore frames_ready_{0, 0};  // analysis -> sink: a frame is queued
   std::thread analysis_thread_, sink_thread_;
-  FaceFrame analysis_frame_, sink_frame_;
+  FaceFrame sink_frame_;
   std::atomic<bool> analysis_done_{false}, sink_done_{false}, sink_failed_{false};
   bool sink_write_failed_ = false;  // sink thread
   double drain_started_s_ = -1.0;   // sink thread: when analysis finished (drain deadline)

@@ -251,25 +251,44 @@ void Stream::begin_final() {
   phase_ = Phase::kFinalFrames;
 }
 
-void Stream::hand_out(FaceFrame* out) {
+const FaceFrame* Stream::hand_out() {
   pending_ = false;
   frame_.emit_time_s = steady_now_s();
-  *out = frame_;
-  frames_out_.fetch_add(1, std::memory_order_relaxed);
+  frames_out_.store(frames_out_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);  // one writer
   if (frame_.capture_time_s > 0) {
     newest_hist_.record(1000.0 * (frame_.emit_time_s - frame_.capture_time_s));
     service_hist_.record(1000.0 * (frame_.emit_time_s - frame_.ready_time_s));
     latency_hist_.record(1000.0 * (frame_.emit_time_s - frame_.pose_capture_time_s));
   }
+  return &frame_;
 }
 
 bool Stream::next(FaceFrame* out) {
+  const FaceFrame* f = next();
+  if (!f) return false;
+  // The fields and the valid PCs, points and controls: not the arrays' unused tails.
+  out->index = f->index;
+  out->pose_time_s = f->pose_time_s;
+  out->capture_time_s = f->capture_time_s;
+  out->pose_capture_time_s = f->pose_capture_time_s;
+  out->emit_time_s = f->emit_time_s;
+  out->ready_time_s = f->ready_time_s;
+  out->speech = f->speech;
+  out->energy_db = f->energy_db;
+  out->aperture_mm = f->aperture_mm;
+  out->n_pcs = f->n_pcs;
+  out->n_dims = f->n_dims;
+  std::copy_n(f->pcs, f->n_pcs, out->pcs);
+  std::copy_n(f->points, f->n_dims, out->points);
+  out->has_controls = f->has_controls;
+  std::copy_n(f->controls, models::kNumControls, out->controls);
+  return true;
+}
+
+const FaceFrame* Stream::next() {
   for (;;) {
-    if (pending_) {
-      hand_out(out);
-      return true;
-    }
-    if (staged_) return false;  // its frame waits in the pool's batch
+    if (pending_) return hand_out();
+    if (staged_) return nullptr;  // its frame waits in the pool's batch
     switch (phase_) {
       case Phase::kRunning:
         if (stop_requested_.load(std::memory_order_acquire)) {  // stop now: what is queued is not analysed
@@ -284,7 +303,7 @@ bool Stream::next(FaceFrame* out) {
           if (input_->pop(block_)) handle_block(block_);  // pushed just before the end was set
           else begin_final();
         } else {
-          return false;  // the look-ahead is not here yet
+          return nullptr;  // the look-ahead is not here yet
         }
         break;
       case Phase::kFinalFrames:
@@ -300,7 +319,7 @@ bool Stream::next(FaceFrame* out) {
         else phase_ = Phase::kDone;
         break;
       case Phase::kDone:
-        return false;
+        return nullptr;
     }
   }
 }

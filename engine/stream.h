@@ -86,6 +86,8 @@ class Stream {
 
   // Consumer. The next frame into *out (true), or false: none ready yet (or done()).
   bool next(FaceFrame* out);
+  // The same without the copy: the frame, valid until the next call, or nullptr.
+  const FaceFrame* next();
   bool done() const { return phase_ == Phase::kDone && !pending_; }  // every frame returned
   // Steady time before which no block completing the next frame can arrive from a paced source
   // (0: poll now; +inf: done): when an idle consumer should look again.
@@ -121,7 +123,7 @@ class Stream {
   void emit_pose(const double* pcs, int64_t pose);
   double capture_time_of(int64_t sample) const;
   double measure_compute_s();
-  void hand_out(FaceFrame* out);
+  const FaceFrame* hand_out();
 
   const models::Model& model_;
   StreamConfig config_;

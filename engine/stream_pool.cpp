@@ -91,24 +91,23 @@ void StreamPool::release(int slot) {
   n_open_.fetch_sub(1, std::memory_order_relaxed);
 }
 
-bool StreamPool::drain(Slot& s, FaceFrame& f) {
+bool StreamPool::drain(Slot& s) {
   bool any = false;
-  while (s.stream->next(&f)) {
+  while (const FaceFrame* f = s.stream->next()) {
     any = true;
-    if (!s.sink_failed && !s.sink->write(f)) s.sink_failed = true;  // the sink says why (error())
+    if (!s.sink_failed && !s.sink->write(*f)) s.sink_failed = true;  // the sink says why (error())
   }
   return any;
 }
 
 void StreamPool::work(int t) {
   PoolBatch* batch = batches_[static_cast<size_t>(t)].get();
-  FaceFrame f;
   // A batch run completes the frames of several streams: hand each out at once.
   auto run_batch = [&] {
     bool any = false;
     for (size_t n; batch && (n = batch->run()) > 0;) {
       any = true;
-      for (size_t i = 0; i < n; ++i) drain(slots_[static_cast<size_t>(batch->done[i]->pool_tag())], f);  // may stage their next
+      for (size_t i = 0; i < n; ++i) drain(slots_[static_cast<size_t>(batch->done[i]->pool_tag())]);  // may stage their next
     }
     return any;
   };
@@ -120,7 +119,7 @@ void StreamPool::work(int t) {
       const int st = s.state.load(std::memory_order_acquire);
       if (st != kActive && st != kClosing) continue;
       if (batch && batch->batch.full()) busy |= run_batch();
-      busy |= drain(s, f);
+      busy |= drain(s);
       wake_s = std::min(wake_s, s.stream->input_expected_s());  // before it is handed back: then the owner may free it
       if (st == kClosing && s.stream->done()) {  // only a closing stream is handed back (an active one waits for close())
         if (!s.sink_failed) s.sink->finish();

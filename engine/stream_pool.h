@@ -68,7 +68,7 @@ class StreamPool {
     bool sink_failed = false;  // worker-side: frames after a failed write are dropped
   };
   void work(int worker);
-  bool drain(Slot& s, FaceFrame& scratch);  // the stream's ready frames to its sink; true if any
+  bool drain(Slot& s);  // the stream's ready frames to its sink; true if any
   int n_threads_;
   std::vector<Slot> slots_;
   std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker

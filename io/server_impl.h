@@ -36,7 +36,7 @@ constexpr size_t kStreamQueueBlocks = 128;   // per stream: ~2-4 s of audio bloc
 constexpr size_t kStreamFrameQueue = 128;    // per stream: ~2 s of frames, pool -> network thread
 constexpr double kBurstS = 1.0;              // audio allowed ahead of real time before throttling
 constexpr int kSendBufferBytes = 64 * 1024;  // per WebSocket: about 1 s of frames in the kernel
-// /metrics' capture-to-emit histogram buckets (bin edges of engine::LatencyHistogram).
+// /metrics' capture-to-emit histogram buckets (bin edges of engine::SharedLatencyHistogram).
 constexpr double kLatencyBucketsS[] = {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.075, 0.1, 0.15, 0.2, 0.5, 1.0};
 
 std::string query_param(const std::string& target, const std::string& key);  // "" when absent
@@ -44,7 +44,7 @@ std::string query_param(const std::string& target, const std::string& key);  // 
 struct Metrics {
   std::atomic<uint64_t> streams_total{0}, frames_total{0}, frames_dropped{0}, audio_blocks_dropped{0};
   std::atomic<uint64_t> rejected[3] = {};  // host, origin, token
-  engine::LatencyHistogram latency;
+  engine::SharedLatencyHistogram latency;
 };
 
 // One stderr line per refusal, but a flood of them cannot fill the log: at most kLogBurst lines in
