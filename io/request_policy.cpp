@@ -191,7 +191,7 @@ bool RequestPolicy::token_allowed(std::string_view authorization, std::string_vi
 
 Refusal RequestPolicy::check(std::string_view path, bool upgrade, std::string_view host, std::string_view origin,
                              std::string_view authorization, std::string_view query_token) const {
-  if (path == "/healthz") return Refusal::none;
+  if (path == "/healthz" && !upgrade) return Refusal::none;  // a health check tells nothing; an upgrade is no health check
   if (!host_allowed(host)) return Refusal::host;
   if (!token_allowed(authorization, query_token)) return Refusal::token;
   if (!upgrade || origin_allowed(origin)) return Refusal::none;

@@ -49,8 +49,9 @@ class RequestPolicy {
   // The token from "Authorization: Bearer T" or ?token=T; always true without --token.
   bool token_allowed(std::string_view authorization, std::string_view query_token) const;
 
-  // The first rule a request breaks. /healthz is exempt from all three (it tells nothing); the
-  // origin is checked on WebSocket upgrades only (a cross-origin fetch cannot read our answers).
+  // The first rule a request breaks. GET /healthz is exempt from all three (it tells nothing; an
+  // upgrade to it is not); the origin is checked on WebSocket upgrades only (a cross-origin fetch
+  // cannot read our answers).
   Refusal check(std::string_view path, bool upgrade, std::string_view host, std::string_view origin,
                 std::string_view authorization, std::string_view query_token) const;
   // The HTTP answer to a refusal: 421, 403 or 401, and a one-line body naming the flag that allows it.

@@ -40,9 +40,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string path = target.substr(0, target.find('?'));
   for (bool upgrade : {false, true}) {
     const Refusal r = policy.check(path, upgrade, host, origin, sv(req[http::field::authorization]), "");
-    if (path == "/healthz") FUZZ_CHECK(r == Refusal::none);
-    if (r == Refusal::none && !host.empty()) FUZZ_CHECK(speechface::io::parse_host(host, 80).has_value());
-    if (r == Refusal::none && upgrade && !origin.empty()) FUZZ_CHECK(speechface::io::parse_origin(origin).has_value());
+    const bool health = path == "/healthz" && !upgrade;  // exempt from every rule
+    if (health) FUZZ_CHECK(r == Refusal::none);
+    if (r == Refusal::none && !health && !host.empty()) FUZZ_CHECK(speechface::io::parse_host(host, 80).has_value());
+    if (r == Refusal::none && upgrade && !origin.empty() && !policy.any_origin()) {
+      // an Origin accepted is one the parser reads (the own-origin-by-Host rule parses it too)
+      FUZZ_CHECK(speechface::io::parse_origin(origin).has_value());
+    }
     if (r == Refusal::none) continue;
     const std::string body = policy.body(r, host, origin);
     FUZZ_CHECK(!body.empty() && body.back() == '\n');

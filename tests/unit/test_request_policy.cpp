@@ -95,6 +95,8 @@ TEST(RequestPolicy, HostAgainstDnsRebinding) {
 TEST(RequestPolicy, CheckOrderAndExemptions) {
   const RequestPolicy p("127.0.0.1", 8080, {}, {"feeds.example"}, "s3cret");
   EXPECT_EQ(p.check("/healthz", false, "evil.example", "", "", ""), Refusal::none);  // tells nothing
+  EXPECT_EQ(p.check("/healthz", true, "localhost:8080", "null", "", "s3cret"), Refusal::origin);  // an upgrade is no health check
+  EXPECT_EQ(p.check("/healthz", true, "evil.example", "", "", ""), Refusal::host);
   EXPECT_EQ(p.check("/metrics", false, "evil.example:8080", "", "Bearer s3cret", ""), Refusal::host);
   EXPECT_EQ(p.check("/metrics", false, "localhost:8080", "", "", ""), Refusal::token);
   EXPECT_EQ(p.check("/metrics", false, "localhost:8080", "", "Bearer s3cre", ""), Refusal::token);
