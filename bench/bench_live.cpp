@@ -34,7 +34,7 @@
 using namespace speechface;
 
 namespace {
-class NullSink final : public engine::FrameSink {
+class alignas(64) NullSink final : public engine::FrameSink {  // a cache line each: streams of two workers sit side by side
  public:
   void begin(const engine::FrameLayout&) override {}
   bool write(const engine::FaceFrame&) override {

@@ -39,7 +39,9 @@ bool BlockQueue::push(const float* in, uint32_t n_frames, int n_channels, double
         scratch_.samples[i] = acc * g;
       }
     }
-    if (!queue_.try_enqueue(token_, scratch_)) {
+    if (queue_.try_enqueue(token_, scratch_)) {
+      n_pushed_.store(n_pushed_.load(std::memory_order_relaxed) + 1, std::memory_order_release);  // one producer
+    } else {
       n_dropped_blocks.fetch_add(1, std::memory_order_relaxed);
       ok = false;
     }

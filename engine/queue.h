@@ -55,17 +55,27 @@ class BlockQueue {
   // Real-time safe. Mixes interleaved channels to mono, splits into blocks, enqueues. Returns false
   // if any block was dropped (queue full).
   bool push(const float* interleaved, uint32_t n_frames, int n_channels, double capture_time_s) noexcept;
-  // Consumer side.
-  bool pop(AudioBlock& out) noexcept { return queue_.try_dequeue(out); }
+  // Consumer side (one consumer at a time). An empty queue is told by two counters, without
+  // reaching into the queue: a pool looks at hundreds of streams' queues, most of them empty.
+  bool empty() const noexcept { return n_popped_ == n_pushed_.load(std::memory_order_acquire); }
+  bool pop(AudioBlock& out) noexcept {
+    if (empty()) return false;
+    if (!queue_.try_dequeue(out)) return false;
+    ++n_popped_;
+    return true;
+  }
   size_t size_approx() const { return queue_.size_approx(); }
   size_t capacity() const { return capacity_; }
 
-  std::atomic<uint64_t> n_dropped_blocks{0};
+  // Producer-written (read from any thread).
+  alignas(64) std::atomic<uint64_t> n_dropped_blocks{0};
   std::atomic<uint64_t> n_xruns{0};       // overflow flags reported by the device
   std::atomic<uint64_t> n_callbacks{0};
   std::atomic<int64_t> n_frames_in{0};
 
  private:
+  std::atomic<uint64_t> n_pushed_{0};     // blocks enqueued
+  alignas(64) uint64_t n_popped_ = 0;     // consumer-only
   size_t capacity_;
   moodycamel::ConcurrentQueue<AudioBlock> queue_;
   moodycamel::ProducerToken token_;

@@ -16,7 +16,7 @@ constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
 }  // namespace
 
 Stream::Stream(const models::Model& model, const StreamConfig& config, double input_rate_hz, BlockQueue* input)
-    : model_(model), config_(config), ac_(model.analysis), input_rate_hz_(input_rate_hz), input_(input) {
+    : input_(input), model_(model), config_(config), ac_(model.analysis), input_rate_hz_(input_rate_hz) {
   if (!(input_rate_hz > 0) || !std::isfinite(input_rate_hz))
     throw std::invalid_argument("stream: input rate " + std::to_string(input_rate_hz) + " Hz must be positive");
   if (model.pca.n_components > kMaxFramePcs || model.pca.n_dims > kMaxFrameDims)
@@ -59,6 +59,14 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   frame_.n_pcs = model.pca.n_components;
   frame_.n_dims = model.pca.n_dims;
   compute_s_ = measure_compute_s();
+  next_frame_ = -1;
+  advance_frame();
+}
+
+void Stream::advance_frame() {
+  ++next_frame_;
+  next_end_ = ac_.window_start(next_frame_) + ac_.window_samples();
+  next_centre_ = ac_.frame_centre(next_frame_);
 }
 
 double Stream::measure_compute_s() {
@@ -188,7 +196,7 @@ void Stream::analyse_frame(int64_t m) {
   const double e = begin_frame(m);
   weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
   end_frame(m, steady_now_s() - t0);
-  ++next_frame_;
+  advance_frame();
 }
 
 // A pool's batched weighing: the frame up to the weighter now, queued in the worker's batch; the pool
@@ -200,7 +208,7 @@ void Stream::stage_frame(int64_t m) {
   if (!batch_->batch.add(&weighter_, lsf_.data(), e, pcs_.data()) || batch_->n_staged == batch_->staged.size()) {
     weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // no room (the pool keeps some): alone
     end_frame(m, steady_now_s() - t0);
-    ++next_frame_;
+    advance_frame();
     return;
   }
   batch_->staged[batch_->n_staged++] = this;
@@ -213,13 +221,12 @@ void Stream::complete_staged(double batch_share_s) {
   const double t0 = steady_now_s();
   staged_ = false;
   end_frame(next_frame_, staged_compute_s_ + batch_share_s + (steady_now_s() - t0));
-  ++next_frame_;
+  advance_frame();
 }
 
 bool Stream::frame_ready() const {
-  const int64_t m = next_frame_;
-  if (phase_ == Phase::kFinalFrames) return ac_.frame_centre(m) <= n_samples_ - 1;  // the offline frame count
-  return ac_.window_start(m) + ac_.window_samples() - 1 < n_samples_;            // its look-ahead is here
+  if (phase_ == Phase::kFinalFrames) return next_centre_ <= n_samples_ - 1;  // the offline frame count
+  return next_end_ <= n_samples_;                                            // its look-ahead is here
 }
 
 // Real-time: resampling and re-blocking use fixed buffers only.
@@ -227,8 +234,11 @@ void Stream::handle_block(const AudioBlock& b) {
   const RtSection rt;
   if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
     if (last_clock_frame_ >= 0) {
-      callback_frames_ = b.clock_frame - last_clock_frame_;
-      paced_ = b.capture_time_s - last_arrival_s_ >= 0.9 * static_cast<double>(callback_frames_) / input_rate_hz_;
+      const int64_t callback_frames = b.clock_frame - last_clock_frame_;
+      callback_16k_ = static_cast<double>(callback_frames) * ratio_;
+      callback_period_s_ = static_cast<double>(callback_frames) / input_rate_hz_;
+      paced_ = b.capture_time_s - last_arrival_s_ >= 0.9 * callback_period_s_;
+      arrival_margin_s_ = std::min(kArrivalMarginPeriods * callback_period_s_, kMaxArrivalMarginS);
     }
     last_clock_frame_ = b.clock_frame;
     last_arrival_s_ = b.capture_time_s;
@@ -285,7 +295,7 @@ bool Stream::next(FaceFrame* out) {
   return true;
 }
 
-const FaceFrame* Stream::next() {
+const FaceFrame* Stream::next_slow() {
   for (;;) {
     if (pending_) return hand_out();
     if (staged_) return nullptr;  // its frame waits in the pool's batch
@@ -322,19 +332,6 @@ const FaceFrame* Stream::next() {
         return nullptr;
     }
   }
-}
-
-double Stream::input_expected_s() const {
-  if (done()) return std::numeric_limits<double>::infinity();
-  if (phase_ != Phase::kRunning || pending_ || !paced_ || callback_frames_ <= 0 || input_done_.load(std::memory_order_relaxed))
-    return 0.0;
-  // The next frame needs 16 kHz samples up to the end of its window; callbacks bring callback_frames_
-  // device frames every callback period.
-  const double missing = static_cast<double>(ac_.window_start(next_frame_) + ac_.window_samples() - n_samples_);
-  if (missing <= 0) return 0.0;
-  const double period_s = static_cast<double>(callback_frames_) / input_rate_hz_;
-  const double callbacks = std::ceil(missing / ratio_ / static_cast<double>(callback_frames_));
-  return last_arrival_s_ + callbacks * period_s - std::min(kArrivalMarginPeriods * period_s, kMaxArrivalMarginS);
 }
 
 StreamStats Stream::stats() const {

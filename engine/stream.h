@@ -15,6 +15,8 @@
 #pragma once
 
 #include <atomic>
+#include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -87,11 +89,22 @@ class Stream {
   // Consumer. The next frame into *out (true), or false: none ready yet (or done()).
   bool next(FaceFrame* out);
   // The same without the copy: the frame, valid until the next call, or nullptr.
-  const FaceFrame* next();
+  const FaceFrame* next() {
+    if (waiting()) return nullptr;  // inline: what a pool finds at most streams it visits
+    return next_slow();
+  }
   bool done() const { return phase_ == Phase::kDone && !pending_; }  // every frame returned
   // Steady time before which no block completing the next frame can arrive from a paced source
   // (0: poll now; +inf: done): when an idle consumer should look again.
-  double input_expected_s() const;
+  double input_expected_s() const {
+    if (!paced_ || phase_ != Phase::kRunning || pending_ || callback_16k_ <= 0 || next_end_ <= n_samples_ ||
+        input_done_.load(std::memory_order_relaxed))
+      return done() ? std::numeric_limits<double>::infinity() : 0.0;
+    // The next frame needs 16 kHz samples up to the end of its window; callbacks bring callback_16k_
+    // of them every callback period, the first due one period after the last.
+    return last_arrival_s_ + std::ceil(static_cast<double>(next_end_ - n_samples_) / callback_16k_) * callback_period_s_ -
+           arrival_margin_s_;
+  }
 
   StreamStats stats() const;
   const LatencyHistogram& service_histogram() const { return service_hist_; }
@@ -111,12 +124,35 @@ class Stream {
   void complete_staged(double batch_share_s);
 
  private:
-  enum class Phase { kRunning, kFinalFrames, kFlushing, kDone };
+  enum class Phase : uint8_t { kRunning, kFinalFrames, kFlushing, kDone };
+  // What a consumer with nothing to do reads (next(), input_expected_s()), in one cache line: a
+  // pool visits hundreds of streams a round, most of them waiting.
+  alignas(64) BlockQueue* input_;
+  int64_t n_samples_ = 0;              // 16 kHz samples received
+  int64_t next_end_ = 0;               // samples the next frame needs (its window's end)
+  double callback_16k_ = 0;            // 16 kHz samples a callback brings (0: not known yet)
+  double callback_period_s_ = 0;
+  double arrival_margin_s_ = 0;        // wake this much early (jitter)
+  double last_arrival_s_ = 0;          // steady time the last callback ran
+  Phase phase_ = Phase::kRunning;
+  bool pending_ = false;               // a frame made, not yet handed out
+  bool staged_ = false;                // a frame waits in batch_
+  bool paced_ = false;                 // callbacks arrive at about real time (not a fast file)
+  std::atomic<bool> input_done_{false}, stop_requested_{false};
+
   bool frame_ready() const;
   void handle_block(const AudioBlock& b);
   void begin_final();
   void append_samples(const float* x, size_t n, double capture_time_s, int64_t clock_sample);
   void analyse_frame(int64_t m);
+  void advance_frame();  // next_frame_ and what it needs
+  // Nothing to do until more input comes: running, no frame made or staged, the next one's look-ahead
+  // not here, none queued, no end or stop asked.
+  bool waiting() const {
+    return phase_ == Phase::kRunning && !pending_ && !staged_ && next_end_ > n_samples_ && input_->empty() &&
+           !input_done_.load(std::memory_order_acquire) && !stop_requested_.load(std::memory_order_acquire);
+  }
+  const FaceFrame* next_slow();
   void stage_frame(int64_t m);
   double begin_frame(int64_t m);
   void end_frame(int64_t m, double compute_s);
@@ -130,7 +166,6 @@ class Stream {
   dsp::AnalysisConfig ac_;
   double input_rate_hz_;
   std::unique_ptr<BlockQueue> own_input_;
-  BlockQueue* input_;
   std::unique_ptr<StreamResampler> resampler_;
 
   dsp::LsfAnalyzer analyzer_;
@@ -141,8 +176,8 @@ class Stream {
   FrameLayout layout_;
   std::vector<float> ring_;            // 16 kHz samples, power-of-two ring
   int64_t ring_mask_ = 0;
-  int64_t n_samples_ = 0;              // 16 kHz samples received
   int64_t next_frame_ = 0;             // next analysis frame m
+  int64_t next_centre_ = 0;            // its centre sample (the offline frame count, at the end)
   int64_t flush_pose_ = 0;             // the next pose the smoother's flush gives
   std::vector<float> window_buf_;
   std::vector<double> lsf_, pcs_, smoothed_, energy_ring_;
@@ -151,22 +186,15 @@ class Stream {
   size_t clock_pos_ = 0;
   double ratio_ = 1.0;                 // 16000 / input rate
   FaceFrame frame_;                    // the pose made, until next() hands it out
-  bool pending_ = false;
-  Phase phase_ = Phase::kRunning;
   int c_ll_ = -1, c_ul_ = -1;
   std::vector<float> record_;
   double compute_s_ = 0;               // one frame, timed at construction
 
   int64_t last_clock_frame_ = -1;      // newest device frame of the last callback seen
-  double last_arrival_s_ = 0;          // steady time that callback ran
-  int64_t callback_frames_ = 0;        // frames per callback, from the last two callbacks
-  bool paced_ = false;                 // callbacks arrive at about real time (not a fast file)
   AudioBlock block_;                   // consumer scratch
   PoolBatch* batch_ = nullptr;         // a pool's: this stream's frames are weighed in it (full-pass weighters)
   int pool_tag_ = -1;
-  bool staged_ = false;                // a frame waits in batch_
   double staged_compute_s_ = 0;        // its analysis time so far
-  std::atomic<bool> input_done_{false}, stop_requested_{false};
   std::atomic<uint64_t> blocks_discarded_{0}, frames_out_{0}, frames_analysed_{0};
   std::atomic<int64_t> samples_published_{0};
   std::atomic<double> compute_max_s_{0}, compute_sum_s_{0};

@@ -7,7 +7,9 @@
 namespace speechface::engine {
 namespace {
 constexpr double kIdlePollS = 0.0005;
-constexpr double kMaxIdleS = 0.005;  // bounds how late a new or closing stream is noticed
+// A worker that knows of no frame to come sleeps at most this long: add() and close() wake it, and
+// every needless wake-up costs a round over all of its streams.
+constexpr double kMaxIdleS = 0.02;
 }  // namespace
 
 void PoolBatch::fit(const models::Codebook& codebook) {
@@ -36,6 +38,7 @@ StreamPool::StreamPool(int n_threads, size_t max_streams, const models::Model* m
     scratch_.push_back(std::make_unique<models::WeighterScratch>());
     if (model) scratch_.back()->fit(model->codebook, weighter);
     batches_.push_back(model && batch_frames > 1 ? std::make_unique<PoolBatch>(batch_frames) : nullptr);
+    wake_.push_back(std::make_unique<Wake>());
     if (batches_.back()) batches_.back()->fit(model->codebook);
   }
   for (int t = 0; t < n_threads_; ++t) workers_.emplace_back([this, t] { work(t); });
@@ -45,6 +48,7 @@ StreamPool::~StreamPool() { stop(); }
 
 void StreamPool::stop() {
   stopping_ = true;
+  for (size_t t = 0; t < wake_.size(); ++t) wake(t);
   for (auto& w : workers_)
     if (w.joinable()) w.join();
   workers_.clear();
@@ -68,6 +72,7 @@ int StreamPool::add(Stream* stream, FrameSink* sink) {
     slots_[i].sink_failed = false;
     slots_[i].state.store(kActive, std::memory_order_release);
     n_open_.fetch_add(1, std::memory_order_relaxed);
+    wake(i);
     return static_cast<int>(i);
   }
   return -1;
@@ -78,6 +83,12 @@ void StreamPool::close(int slot) {
   s.stream->end_input();
   int expected = kActive;
   s.state.compare_exchange_strong(expected, kClosing, std::memory_order_acq_rel);
+  wake(static_cast<size_t>(slot));
+}
+
+void StreamPool::wake(size_t slot) {
+  Wake& w = *wake_[slot % static_cast<size_t>(n_threads_)];
+  if (!w.pending.exchange(true, std::memory_order_acq_rel)) w.rung.release();  // one ring until it wakes
 }
 
 bool StreamPool::closed(int slot) const { return slots_[static_cast<size_t>(slot)].state.load(std::memory_order_acquire) == kClosed; }
@@ -130,7 +141,9 @@ void StreamPool::work(int t) {
     busy |= run_batch();
     if (busy) continue;
     const double wait_s = std::min(wake_s - steady_now_s(), kMaxIdleS);
-    std::this_thread::sleep_for(std::chrono::duration<double>(wait_s > kIdlePollS ? wait_s : kIdlePollS));
+    Wake& w = *wake_[static_cast<size_t>(t)];
+    (void)w.rung.try_acquire_for(std::chrono::duration<double>(wait_s > kIdlePollS ? wait_s : kIdlePollS));
+    w.pending.store(false, std::memory_order_release);
   }
 }
 

@@ -7,11 +7,13 @@
 // Each worker's streams share one weigher scratch (models::WeighterScratch), so that it stays in that
 // core's cache from stream to stream, and streams whose weighter runs the full Eq. 5 pass share
 // codebook passes (PoolBatch). After a round with nothing to do a worker sleeps until the earliest
-// time one of its streams can next complete a frame (Stream::input_expected_s).
+// time one of its streams can next complete a frame (Stream::input_expected_s), or until add() or
+// close() wakes it.
 #pragma once
 
 #include <atomic>
 #include <memory>
+#include <semaphore>
 #include <thread>
 #include <vector>
 
@@ -67,12 +69,18 @@ class StreamPool {
     FrameSink* sink = nullptr;
     bool sink_failed = false;  // worker-side: frames after a failed write are dropped
   };
+  struct Wake {  // a sleeping worker's alarm: add() and close() ring it
+    std::counting_semaphore<> rung{0};
+    std::atomic<bool> pending{false};
+  };
   void work(int worker);
+  void wake(size_t slot);
   bool drain(Slot& s);  // the stream's ready frames to its sink; true if any
   int n_threads_;
   std::vector<Slot> slots_;
   std::vector<std::unique_ptr<models::WeighterScratch>> scratch_;  // one per worker
   std::vector<std::unique_ptr<PoolBatch>> batches_;                // one per worker, or none
+  std::vector<std::unique_ptr<Wake>> wake_;                        // one per worker
   std::vector<std::thread> workers_;
   std::atomic<bool> stopping_{false};
   std::atomic<size_t> n_open_{0};
