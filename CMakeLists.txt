@@ -30,6 +30,23 @@ if(SPEECHFACE_TSAN)
   add_link_options(-fsanitize=thread)
 endif()
 
+# The browser build (emcmake cmake, scripts/build-wasm.sh): the core and the wasm module only.
+if(EMSCRIPTEN)
+  set(CMAKE_POSITION_INDEPENDENT_CODE OFF)  # one static module, no dynamic linking
+  add_compile_options(-fwasm-exceptions -msimd128)
+  add_link_options(-fwasm-exceptions)
+  include(wasm/deps.cmake)
+  function(speechface_warnings target)
+    target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unknown-attributes -Wno-ignored-attributes)
+  endfunction()
+  add_subdirectory(dsp)
+  add_subdirectory(models)
+  add_subdirectory(engine)
+  target_link_libraries(sf_engine PUBLIC sf_wasm_headers)
+  add_subdirectory(wasm)
+  return()
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 find_package(ZLIB REQUIRED)

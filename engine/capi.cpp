@@ -135,6 +135,21 @@ speechface_model* speechface_model_load(const char* path) {
       static_cast<speechface_model*>(nullptr));
 }
 
+speechface_model* speechface_model_load_memory(const void* bytes, size_t n_bytes, const char* name) {
+  return guarded(
+      SPEECHFACE_ERROR_MODEL_FILE,
+      [&] {
+        if (!bytes && n_bytes > 0) throw std::invalid_argument("speechface_model_load_memory: bytes is NULL");
+        auto m = std::make_unique<speechface_model>();
+        m->owned = std::make_unique<sf::models::Model>(
+            sf::models::parse_model(static_cast<const char*>(bytes), n_bytes, name ? name : "model bytes"));
+        m->model = m->owned.get();
+        m->calibration = sf::models::calibrate_controls(*m->model);
+        return m.release();
+      },
+      static_cast<speechface_model*>(nullptr));
+}
+
 void speechface_model_free(speechface_model* model) { delete model; }
 
 int speechface_model_n_coords(const speechface_model* m) {

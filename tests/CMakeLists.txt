@@ -56,6 +56,19 @@ add_test(NAME Install.RelocatedPrefixExamplesAndFrames
 set_tests_properties(Install.RelocatedPrefixExamplesAndFrames PROPERTIES TIMEOUT 300)
 endif()
 
+# tests/wasm: the browser build (js/dist/speechface.wasm, from scripts/build-wasm.sh) in Node against
+# the native C API's frames (capi_frames) at 16, 44.1 and 48 kHz.
+add_executable(capi_frames wasm/capi_frames.cpp)
+target_link_libraries(capi_frames PRIVATE sf_engine)
+add_test(NAME Wasm.NodeFramesEqualNativeCApi
+  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_node.mjs $<TARGET_FILE:capi_frames> ${SPEECHFACE_DATA_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(Wasm.NodeFramesEqualNativeCApi PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+# The JS package's in-page engine (an AudioWorklet) in a real Chromium on its fake microphone.
+add_test(NAME Wasm.PageEngineInRealChromium
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_browser.py $<TARGET_FILE:speechface> $<TARGET_FILE:capi_frames>
+          ${SPEECHFACE_DATA_DIR}/stem-e2va/audio/CXYFNE11.wav ${PROJECT_SOURCE_DIR})
+set_tests_properties(Wasm.PageEngineInRealChromium PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+
 # tests/serve: `speechface serve` from outside, as its users reach it: a real Chromium (the viewer,
 # its fake microphone playing a real utterance) and a Python WebSocket client (protocol, frames equal
 # to `live --input`, every bad input, load cycles, SIGTERM). Debian's python3 (selenium, websockets,

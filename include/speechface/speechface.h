@@ -124,6 +124,9 @@ SPEECHFACE_API const char* speechface_strerror(int code);     /* "bad argument",
 
 SPEECHFACE_API speechface_model* speechface_model_builtin(void);           /* embedded in the library */
 SPEECHFACE_API speechface_model* speechface_model_load(const char* path);  /* a .sfm file from `speechface train` */
+/* A .sfm file's bytes (fetched, embedded, ...): validated as a file is; name says where they came from in
+ * errors (NULL: "model bytes"). The bytes may be freed once this returns. */
+SPEECHFACE_API speechface_model* speechface_model_load_memory(const void* bytes, size_t n_bytes, const char* name);
 SPEECHFACE_API void speechface_model_free(speechface_model* model);        /* NULL is fine */
 SPEECHFACE_API int speechface_model_n_coords(const speechface_model* model);
 SPEECHFACE_API const char* speechface_model_coord_name(const speechface_model* model, int i);  /* "UL_z" ...; NULL out of range */

@@ -22,6 +22,9 @@ class Model {
  public:
   static Model builtin() { return Model(speechface_model_builtin()); }
   static Model load(const std::string& path) { return Model(speechface_model_load(path.c_str())); }
+  static Model load_memory(const void* bytes, size_t n, const std::string& name = "model bytes") {
+    return Model(speechface_model_load_memory(bytes, n, name.c_str()));
+  }
   Model(Model&& o) noexcept : m_(std::exchange(o.m_, nullptr)) {}
   Model& operator=(Model&& o) noexcept {
     std::swap(m_, o.m_);

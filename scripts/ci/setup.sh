@@ -13,6 +13,7 @@ PACKAGES=(
   jackd2 espeak-ng python3 sox liblo-tools
   chromium chromium-driver python3-selenium python3-pil python3-websockets python3-jsonschema
   clang-14 libclang-rt-14-dev
+  emscripten node-acorn dpkg-dev
 )
 
 missing=()
@@ -32,3 +33,5 @@ fi
 BUILD_TYPE="${BUILD_TYPE:-Release}"
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" >/dev/null
 cmake --build build
+# The browser build (js/dist/: speechface.wasm and the model), which the wasm and browser tests use.
+bash scripts/build-wasm.sh

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <vector>
 
@@ -327,4 +328,29 @@ TEST(CApi, OlderAndNewerStructsGetTheFieldsThatFit) {
   EXPECT_EQ(os.frames_out, 2u);
   speechface_stream_destroy(s);
   speechface_model_free(m);
+}
+
+// A model from bytes (the browser build fetches its model): the built-in file's bytes give the
+// built-in model's frames exactly; a truncated copy is refused with the name the caller gave.
+TEST(CApi, ModelFromBytesEqualsTheFileAndRefusesATruncatedCopy) {
+  std::ifstream in(std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm", std::ios::binary);
+  const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 1000u);
+  speechface_model* from_bytes = speechface_model_load_memory(bytes.data(), bytes.size(), "stem-pooled.sfm (fetched)");
+  ASSERT_NE(from_bytes, nullptr) << speechface_last_error();
+  EXPECT_EQ(speechface_last_error_code(), SPEECHFACE_OK);
+  speechface_model* builtin = speechface_model_builtin();
+  const auto x = speech(16000);
+  const auto a = run(from_bytes, x, 16000, 7, 300), b = run(builtin, x, 16000, 7, 300);
+  ASSERT_EQ(a.frames.size(), b.frames.size());
+  ASSERT_GT(a.frames.size(), 100u);
+  for (size_t i = 0; i < a.frames.size(); ++i)
+    ASSERT_EQ(std::memcmp(a.frames[i].points, b.frames[i].points, sizeof a.frames[i].points), 0) << "frame " << i;
+  EXPECT_EQ(speechface_model_load_memory(bytes.data(), bytes.size() / 2, "half.sfm"), nullptr);
+  EXPECT_NE(std::string(speechface_last_error()).find("half.sfm"), std::string::npos) << speechface_last_error();
+  EXPECT_EQ(speechface_last_error_code(), SPEECHFACE_ERROR_MODEL_FILE);
+  EXPECT_EQ(speechface_model_load_memory(nullptr, 10, nullptr), nullptr);
+  EXPECT_NE(std::string(speechface_last_error()).find("bytes is NULL"), std::string::npos) << speechface_last_error();
+  speechface_model_free(from_bytes);
+  speechface_model_free(builtin);
 }

@@ -1,0 +1,135 @@
+// speechface for the browser: the engine as WebAssembly, run in an AudioWorklet on the page's own
+// audio, or over a whole recording at once. No server; the audio never leaves the page.
+//
+//   const sf = await Speechface.create();                   // the built-in model, beside the .wasm
+//   const ctx = new AudioContext();
+//   const node = await sf.createNode(ctx);
+//   (await sf.microphone(ctx)).connect(node);
+//   node.onframe = (f) => avatar.setMorph("jawOpen", f.blendshapes.jawOpen);
+//   const frames = sf.analyze(float32Samples, 48000);     // offline: every frame of a file or TTS
+import { Core, SpeechfaceError, analyze } from "./core.js";
+
+export { SpeechfaceError };
+
+const MIN_RATE_HZ = 8000, MAX_RATE_HZ = 192000;
+
+async function bytesOf(src, what) {
+  if (src instanceof ArrayBuffer || ArrayBuffer.isView(src)) return src;
+  const url = src instanceof URL ? src.href : String(src);
+  let response;
+  try {
+    response = await fetch(url);
+  } catch (e) {
+    throw new SpeechfaceError(`${what}: cannot fetch ${url}: ${e.message}`, 1);
+  }
+  if (!response.ok) throw new SpeechfaceError(`${what}: ${url}: HTTP ${response.status}`, 1);
+  return response.arrayBuffer();
+}
+
+export class Speechface {
+  // model: a URL or the bytes of a .sfm (default: stem-pooled.sfm beside speechface.wasm);
+  // wasm: a URL or the bytes of speechface.wasm (default: dist/ of this package).
+  static async create({ model, wasm } = {}) {
+    const wasmBytes = await bytesOf(wasm ?? new URL("../dist/speechface.wasm", import.meta.url), "speechface.wasm");
+    const modelSrc = model ?? new URL("../dist/stem-pooled.sfm", import.meta.url);
+    const modelName = typeof modelSrc === "string" || modelSrc instanceof URL ? String(modelSrc).split("/").pop() : "model bytes";
+    const modelBytes = await bytesOf(modelSrc, "speechface model");
+    const module = await WebAssembly.compile(wasmBytes);
+    const core = Core.createSync(module);
+    return new Speechface(module, core, core.loadModel(modelBytes, modelName), modelBytes, modelName);
+  }
+
+  constructor(module, core, model, modelBytes, modelName) {
+    this.module = module;
+    this.core = core;
+    this.model = model;
+    this.modelBytes = modelBytes;
+    this.modelName = modelName;
+    this.version = core.version;
+    this.coordNames = model.coordNames;
+  }
+
+  // Every frame of a whole recording (mono Float32Array at sampleRate).
+  analyze(samples, sampleRate, options = {}) {
+    checkRate(sampleRate);
+    return analyze(this.model, samples, sampleRate, options);
+  }
+
+  // An AudioWorkletNode running the engine at the context's rate: connect a source to it; frames
+  // arrive as node.onframe(frame). Rejects, naming the cause, when the context is suspended or the
+  // worklet cannot start. options: { maxCandidates, smootherMs, controls, visemeNames: "vrm1" | "vrm0",
+  // recordSeconds (keep what the node received: node.recorded()) }.
+  async createNode(audioContext, options = {}) {
+    checkRate(audioContext.sampleRate);
+    if (audioContext.state === "suspended") {
+      await Promise.race([audioContext.resume(), new Promise((r) => setTimeout(r, 1000))]);
+      if (audioContext.state !== "running")
+        throw new SpeechfaceError("the AudioContext is suspended (a browser starts audio only after a user gesture): " +
+                                  "call audioContext.resume() from a click, then createNode", 4);
+    }
+    if (audioContext.state === "closed") throw new SpeechfaceError("the AudioContext is closed", 4);
+    await audioContext.audioWorklet.addModule(new URL("./worklet.js", import.meta.url));
+    const node = new AudioWorkletNode(audioContext, "speechface", {
+      numberOfInputs: 1, numberOfOutputs: 1, outputChannelCount: [1], channelCountMode: "max",
+      processorOptions: { module: this.module, modelBytes: this.modelBytes, modelName: this.modelName, options,
+                          recordSeconds: options.recordSeconds || 0 },
+    });
+    node.onframe = null;
+    node.onstats = null;
+    node.stats = null;
+    await new Promise((resolve, reject) => {
+      node.port.onmessage = (e) => {
+        const m = e.data;
+        if (m.type === "ready") {
+          node.latencyBudgetMs = m.latencyBudgetMs;  // the engine's own: resampler, half a window, smoother, compute
+          node.workletClock = m.clock;
+          resolve();
+        } else if (m.type === "error") {
+          reject(new SpeechfaceError(`speechface worklet: ${m.message}`, m.code));
+        }
+      };
+      node.onprocessorerror = () => reject(new SpeechfaceError("speechface worklet: the processor failed to start", 5));
+    });
+    node.port.onmessage = (e) => {
+      const m = e.data;
+      if (m.type === "frame") { if (node.onframe) node.onframe(m); }
+      else if (m.type === "stats") { node.stats = m; if (node.onstats) node.onstats(m); }
+      else if (m.type === "recorded" && node.onrecorded) node.onrecorded(m);
+    };
+    // With options.recordSeconds: the first seconds of what the node received, as the engine saw them.
+    node.recorded = () => new Promise((resolve) => {
+      node.onrecorded = (m) => resolve(m.samples);
+      node.port.postMessage({ type: "recorded" });
+    });
+    // Budget in the page: the engine's, one render quantum, and the context's own input path.
+    node.budgetMs = {
+      engine: node.latencyBudgetMs,
+      quantum: 1000 * 128 / audioContext.sampleRate,
+      baseLatency: 1000 * (audioContext.baseLatency || 0),
+    };
+    // A node is processed when it reaches the destination: through a silent gain, so nothing plays.
+    const mute = audioContext.createGain();
+    mute.gain.value = 0;
+    node.connect(mute).connect(audioContext.destination);
+    return node;
+  }
+
+  // The microphone as a source node (no echo cancellation, noise suppression or gain control: they
+  // change the spectrum the engine reads). Rejects with a clear message when permission is refused.
+  async microphone(audioContext, constraints = {}) {
+    let stream;
+    try {
+      stream = await navigator.mediaDevices.getUserMedia({
+        audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false, ...constraints },
+      });
+    } catch (e) {
+      throw new SpeechfaceError(`no microphone: ${e.name === "NotAllowedError" ? "permission refused" : e.message}`, 1);
+    }
+    return audioContext.createMediaStreamSource(stream);
+  }
+}
+
+function checkRate(rate) {
+  if (!(rate >= MIN_RATE_HZ && rate <= MAX_RATE_HZ))
+    throw new SpeechfaceError(`sample rate ${rate} Hz outside ${MIN_RATE_HZ}..${MAX_RATE_HZ}`, 1);
+}

@@ -1,0 +1,143 @@
+#!/usr/bin/python3
+"""The JS package's in-page engine in a real Chromium (headless; Debian's chromium, chromium-driver,
+python3-selenium). A plain static server (python3 -m http.server) hands out the repository; the page
+(tests/wasm/page.html) runs speechface.wasm in an AudioWorklet on Chromium's fake microphone, which
+plays a STEM-E2VA utterance at 48 kHz. Checks:
+  - the page's frames equal the native C API's (capi_frames) for the very samples the node received
+    (it keeps them: recordSeconds): same indices, points within 1e-3 mm;
+  - the page's aperture series correlates with native `speechface live --input` of the same 48 kHz
+    file at r >= 0.9 (best lag within +-1 s: the fake device starts before the node does);
+  - no page errors; a missing model URL and bad model bytes reject with SpeechfaceError naming them;
+  - prints the worklet's compute per frame (its own clock) and the in-page budget.
+usage: test_browser.py SPEECHFACE_CLI CAPI_FRAMES WAV REPO
+Exit 77 (skip) where Chromium or the wasm build is missing and CI is not set; under CI=true, a failure.
+"""
+import json, os, socket, subprocess, sys, tempfile, time
+
+def free_port():
+    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
+
+def pearson(a, b):
+    n = len(a); ma = sum(a) / n; mb = sum(b) / n
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
+    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+
+def skip(msg):
+    if os.environ.get("CI") == "true":
+        print(msg + " (CI=true: required)"); sys.exit(1)
+    print(msg); sys.exit(77)
+
+def main():
+    cli, capi_frames, wav, repo = sys.argv[1], sys.argv[2], os.path.abspath(sys.argv[3]), os.path.abspath(sys.argv[4])
+    if not os.path.exists(os.path.join(repo, "js/dist/speechface.wasm")):
+        skip("browser: js/dist/speechface.wasm is missing (bash scripts/build-wasm.sh)")
+    if not os.path.exists(wav):
+        skip("browser: %s is missing" % wav)
+    tmp = tempfile.mkdtemp(prefix="sf-wasm-browser-")
+    mic = os.path.join(tmp, "mic48k.wav")
+    subprocess.run(["sox", wav, "-r", "48000", "-b", "16", mic], check=True, stderr=subprocess.DEVNULL)
+    native_out = os.path.join(tmp, "native.jsonl")
+    subprocess.run([cli, "live", "--input", mic, "--sink", "jsonl", "--out", native_out, "--quiet"], check=True)
+    native = [json.loads(l)["aperture_mm"] for l in open(native_out)]
+    port = free_port()
+    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", repo],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
+            except OSError:
+                time.sleep(0.05)
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+        opts = Options()
+        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+                  "--use-file-for-fake-audio-capture=%s%%noloop" % mic, "--autoplay-policy=no-user-gesture-required"]:
+            opts.add_argument(a)
+        opts.binary_location = "/usr/bin/chromium"
+        opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        try:
+            driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+        except Exception as e:
+            skip("browser: Chromium could not start: %s" % str(e).splitlines()[0])
+        try:
+            driver.get("http://127.0.0.1:%d/tests/wasm/page.html" % port)
+            deadline = time.time() + len(native) / 60.0 + 20
+            while time.time() < deadline:
+                st = driver.execute_script("return {n: window.sf ? window.sf.frames.length : 0, e: window.sf ? window.sf.errors : []}")
+                if st["e"] or st["n"] >= len(native) + 60: break
+                time.sleep(0.25)
+            sf = driver.execute_script("return window.sf")
+            received = driver.execute_async_script("const done = arguments[arguments.length - 1]; window.sf.recorded().then(done, (e) => done(String(e)))")
+            console = [l for l in driver.get_log("browser") if l.get("level") == "SEVERE"]
+        finally:
+            driver.quit()
+    finally:
+        static.terminate(); static.wait(timeout=10)
+    assert not sf["errors"], "page errors: %s" % sf["errors"]
+    assert not sf["badInputs"], "bad inputs: %s" % sf["badInputs"]
+    expected = ("favicon", "/no/such/model.sfm")  # the page asks for the missing model on purpose
+    assert not [l for l in console if not any(x in l["message"] for x in expected)], "console errors: %s" % console
+    frames = sf["frames"]
+    # The engine against the native C API on exactly what the node received.
+    import base64, struct
+    raw = base64.b64decode(received)
+    out = subprocess.run([capi_frames, "48000"], input=raw, capture_output=True, check=True).stdout.decode().split("\n")
+    nat = [list(map(float, l.split())) for l in out if l.strip()]
+    n_rx = len(raw) // 4
+    usable = [f for f in frames if f[0] < len(nat) and (f[0] + 6) * 800 < n_rx]  # clear of the recording's end
+    d_point = max(abs(a - b) for f in usable for a, b in zip(f[4], nat[f[0]][2:2 + len(f[4])]))
+    assert len(usable) > 100 and all(nat[f[0]][0] == f[0] for f in usable), "frame indices (%d usable)" % len(usable)
+    print("browser: %d frames on the %.2f s the node received equal the native C API's within %.1e mm" % (len(usable), n_rx / 48000, d_point))
+    assert d_point <= 1e-3, "points differ from the native C API by %g mm" % d_point
+    assert len(frames) >= len(native), "page made %d frames for the file's %d" % (len(frames), len(native))
+    page = [f[1] for f in frames]
+    # The fake device starts before the node does, by a fraction of a frame too: align at 0.1-frame
+    # steps (the page's series linearly interpolated), within +-1 s.
+    def at(x):
+        i = int(x // 1); w = x - i
+        return page[i] * (1 - w) + page[i + 1] * w if 0 <= i and i + 1 < len(page) else None
+    best = (-2.0, 0.0)
+    for step in range(-600, 601):
+        xs, ys = [], []
+        for t, a in enumerate(native):
+            v = at(t + step / 10.0)
+            if v is not None: xs.append(v); ys.append(a)
+        if len(xs) > 0.8 * len(native): best = max(best, (pearson(xs, ys), step / 10.0))
+    r_global, lag = best
+    # Chromium's fake device runs on its own clock and slips by parts of a 10 ms buffer now and then
+    # (the frames above equal the native engine's on what arrived, so the slips are the device's):
+    # each second of the file takes its own lag within +-1 frame of the global one, then r over all.
+    xs, ys = [], []
+    for w0 in range(0, len(native), 60):
+        seg = list(range(w0, min(w0 + 60, len(native))))
+        cands = []
+        for k in range(-10, 11):
+            l = lag + k / 10.0
+            pairs = [(at(t + l), native[t]) for t in seg if at(t + l) is not None]
+            if len(pairs) == len(seg) and len(seg) > 2:
+                cands.append((pearson([p for p, _ in pairs], [q for _, q in pairs]), pairs))
+        if cands:
+            pairs = max(cands, key=lambda c: c[0])[1]
+            xs += [p for p, _ in pairs]; ys += [q for _, q in pairs]
+    r = pearson(xs, ys)
+    if os.environ.get("SF_DEBUG"):
+        json.dump({"page": page, "native": native, "lag": lag}, open("/tmp/sf-browser-debug.json", "w"))
+    st = sf["stats"] or {}
+    lat = sorted(f[3] for f in frames)
+    print("browser: %d frames, aperture r %.4f with native live --input (one lag: %.4f at %.1f frames); worklet compute %.3f ms/frame "
+          "(clock %s; engine's own mean %.3f ms); budget engine %.1f ms + quantum %.2f ms + baseLatency %.1f ms; "
+          "pose -> emit in AudioContext time p50 %.1f ms" %
+          (len(frames), r, r_global, lag, st.get("computeMsPerFrame", float("nan")), sf["clock"],
+           st.get("engine", {}).get("computeMeanMs", float("nan")), sf["budget"]["engine"], sf["budget"]["quantum"],
+           sf["budget"]["baseLatency"], 1000 * lat[len(lat) // 2]))
+    # 0.9, as the serve viewer's test through the same fake device: runs here measured 0.943-0.994 (the
+    # device's delivery varies run to run; the exact check above is the engine's).
+    assert r >= 0.9, "aperture r %.4f < 0.9" % r
+    print("browser: 1 passed, 0 failed")
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,86 @@
+// The wasm build in Node, against the native C API on the same samples: a STEM-E2VA dev utterance
+// resampled by sox to 16, 44.1 and 48 kHz (float32), through js/src/core.js's analyze() and through
+// the native capi_frames. Same frame count; points within 1e-3 mm; controls within 1e-4; aperture
+// r >= 0.9999. Then the JS API's errors (a bad model, a bad rate) are named, never a crash.
+//   node test_node.mjs CAPI_FRAMES DATA_DIR REPO_DIR
+// Exit 77 (skip) when js/dist/speechface.wasm is missing, except under CI=true (then it fails).
+import { spawnSync } from "node:child_process";
+import fs from "node:fs";
+import os from "node:os";
+import path from "node:path";
+
+const [capiFrames, dataDir, repo] = process.argv.slice(2);
+const dist = path.join(repo, "js", "dist");
+const { Core, analyze, SpeechfaceError } = await import(path.join(repo, "js", "src", "core.js"));
+const ci = process.env.CI === "true";
+const wav = path.join(dataDir, "stem-e2va", "audio", "CXYFNE11.wav");
+for (const [what, file] of [["the wasm build (bash scripts/build-wasm.sh)", path.join(dist, "speechface.wasm")], ["the data", wav]]) {
+  if (!fs.existsSync(file)) {
+    console.error(`test_node: ${file} is missing: ${what}`);
+    process.exit(ci ? 1 : 77);
+  }
+}
+
+let failures = 0;
+const check = (ok, msg) => {
+  if (!ok) { failures++; console.error("FAIL " + msg); }
+};
+
+const core = await Core.create(fs.readFileSync(path.join(dist, "speechface.wasm")));
+const model = core.loadModel(fs.readFileSync(path.join(dist, "stem-pooled.sfm")), "stem-pooled.sfm");
+const tmp = fs.mkdtempSync(path.join(os.tmpdir(), "sf-wasm-"));
+
+function corr(a, b) {
+  const n = a.length, ma = a.reduce((s, v) => s + v, 0) / n, mb = b.reduce((s, v) => s + v, 0) / n;
+  let sab = 0, saa = 0, sbb = 0;
+  for (let i = 0; i < n; i++) { sab += (a[i] - ma) * (b[i] - mb); saa += (a[i] - ma) ** 2; sbb += (b[i] - mb) ** 2; }
+  return sab / Math.sqrt(saa * sbb);
+}
+
+for (const rate of [16000, 44100, 48000]) {
+  const raw = path.join(tmp, `in-${rate}.f32`);
+  const sox = spawnSync("sox", [wav, "-t", "f32", "-e", "floating-point", "-c", "1", "-r", String(rate), raw]);
+  check(sox.status === 0, `sox to ${rate} Hz: ${sox.stderr}`);
+  const bytes = fs.readFileSync(raw);
+  const samples = new Float32Array(bytes.buffer, bytes.byteOffset, bytes.byteLength / 4);
+  const native = spawnSync(capiFrames, [String(rate)], { input: bytes, maxBuffer: 1 << 28 });
+  check(native.status === 0, `capi_frames ${rate}: ${native.stderr}`);
+  const nat = native.stdout.toString().trim().split("\n").map((l) => l.split(" ").map(Number));
+  const t0 = performance.now();
+  const frames = analyze(model, samples, rate);
+  const ms = performance.now() - t0;
+  check(frames.length === nat.length, `${rate} Hz: ${frames.length} wasm frames, ${nat.length} native`);
+  const n = Math.min(frames.length, nat.length), nc = model.coordNames.length;
+  let dPoint = 0, dControl = 0, dIndex = 0;
+  for (let i = 0; i < n; i++) {
+    const f = frames[i], g = nat[i];
+    dIndex = Math.max(dIndex, Math.abs(f.index - g[0]));
+    for (let k = 0; k < nc; k++) dPoint = Math.max(dPoint, Math.abs(f.points[k] - g[2 + k]));
+    const c = [...Object.values(f.blendshapes), ...Object.values(f.visemes)];
+    for (let k = 0; k < c.length; k++) dControl = Math.max(dControl, Math.abs(c[k] - g[2 + nc + k]));
+  }
+  const r = corr(frames.slice(0, n).map((f) => f.aperture_mm), nat.slice(0, n).map((g) => g[1]));
+  console.log(`wasm-vs-native rate=${rate} frames=${frames.length} native_frames=${nat.length} max_point_diff_mm=${dPoint.toExponential(2)} ` +
+              `max_control_diff=${dControl.toExponential(2)} aperture_r=${r.toFixed(6)} wasm_ms=${ms.toFixed(1)} audio_s=${(samples.length / rate).toFixed(2)}`);
+  check(dIndex === 0, `${rate} Hz: frame indices differ`);
+  check(dPoint <= 1e-3, `${rate} Hz: points differ by ${dPoint} mm (> 1e-3)`);
+  check(dControl <= 1e-4, `${rate} Hz: controls differ by ${dControl} (> 1e-4)`);
+  check(r >= 0.9999, `${rate} Hz: aperture r ${r} < 0.9999`);
+}
+
+// Errors are named on the caller's side, with the C API's codes.
+const expectError = (fn, code, text, what) => {
+  try { fn(); check(false, `${what}: no error`); } catch (e) {
+    check(e instanceof SpeechfaceError && e.code === code && e.message.includes(text), `${what}: got ${e}`);
+  }
+};
+expectError(() => core.loadModel(new Uint8Array([1, 2, 3]), "three-bytes.sfm"), 2, "three-bytes.sfm", "a 3-byte model");
+const half = fs.readFileSync(path.join(dist, "stem-pooled.sfm")).subarray(0, 500000);
+expectError(() => core.loadModel(half, "half.sfm"), 2, "half.sfm", "a truncated model");
+expectError(() => analyze(model, new Float32Array(100), 1000), 1, "outside 8000..192000", "a 1 kHz stream");
+// Silence and a long buffer in one call: every frame, nothing dropped (the C API burst bug's test).
+const long = analyze(model, new Float32Array(48000 * 30), 48000);
+check(long.length === 1800, `30 s of silence at 48 kHz gave ${long.length} frames, not 1800`);
+fs.rmSync(tmp, { recursive: true, force: true });
+if (failures) process.exit(1);
+console.log("test_node: all checks passed");
