@@ -113,6 +113,7 @@ install(TARGETS speechface_shared speechface_static EXPORT speechfaceTargets
 install(FILES include/speechface/speechface.h include/speechface/speechface.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/speechface)
 install(FILES models/builtin/stem-pooled.sfm models/builtin/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/models)
 install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/web)
+install(DIRECTORY js/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/js PATTERN node_modules EXCLUDE)  # the in-page engine (dist/ once built)
 install(EXPORT speechfaceTargets NAMESPACE speechface:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
 include(CMakePackageConfigHelpers)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake.in [=[

@@ -23,3 +23,7 @@ add_executable(bench_serve bench_serve.cpp)
 target_link_libraries(bench_serve PRIVATE sf_io sf_engine Boost::headers Threads::Threads)
 target_compile_definitions(bench_serve PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}")
 speechface_warnings(bench_serve)
+
+add_executable(bench_browser bench_browser.cpp)
+target_link_libraries(bench_browser PRIVATE sf_io)
+speechface_warnings(bench_browser)

@@ -1,4 +1,8 @@
-// speechface viewer: microphone (or a WAV) -> AudioWorklet -> WS /stream -> 60 Hz frames -> drawing.
+// speechface viewer: microphone (or a WAV) -> AudioWorklet -> 60 Hz frames -> drawing. Two engines:
+//   server: the worklet's audio over WS /stream to `speechface serve` (the page it hands out, or
+//     ?server=ws://host:port);
+//   wasm: the engine itself in the page's AudioWorklet (js/, WebAssembly), when the page comes from
+//     any other web server, or with ?engine=wasm.
 // Plain JS, no build step, nothing fetched from elsewhere. Test hooks live on window.sf.
 "use strict";
 
@@ -11,6 +15,44 @@ let ctx = null, node = null, micStream = null, fileSource = null, ws = null;
 let pending = [], pendingN = 0, sentSamples = 0;
 const sendLog = []; // [sample index at the end of a message, performance.now() when sent]
 let idx = null; // column indices of the points
+let engine = null, inPage = null; // "server" | "wasm"; the in-page engine (Speechface) once loaded
+
+// serve answers /healthz; any other server (a static one) does not: then the page runs the engine.
+async function chooseEngine() {
+  if (params.get("engine")) return params.get("engine");
+  if (params.get("server")) return "server";
+  try {
+    const r = await fetch("/healthz", { cache: "no-store" });
+    return r.ok ? "server" : "wasm";
+  } catch (e) {
+    return "wasm";
+  }
+}
+
+// The in-page engine's node, frames reshaped as serve's JSON frames (docs/PROTOCOL.md).
+async function setupInPage() {
+  if (!inPage) {
+    const { Speechface } = await import(params.get("js") || "../js/src/index.js");
+    inPage = await Speechface.create();
+  }
+  node = await inPage.createNode(ctx);
+  const names = (set, from, to) => Array.from({ length: to - from }, (_, i) => inPage.core.controlName(from + i, set));
+  sf.hello = { points: inPage.coordNames, blendshapes: names("arkit", 0, 12), visemes: names("vrm1", 12, 17),
+               latency_budget_ms: node.latencyBudgetMs, model: inPage.modelName + " (in the page)" };
+  idx = columnIndices(sf.hello.points);
+  buildBars(sf.hello);
+  const b = node.budgetMs;
+  $("budget").textContent = `${b.engine.toFixed(1)} ms engine + ${b.quantum.toFixed(1)} quantum + ${b.baseLatency.toFixed(1)} input (in the page)`;
+  $("model").textContent = sf.hello.model;
+  $("rate").textContent = ctx.sampleRate + " Hz";
+  $("rtt").textContent = "none: no network";
+  status("in-page engine (WebAssembly)");
+  sf.engine = "wasm";
+  node.onframe = (f) => onFrame({
+    frame: f.index, pose_time_s: f.poseTime, aperture_mm: f.aperture_mm, energy_db: f.energy_db, speech: f.speech,
+    points: Object.fromEntries(sf.hello.points.map((n, i) => [n, f.points[i]])), blendshapes: f.blendshapes, visemes: f.visemes,
+  });
+}
 
 function status(s) { $("status").textContent = s; }
 
@@ -50,7 +92,9 @@ function buildBars(hello) {
 function connect(rate) {
   const proto = location.protocol === "https:" ? "wss" : "ws";
   const token = params.get("token");
-  ws = new WebSocket(`${proto}://${location.host}/stream${token ? "?token=" + encodeURIComponent(token) : ""}`);
+  const base = params.get("server") || `${proto}://${location.host}`;
+  ws = new WebSocket(`${base}/stream${token ? "?token=" + encodeURIComponent(token) : ""}`);
+  sf.engine = "server";
   ws.binaryType = "arraybuffer";
   ws.onopen = () => {
     ws.send(JSON.stringify({ sample_rate: rate, format: "f32le", channels: 1, controls: "arkit" }));
@@ -113,9 +157,12 @@ async function setupAudio() {
     // to resample to R first (Chromium's chain to 16 kHz measured r 0.79 against 0.9+ at 48 kHz).
     const want = Number(params.get("rate") || 0);
     try { ctx = want ? new AudioContext({ sampleRate: want }) : new AudioContext(); } catch (e) { ctx = new AudioContext(); }
-    await ctx.audioWorklet.addModule("worklet.js");
+    engine = engine || (await chooseEngine());
+    if (engine === "server") await ctx.audioWorklet.addModule("worklet.js");
   }
   if (ctx.state === "suspended") await ctx.resume();
+  sf.frames.length = 0;
+  if (engine === "wasm") return setupInPage();
   node = new AudioWorkletNode(ctx, "speechface-capture");
   node.port.onmessage = (ev) => { pending.push(ev.data); pendingN += ev.data.length; flushAudio(false); };
   sentSamples = 0; sendLog.length = 0; sf.frames.length = 0;

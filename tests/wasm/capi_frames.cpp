@@ -1,7 +1,7 @@
 // The native C API's frames at full precision, for the wasm equality test (test_node.mjs):
 //   capi_frames RATE < audio.f32 > frames.txt
 // raw mono float32 little-endian PCM at RATE Hz in; one line a frame out: index, aperture, the
-// points, the controls (%.17g). Pushed and popped in 4096-sample blocks, as core.js's analyze().
+// points, the controls (%.17g); on stderr at the end, the frame count and compute per frame. Pushed and popped in 4096-sample blocks, as core.js's analyze().
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
@@ -40,6 +40,10 @@ int main(int argc, char** argv) {
   }
   speechface_stream_finish(stream);
   while (speechface_stream_pop(stream, &f) == 1) print(f);
+  speechface_stats st;
+  st.struct_size = sizeof st;
+  if (speechface_stream_stats(stream, &st) == 0)
+    std::fprintf(stderr, "frames=%llu compute_mean_ms=%.4f\n", static_cast<unsigned long long>(st.frames_out), st.compute_mean_ms);
   speechface_stream_destroy(stream);
   speechface_model_free(model);
   return 0;

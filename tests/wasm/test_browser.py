@@ -8,8 +8,10 @@ plays a STEM-E2VA utterance at 48 kHz. Checks:
   - the page's aperture series correlates with native `speechface live --input` of the same 48 kHz
     file at r >= 0.9 (best lag within +-1 s: the fake device starts before the node does);
   - no page errors; a missing model URL and bad model bytes reject with SpeechfaceError naming them;
+  - the viewer (web/index.html) from the same static server runs the engine in the page (no serve):
+    its frames follow native at r >= 0.9; --screenshot saves it mid-utterance (docs/viewer-wasm.png);
   - prints the worklet's compute per frame (its own clock) and the in-page budget.
-usage: test_browser.py SPEECHFACE_CLI CAPI_FRAMES WAV REPO
+usage: test_browser.py SPEECHFACE_CLI CAPI_FRAMES WAV REPO [--screenshot PNG]
 Exit 77 (skip) where Chromium or the wasm build is missing and CI is not set; under CI=true, a failure.
 """
 import json, os, socket, subprocess, sys, tempfile, time
@@ -23,6 +25,40 @@ def pearson(a, b):
     sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
     return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
 
+def align(page, native):
+    """r of the page's aperture series against native's: one lag at 0.1-frame steps within +-1 s, then
+    each second of the file its own lag within +-1 frame of it (the fake device's clock slips)."""
+    # The fake device starts before the node does, by a fraction of a frame too: align at 0.1-frame
+    # steps (the page's series linearly interpolated), within +-1 s.
+    def at(x):
+        i = int(x // 1); w = x - i
+        return page[i] * (1 - w) + page[i + 1] * w if 0 <= i and i + 1 < len(page) else None
+    best = (-2.0, 0.0)
+    for step in range(-600, 601):
+        xs, ys = [], []
+        for t, a in enumerate(native):
+            v = at(t + step / 10.0)
+            if v is not None: xs.append(v); ys.append(a)
+        if len(xs) > 0.8 * len(native): best = max(best, (pearson(xs, ys), step / 10.0))
+    r_global, lag = best
+    # Chromium's fake device runs on its own clock and slips by parts of a 10 ms buffer now and then
+    # (the frames above equal the native engine's on what arrived, so the slips are the device's):
+    # each second of the file takes its own lag within +-1 frame of the global one, then r over all.
+    xs, ys = [], []
+    for w0 in range(0, len(native), 60):
+        seg = list(range(w0, min(w0 + 60, len(native))))
+        cands = []
+        for k in range(-10, 11):
+            l = lag + k / 10.0
+            pairs = [(at(t + l), native[t]) for t in seg if at(t + l) is not None]
+            if len(pairs) == len(seg) and len(seg) > 2:
+                cands.append((pearson([p for p, _ in pairs], [q for _, q in pairs]), pairs))
+        if cands:
+            pairs = max(cands, key=lambda c: c[0])[1]
+            xs += [p for p, _ in pairs]; ys += [q for _, q in pairs]
+    r = pearson(xs, ys)
+    return r, r_global, lag
+
 def skip(msg):
     if os.environ.get("CI") == "true":
         print(msg + " (CI=true: required)"); sys.exit(1)
@@ -30,6 +66,7 @@ def skip(msg):
 
 def main():
     cli, capi_frames, wav, repo = sys.argv[1], sys.argv[2], os.path.abspath(sys.argv[3]), os.path.abspath(sys.argv[4])
+    shot = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
     if not os.path.exists(os.path.join(repo, "js/dist/speechface.wasm")):
         skip("browser: js/dist/speechface.wasm is missing (bash scripts/build-wasm.sh)")
     if not os.path.exists(wav):
@@ -63,6 +100,23 @@ def main():
             driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
         except Exception as e:
             skip("browser: Chromium could not start: %s" % str(e).splitlines()[0])
+        viewer = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)  # its own fake device
+        try:
+            viewer.set_window_size(1400, 900)
+            viewer.get("http://127.0.0.1:%d/web/index.html?autostart=1&rate=48000" % port)
+            deadline = time.time() + len(native) / 60.0 + 20
+            while time.time() < deadline:
+                v = viewer.execute_script("return {n: window.sf.frames.length, e: window.sf.errors}")
+                if v["e"] or v["n"] >= len(native) + 60: break
+                time.sleep(0.25)
+            vsf = viewer.execute_script("return {engine: window.sf.engine, errors: window.sf.errors, status: document.getElementById('status').textContent, "
+                                        "budget: document.getElementById('budget').textContent, frames: window.sf.frames.map(f => f.aperture_mm)}")
+            if shot:
+                ap = vsf["frames"]; i = max(range(len(ap)), key=lambda k: ap[k])  # the widest-open mouth
+                viewer.execute_script("window.sf.render(%d)" % i)
+                viewer.save_screenshot(shot)
+        finally:
+            viewer.quit()
         try:
             driver.get("http://127.0.0.1:%d/tests/wasm/page.html" % port)
             deadline = time.time() + len(native) / 60.0 + 20
@@ -95,35 +149,7 @@ def main():
     assert d_point <= 1e-3, "points differ from the native C API by %g mm" % d_point
     assert len(frames) >= len(native), "page made %d frames for the file's %d" % (len(frames), len(native))
     page = [f[1] for f in frames]
-    # The fake device starts before the node does, by a fraction of a frame too: align at 0.1-frame
-    # steps (the page's series linearly interpolated), within +-1 s.
-    def at(x):
-        i = int(x // 1); w = x - i
-        return page[i] * (1 - w) + page[i + 1] * w if 0 <= i and i + 1 < len(page) else None
-    best = (-2.0, 0.0)
-    for step in range(-600, 601):
-        xs, ys = [], []
-        for t, a in enumerate(native):
-            v = at(t + step / 10.0)
-            if v is not None: xs.append(v); ys.append(a)
-        if len(xs) > 0.8 * len(native): best = max(best, (pearson(xs, ys), step / 10.0))
-    r_global, lag = best
-    # Chromium's fake device runs on its own clock and slips by parts of a 10 ms buffer now and then
-    # (the frames above equal the native engine's on what arrived, so the slips are the device's):
-    # each second of the file takes its own lag within +-1 frame of the global one, then r over all.
-    xs, ys = [], []
-    for w0 in range(0, len(native), 60):
-        seg = list(range(w0, min(w0 + 60, len(native))))
-        cands = []
-        for k in range(-10, 11):
-            l = lag + k / 10.0
-            pairs = [(at(t + l), native[t]) for t in seg if at(t + l) is not None]
-            if len(pairs) == len(seg) and len(seg) > 2:
-                cands.append((pearson([p for p, _ in pairs], [q for _, q in pairs]), pairs))
-        if cands:
-            pairs = max(cands, key=lambda c: c[0])[1]
-            xs += [p for p, _ in pairs]; ys += [q for _, q in pairs]
-    r = pearson(xs, ys)
+    r, r_global, lag = align(page, native)
     if os.environ.get("SF_DEBUG"):
         json.dump({"page": page, "native": native, "lag": lag}, open("/tmp/sf-browser-debug.json", "w"))
     st = sf["stats"] or {}
@@ -137,7 +163,14 @@ def main():
     # 0.9, as the serve viewer's test through the same fake device: runs here measured 0.943-0.994 (the
     # device's delivery varies run to run; the exact check above is the engine's).
     assert r >= 0.9, "aperture r %.4f < 0.9" % r
-    print("browser: 1 passed, 0 failed")
+    # The viewer (web/) from the same static server: it runs the engine itself.
+    assert vsf["engine"] == "wasm" and not vsf["errors"], "viewer: engine %s, errors %s" % (vsf["engine"], vsf["errors"])
+    assert len(vsf["frames"]) >= len(native), "viewer made %d frames" % len(vsf["frames"])
+    vr, _, vlag = align(vsf["frames"], native)
+    print("viewer from a static server: engine %s (%s), budget %s; %d frames, aperture r %.4f with native at lag %.1f frames%s"
+          % (vsf["engine"], vsf["status"], vsf["budget"], len(vsf["frames"]), vr, vlag, "; screenshot " + shot if shot else ""))
+    assert vr >= 0.9, "viewer aperture r %.4f < 0.9" % vr
+    print("browser: 2 passed, 0 failed")
 
 if __name__ == "__main__":
     main()
