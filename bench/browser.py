@@ -10,7 +10,7 @@ python3-selenium), beside the native build in the same run:
     finer clock), in Node (the same wasm, performance.now) and native (the C API's compute_mean_ms),
     on the same train at 48 kHz.
 usage: python3 bench/browser.py [--bursts 50]      (after scripts/ci/setup.sh: build/ and js/dist/)
-Prints key=value lines; bench/RESULTS.md section 11 quotes them."""
+Prints key=value lines; docs/BROWSER.md quotes them."""
 import argparse, json, os, socket, subprocess, sys, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
@@ -79,8 +79,8 @@ def main():
     node = subprocess.run(["node", "--input-type=module", "-e", NODE_COST % {"root": ROOT, "raw": raw, "rate": args.rate}],
                           capture_output=True, text=True, check=True).stdout
     nat_ms = float(native.split("compute_mean_ms=")[1].split()[0]); node_ms = float(node.split("compute_mean_ms=")[1].split()[0])
-    print("browser_compute worklet_ms_per_frame=%.3f node_wasm_ms_per_frame=%.3f native_ms_per_frame=%.3f wasm_over_native=%.2f frames=%d"
-          % (st["computeMsPerFrame"], node_ms, nat_ms, node_ms / nat_ms, st["frames"]))
+    print("browser_compute worklet_ms_per_frame=%.3f worklet_headroom=%.0fx node_wasm_ms_per_frame=%.3f native_ms_per_frame=%.3f wasm_over_native=%.2f frames=%d"
+          % (st["computeMsPerFrame"], (1000 / 60) / st["computeMsPerFrame"], node_ms, nat_ms, node_ms / nat_ms, st["frames"]))
     return 0
 
 NODE_COST = """
