@@ -1,0 +1,144 @@
+#!/usr/bin/python3
+"""speechface and its browser peers on the same audio, in one headless Chromium (Debian's chromium +
+chromium-driver + python3-selenium). The peers come from the npm registry at the versions pinned in
+bench/browser/peers.json, installed into bench/out/peers (never committed).
+  - The recording: STEM-E2VA dev utterances (texts 10-12; --emotions NE by default, 'all' for all
+    seven), each speaker's, back to back with 0.5 s of silence between, at 48 kHz (sox).
+  - Played once in the page (bench/browser/peers.html): speechface's in-page engine and HeadAudio on an
+    AudioBufferSourceNode of it, wawa-lipsync on an <audio> element of the same file.
+  - Mouth openness, one line each: speechface: aperture_mm (and jawOpen); HeadAudio: the sum of its
+    vowel visemes aa E I O U; wawa-lipsync: 1 when its one viseme is a vowel (aa E I O U), else 0,
+    and its volume feature. NaN: a series that never moved within a speaker's speech frames.
+    wlipsync is installed but not run: it needs a uLipSync profile, which its package does not ship.
+  - Scored as the paper's Table 2: r against the true aperture (UL_z - LL_z, the EMA at 60 Hz) on the
+    speech frames of each utterance (speechface's frame energy above the utterance's peak - 30 dB),
+    the mean over a speaker's utterances; each peer's one best lag within +-200 ms (12 frames).
+usage: /usr/bin/python3 bench/peers.py [--emotions NE|all]   (after scripts/ci/setup.sh)
+Prints a Markdown table; docs/BROWSER.md quotes it."""
+import argparse, csv, json, os, shutil, socket, subprocess, sys, time
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+DATA = os.path.realpath(os.environ.get("SPEECHFACE_DATA", os.path.join(ROOT, "..", "shared", "data")))
+OUT = os.path.join(ROOT, "bench", "out", "peers")
+FPS = 60.0
+GAP_S = 0.5
+MAX_LAG = 12
+
+def pearson(a, b):
+    n = len(a)
+    if n < 3: return float("nan")
+    ma = sum(a) / n; mb = sum(b) / n
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
+    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+
+def truth_aperture(csv_path, n_frames):
+    rows = list(csv.DictReader(open(csv_path)))
+    t = [float(r["time_s"]) for r in rows]; a = [float(r["UL_z"]) - float(r["LL_z"]) for r in rows]
+    out, j = [], 0
+    for n in range(n_frames):
+        x = n / FPS
+        while j + 1 < len(t) and t[j + 1] < x: j += 1
+        if j + 1 >= len(t): out.append(a[-1]); continue
+        w = (x - t[j]) / (t[j + 1] - t[j]) if t[j + 1] > t[j] else 0.0
+        out.append(a[j] * (1 - w) + a[j + 1] * w)
+    return out
+
+def main():
+    ap = argparse.ArgumentParser(); ap.add_argument("--emotions", default="NE")
+    args = ap.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    shutil.copy(os.path.join(ROOT, "bench", "browser", "peers.json"), os.path.join(OUT, "package.json"))
+    subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"], cwd=OUT, check=True)
+    utts = []
+    for spk in ["CXY", "DPM", "JJW"]:
+        for r in csv.DictReader(open(os.path.join(DATA, "stem-e2va", spk + "-dev.tsv")), delimiter="\t"):
+            if args.emotions == "all" or r["utt"][-4:-2] in args.emotions.split(","):  # speaker[gender]EMOTION+text
+                utts.append((spk, r["utt"], os.path.join(DATA, "stem-e2va", r["audio"]), os.path.join(DATA, "stem-e2va", r["trajectory"])))
+    parts, offset, meta = [], 0.0, []
+    for i, (spk, utt, wav, traj) in enumerate(utts):
+        p = os.path.join(OUT, "part%03d.wav" % i)
+        subprocess.run(["sox", wav, "-r", "48000", "-c", "1", "-b", "16", p, "pad", "0", str(GAP_S)], check=True)
+        n = int(subprocess.run(["soxi", "-s", p], capture_output=True, text=True, check=True).stdout)
+        dur = n / 48000.0 - GAP_S
+        meta.append({"spk": spk, "utt": utt, "start": offset, "dur": dur, "truth": truth_aperture(traj, int(dur * FPS))})
+        parts.append(p); offset += n / 48000.0
+    audio = os.path.join(OUT, "audio.wav")
+    subprocess.run(["sox"] + parts + [audio], check=True)
+    print("peers: %d utterances, %.1f s of audio" % (len(utts), offset))
+
+    port = (lambda s: (s.bind(("127.0.0.1", 0)), s.getsockname()[1], s.close())[1])(socket.socket())
+    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):
+            try: socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
+            except OSError: time.sleep(0.05)
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+        opts = Options()
+        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]:
+            opts.add_argument(a)
+        opts.binary_location = "/usr/bin/chromium"
+        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+        try:
+            driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/audio.wav" % port)
+            deadline = time.time() + offset + 30
+            while time.time() < deadline:
+                r = driver.execute_script("return window.result && {d: window.result.done, e: window.result.errors}")
+                if r and (r["d"] or r["e"]): break
+                time.sleep(0.5)
+            res = driver.execute_script("return window.result")
+        finally:
+            driver.quit()
+    finally:
+        static.terminate(); static.wait(timeout=10)
+    if res["errors"] or not res["done"]:
+        print("peers: page errors %s" % res["errors"]); return 1
+    n_grid = int(offset * FPS) + 1
+    sf_ap = [None] * n_grid; sf_jaw = [None] * n_grid; energy = [None] * n_grid
+    for t, a, j, e in res["sf"]:  # t: the pose's AudioContext time; the buffer's sample 0 played at res["when"]
+        idx = int(round((t - res["when"]) * FPS))
+        if 0 <= idx < n_grid: sf_ap[idx], sf_jaw[idx], energy[idx] = a, j, e
+    def grid_of(col, start_ms):  # the last sample at or before each grid instant
+        g, k, s = [None] * n_grid, 0, res["samples"]
+        for n in range(n_grid):
+            t = start_ms + 1000 * n / FPS
+            while k + 1 < len(s) and s[k + 1][0] <= t: k += 1
+            if s[k][0] <= t: g[n] = s[k][col]
+        return g
+    series = {"speechface aperture_mm": sf_ap, "speechface jawOpen": sf_jaw,
+              "HeadAudio 0.1.0 (sum of aa E I O U)": grid_of(1, res["sfStartPerfMs"]),
+              "wawa-lipsync 0.0.2 (vowel viseme: 1, else 0)": grid_of(2, res.get("wawaStartPerfMs", res["sfStartPerfMs"])),
+              "wawa-lipsync 0.0.2 (its volume feature)": grid_of(3, res.get("wawaStartPerfMs", res["sfStartPerfMs"]))}
+    def score(s, lag):  # per speaker: mean per-utterance r on speech frames
+        per = {}
+        for m in meta:
+            f0 = int(round(m["start"] * FPS)); n = len(m["truth"])
+            es = [energy[f0 + i] for i in range(n) if f0 + i < n_grid and energy[f0 + i] is not None]
+            if not es: continue
+            gate = max(es) - 30.0
+            xs, ys = [], []
+            for i in range(n):
+                g = f0 + i + lag
+                if 0 <= g < n_grid and s[g] is not None and energy[f0 + i] is not None and energy[f0 + i] > gate:
+                    xs.append(s[g]); ys.append(m["truth"][i])
+            r = pearson(xs, ys)
+            if r == r: per.setdefault(m["spk"], []).append(r)
+        return {k: sum(v) / len(v) for k, v in per.items()}
+    print("\n| mouth openness | best lag ms | CXY | DPM | JJW | mean |\n|---|---|---|---|---|---|")
+    for name, s in series.items():
+        best = None
+        for lag in range(-MAX_LAG, MAX_LAG + 1):
+            sc = score(s, lag)
+            mean = sum(sc.values()) / len(sc) if sc else float("nan")
+            if best is None or mean > best[0]: best = (mean, lag, sc)
+        mean, lag, sc = best
+        print("| %s | %+.0f | %s | %.3f |" % (name, 1000 * lag / FPS, " | ".join("%.3f" % sc.get(k, float("nan")) for k in ["CXY", "DPM", "JJW"]), mean))
+    print("| wlipsync 1.3.1 | - | not run: needs a uLipSync profile (made in Unity), which its npm package does not ship | | | |")
+    return 0
+
+if __name__ == "__main__":
+    sys.exit(main())
