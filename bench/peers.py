@@ -14,7 +14,9 @@ bench/browser/peers.json, installed into bench/out/peers (never committed).
     speech frames of each utterance (speechface's frame energy above the utterance's peak - 30 dB),
     the mean over a speaker's utterances; each peer's one best lag within +-200 ms (12 frames).
 usage: /usr/bin/python3 bench/peers.py [--emotions NE|all]   (after scripts/ci/setup.sh)
-Prints a Markdown table; docs/BROWSER.md quotes it."""
+  - Compute: Chromium's CPU time (/proc, every chromium process) over the playback with each peer
+    listening alone, minus the same with none, per second of audio.
+Prints Markdown tables; docs/BROWSER.md quotes them."""
 import argparse, csv, json, os, shutil, socket, subprocess, sys, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
@@ -44,6 +46,53 @@ def truth_aperture(csv_path, n_frames):
         out.append(a[j] * (1 - w) + a[j + 1] * w)
     return out
 
+def chromium_cpu_s():
+    """utime + stime of every live Chromium process (this bench runs the only one), seconds."""
+    total, tick = 0.0, os.sysconf("SC_CLK_TCK")
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit(): continue
+        try:
+            if "chromium" not in os.readlink("/proc/%s/exe" % pid): continue
+            f = open("/proc/%s/stat" % pid).read().rsplit(")", 1)[1].split()
+            total += (int(f[11]) + int(f[12])) / tick
+        except OSError:
+            continue
+    return total
+
+def run_page(offset, only):
+    port = (lambda s: (s.bind(("127.0.0.1", 0)), s.getsockname()[1], s.close())[1])(socket.socket())
+    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):
+            try: socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
+            except OSError: time.sleep(0.05)
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+        opts = Options()
+        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]:
+            opts.add_argument(a)
+        opts.binary_location = "/usr/bin/chromium"
+        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+        try:
+            driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/audio.wav%s" % (port, "&only=" + only if only else ""))
+            deadline = time.time() + offset + 30
+            cpu0 = None
+            while time.time() < deadline:
+                if cpu0 is None and driver.execute_script("return !!(window.result && window.result.started)"): cpu0 = chromium_cpu_s()
+                r = driver.execute_script("return window.result && {d: window.result.done, e: window.result.errors}")
+                if r and (r["d"] or r["e"]): break
+                time.sleep(0.5)
+            res = driver.execute_script("return window.result")
+            cpu = chromium_cpu_s() - (cpu0 if cpu0 is not None else 0.0)
+        finally:
+            driver.quit()
+    finally:
+        static.terminate(); static.wait(timeout=10)
+    return res, cpu
+
 def main():
     ap = argparse.ArgumentParser(); ap.add_argument("--emotions", default="NE")
     args = ap.parse_args()
@@ -67,34 +116,11 @@ def main():
     subprocess.run(["sox"] + parts + [audio], check=True)
     print("peers: %d utterances, %.1f s of audio" % (len(utts), offset))
 
-    port = (lambda s: (s.bind(("127.0.0.1", 0)), s.getsockname()[1], s.close())[1])(socket.socket())
-    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try: socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
-            except OSError: time.sleep(0.05)
-        from selenium import webdriver
-        from selenium.webdriver.chrome.options import Options
-        from selenium.webdriver.chrome.service import Service
-        opts = Options()
-        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]:
-            opts.add_argument(a)
-        opts.binary_location = "/usr/bin/chromium"
-        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
-        try:
-            driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/audio.wav" % port)
-            deadline = time.time() + offset + 30
-            while time.time() < deadline:
-                r = driver.execute_script("return window.result && {d: window.result.done, e: window.result.errors}")
-                if r and (r["d"] or r["e"]): break
-                time.sleep(0.5)
-            res = driver.execute_script("return window.result")
-        finally:
-            driver.quit()
-    finally:
-        static.terminate(); static.wait(timeout=10)
+    res, _ = run_page(offset, None)
+    costs = {}
+    for who in ["none", "speechface", "headaudio", "wawa"]:  # each alone: Chromium's CPU over the playback
+        _, cpu_s = run_page(offset, who)
+        costs[who] = cpu_s
     if res["errors"] or not res["done"]:
         print("peers: page errors %s" % res["errors"]); return 1
     n_grid = int(offset * FPS) + 1
@@ -138,6 +164,10 @@ def main():
         mean, lag, sc = best
         print("| %s | %+.0f | %s | %.3f |" % (name, 1000 * lag / FPS, " | ".join("%.3f" % sc.get(k, float("nan")) for k in ["CXY", "DPM", "JJW"]), mean))
     print("| wlipsync 1.3.1 | - | not run: needs a uLipSync profile (made in Unity), which its npm package does not ship | | | |")
+    print("\nChromium's CPU over the playback with each one listening alone, minus none listening (%.2f s of CPU), per second of audio:\n" % costs["none"])
+    print("| engine | CPU ms per s of audio |\n|---|---|")
+    for who in ["speechface", "headaudio", "wawa"]:
+        print("| %s | %.1f |" % (who, 1000 * (costs[who] - costs["none"]) / offset))
     return 0
 
 if __name__ == "__main__":
