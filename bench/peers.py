@@ -14,6 +14,8 @@ bench/browser/peers.json, installed into bench/out/peers (never committed).
     speech frames of each utterance (speechface's frame energy above the utterance's peak - 30 dB),
     the mean over a speaker's utterances; each peer's one best lag within +-200 ms (12 frames).
 usage: /usr/bin/python3 bench/peers.py [--emotions NE|all]   (after scripts/ci/setup.sh)
+  - Latency: the burst train of `speechface latency` through the same page; per engine, onset -> the
+    main thread holding its half-risen openness (one rule for all).
   - Compute: Chromium's CPU time (/proc, every chromium process) over the playback with each peer
     listening alone, minus the same with none, per second of audio.
 Prints Markdown tables; docs/BROWSER.md quotes them."""
@@ -59,7 +61,7 @@ def chromium_cpu_s():
             continue
     return total
 
-def run_page(offset, only):
+def run_page(offset, only, audio="audio.wav"):
     port = (lambda s: (s.bind(("127.0.0.1", 0)), s.getsockname()[1], s.close())[1])(socket.socket())
     static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -77,7 +79,7 @@ def run_page(offset, only):
         opts.binary_location = "/usr/bin/chromium"
         driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
         try:
-            driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/audio.wav%s" % (port, "&only=" + only if only else ""))
+            driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/%s%s" % (port, audio, "&only=" + only if only else ""))
             deadline = time.time() + offset + 30
             cpu0 = None
             while time.time() < deadline:
@@ -92,6 +94,46 @@ def run_page(offset, only):
     finally:
         static.terminate(); static.wait(timeout=10)
     return res, cpu
+
+def half_rise_latency_ms(t_ms, v, onsets_ms):
+    """Per burst: when the series, as the main thread has it, first reaches half-way from its level
+    before the onset (median of the 200 ms before) to its peak in the 400 ms after; None if it never
+    rises (peak - level below a tenth of the series' range)."""
+    span = (max(v) - min(v)) or 1.0
+    out = []
+    for on in onsets_ms:
+        before = sorted(x for t, x in zip(t_ms, v) if on - 200 <= t < on)
+        after = [(t, x) for t, x in zip(t_ms, v) if on <= t < on + 400]
+        if not before or not after: out.append(None); continue
+        level = before[len(before) // 2]; peak = max(x for _, x in after)
+        if peak - level < 0.1 * span: out.append(None); continue
+        out.append(next(t for t, x in after if x >= level + 0.5 * (peak - level)) - on)
+    return out
+
+def latency_table():
+    """The burst train of `speechface latency` (bench_browser train) through the same page: for each
+    engine, onset -> the main thread holding the half-risen openness (every engine by this one rule;
+    speechface's pose-centre figure is bench/browser.py's)."""
+    tool = os.path.join(ROOT, "build", "bench", "bench_browser")
+    subprocess.run([tool, "train", "--rate", "48000", "--bursts", "30", "--seed", "1", "--out", OUT], check=True, capture_output=True)
+    lines = open(os.path.join(OUT, "onsets.txt")).read().split()
+    onsets = [1000 * int(x) / 48000.0 for x in lines[2:]]
+    n = int(subprocess.run(["soxi", "-s", os.path.join(OUT, "bursts.wav")], capture_output=True, text=True, check=True).stdout)
+    res, _ = run_page(n / 48000.0, None, "bursts.wav")
+    # Times in the recording's own clock: the AudioContext's currentTime when the main thread held the
+    # value, minus when its sample 0 played (speechface, HeadAudio); the <audio> element's own
+    # currentTime (wawa-lipsync, in its own context).
+    w = res["when"]
+    series = {"speechface aperture_mm": ([1000 * (f[5] - w) for f in res["sf"]], [f[1] for f in res["sf"]]),
+              "HeadAudio 0.1.0 (sum of aa E I O U)": ([1000 * (x[4] - w) for x in res["samples"]], [x[1] for x in res["samples"]]),
+              "wawa-lipsync 0.0.2 (its volume feature)": ([1000 * x[5] for x in res["samples"]], [x[3] for x in res["samples"]])}
+    print("\nLatency, %d bursts at 48 kHz: onset -> the main thread holds the half-risen openness\n" % len(onsets))
+    print("| engine | detected | p50 ms | p99 ms |\n|---|---|---|---|")
+    for name, (t, v) in series.items():
+        lat = sorted(x for x in half_rise_latency_ms(t, v, onsets) if x is not None)
+        if not lat: print("| %s | 0 / %d | - | - |" % (name, len(onsets))); continue
+        p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))]
+        print("| %s | %d / %d | %.1f | %.1f |" % (name, len(lat), len(onsets), p(0.5), p(0.99)))
 
 def main():
     ap = argparse.ArgumentParser(); ap.add_argument("--emotions", default="NE")
@@ -125,20 +167,21 @@ def main():
         print("peers: page errors %s" % res["errors"]); return 1
     n_grid = int(offset * FPS) + 1
     sf_ap = [None] * n_grid; sf_jaw = [None] * n_grid; energy = [None] * n_grid
-    for t, a, j, e in res["sf"]:  # t: the pose's AudioContext time; the buffer's sample 0 played at res["when"]
+    for t, a, j, e, *_ in res["sf"]:  # t: the pose's AudioContext time; the buffer's sample 0 played at res["when"]
         idx = int(round((t - res["when"]) * FPS))
         if 0 <= idx < n_grid: sf_ap[idx], sf_jaw[idx], energy[idx] = a, j, e
-    def grid_of(col, start_ms):  # the last sample at or before each grid instant
+    def grid_of(col, clock):  # the last sample at or before each grid instant of the recording's time
+        stamp = (lambda x: x[4] - res["when"]) if clock == "context" else (lambda x: x[5])
         g, k, s = [None] * n_grid, 0, res["samples"]
         for n in range(n_grid):
-            t = start_ms + 1000 * n / FPS
-            while k + 1 < len(s) and s[k + 1][0] <= t: k += 1
-            if s[k][0] <= t: g[n] = s[k][col]
+            t = n / FPS
+            while k + 1 < len(s) and stamp(s[k + 1]) <= t: k += 1
+            if stamp(s[k]) <= t: g[n] = s[k][col]
         return g
     series = {"speechface aperture_mm": sf_ap, "speechface jawOpen": sf_jaw,
-              "HeadAudio 0.1.0 (sum of aa E I O U)": grid_of(1, res["sfStartPerfMs"]),
-              "wawa-lipsync 0.0.2 (vowel viseme: 1, else 0)": grid_of(2, res.get("wawaStartPerfMs", res["sfStartPerfMs"])),
-              "wawa-lipsync 0.0.2 (its volume feature)": grid_of(3, res.get("wawaStartPerfMs", res["sfStartPerfMs"]))}
+              "HeadAudio 0.1.0 (sum of aa E I O U)": grid_of(1, "context"),
+              "wawa-lipsync 0.0.2 (vowel viseme: 1, else 0)": grid_of(2, "element"),
+              "wawa-lipsync 0.0.2 (its volume feature)": grid_of(3, "element")}
     def score(s, lag):  # per speaker: mean per-utterance r on speech frames
         per = {}
         for m in meta:
@@ -164,6 +207,7 @@ def main():
         mean, lag, sc = best
         print("| %s | %+.0f | %s | %.3f |" % (name, 1000 * lag / FPS, " | ".join("%.3f" % sc.get(k, float("nan")) for k in ["CXY", "DPM", "JJW"]), mean))
     print("| wlipsync 1.3.1 | - | not run: needs a uLipSync profile (made in Unity), which its npm package does not ship | | | |")
+    latency_table()
     print("\nChromium's CPU over the playback with each one listening alone, minus none listening (%.2f s of CPU), per second of audio:\n" % costs["none"])
     print("| engine | CPU ms per s of audio |\n|---|---|")
     for who in ["speechface", "headaudio", "wawa"]:
