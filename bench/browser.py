@@ -11,12 +11,11 @@ python3-selenium), beside the native build in the same run:
     on the same train at 48 kHz.
 usage: python3 bench/browser.py [--bursts 50]      (after scripts/ci/setup.sh: build/ and js/dist/)
 Prints key=value lines; docs/BROWSER.md quotes them."""
-import argparse, json, os, socket, subprocess, sys, time
+import argparse, json, os, subprocess, sys, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
-
-def free_port():
-    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+from chromium import chromium, static_server  # tests/chromium.py
 
 def main():
     ap = argparse.ArgumentParser()
@@ -27,24 +26,8 @@ def main():
     tool = os.path.join(ROOT, "build", "bench", "bench_browser")
     print(subprocess.run([tool, "train", "--rate", str(args.rate), "--bursts", str(args.bursts), "--seed", "1", "--out", out],
                          check=True, capture_output=True, text=True).stdout.strip())
-    port = free_port()
-    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
-            except OSError:
-                time.sleep(0.05)
-        from selenium import webdriver
-        from selenium.webdriver.chrome.options import Options
-        from selenium.webdriver.chrome.service import Service
-        opts = Options()
-        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]:
-            opts.add_argument(a)
-        opts.binary_location = "/usr/bin/chromium"
-        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    with static_server(ROOT) as port:
+        driver = chromium()
         try:
             driver.get("http://127.0.0.1:%d/bench/browser/latency.html?train=/bench/out/browser/bursts.wav&rate=%d" % (port, args.rate))
             deadline = time.time() + args.bursts * 0.8 + 30
@@ -55,8 +38,6 @@ def main():
             res = driver.execute_script("return window.result")
         finally:
             driver.quit()
-    finally:
-        static.terminate(); static.wait(timeout=10)
     if res["errors"] or not res["done"]:
         print("browser: page errors %s (done %s)" % (res["errors"], res["done"])); return 1
     onsets = os.path.join(out, "onsets.txt")

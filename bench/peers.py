@@ -19,22 +19,16 @@ usage: /usr/bin/python3 bench/peers.py [--emotions NE|all]   (after scripts/ci/s
   - Compute: Chromium's CPU time (/proc, every chromium process) over the playback with each peer
     listening alone, minus the same with none, per second of audio.
 Prints Markdown tables; docs/BROWSER.md quotes them."""
-import argparse, csv, json, os, shutil, socket, subprocess, sys, time
+import argparse, csv, json, os, shutil, subprocess, sys, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+from chromium import chromium, pearson, static_server  # tests/chromium.py
 DATA = os.path.realpath(os.environ.get("SPEECHFACE_DATA", os.path.join(ROOT, "..", "shared", "data")))
 OUT = os.path.join(ROOT, "bench", "out", "peers")
 FPS = 60.0
 GAP_S = 0.5
 MAX_LAG = 12
-
-def pearson(a, b):
-    n = len(a)
-    if n < 3: return float("nan")
-    ma = sum(a) / n; mb = sum(b) / n
-    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
-    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
-    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
 
 def truth_aperture(csv_path, n_frames):
     rows = list(csv.DictReader(open(csv_path)))
@@ -62,22 +56,8 @@ def chromium_cpu_s():
     return total
 
 def run_page(offset, only, audio="audio.wav"):
-    port = (lambda s: (s.bind(("127.0.0.1", 0)), s.getsockname()[1], s.close())[1])(socket.socket())
-    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", ROOT],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try: socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
-            except OSError: time.sleep(0.05)
-        from selenium import webdriver
-        from selenium.webdriver.chrome.options import Options
-        from selenium.webdriver.chrome.service import Service
-        opts = Options()
-        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]:
-            opts.add_argument(a)
-        opts.binary_location = "/usr/bin/chromium"
-        driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    with static_server(ROOT) as port:
+        driver = chromium()
         try:
             driver.get("http://127.0.0.1:%d/bench/browser/peers.html?audio=/bench/out/peers/%s%s" % (port, audio, "&only=" + only if only else ""))
             deadline = time.time() + offset + 30
@@ -91,8 +71,6 @@ def run_page(offset, only, audio="audio.wav"):
             cpu = chromium_cpu_s() - (cpu0 if cpu0 is not None else 0.0)
         finally:
             driver.quit()
-    finally:
-        static.terminate(); static.wait(timeout=10)
     return res, cpu
 
 def half_rise_latency_ms(t_ms, v, onsets_ms):

@@ -15,16 +15,10 @@ usage: test_viewer.py SPEECHFACE_CLI WAV [--screenshot PNG]
 Prints 'viewer: 1 passed, 0 failed' or fails with the reason; exit 77 (skip) only where Chromium
 cannot start and CI is not set.
 """
-import argparse, io, json, os, socket, subprocess, sys, tempfile, time
+import argparse, io, json, os, subprocess, sys, tempfile, time
 
-def free_port():
-    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
-
-def pearson(a, b):
-    n = len(a); ma = sum(a) / n; mb = sum(b) / n
-    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
-    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
-    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from chromium import chromium, free_port, pearson, static_server, wait_for_port  # tests/chromium.py
 
 EVIL_PAGE = """<!doctype html><title>another site</title><script>
 window.result = {};
@@ -44,15 +38,7 @@ def cross_origin(driver, port, tmp):
     import urllib.request
     site = os.path.join(tmp, "site"); os.makedirs(site, exist_ok=True)
     open(os.path.join(site, "index.html"), "w").write(EVIL_PAGE % port)
-    other = free_port()
-    static = subprocess.Popen([sys.executable, "-m", "http.server", str(other), "--bind", "127.0.0.1", "--directory", site],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", other), timeout=0.2).close(); break
-            except OSError:
-                time.sleep(0.05)
+    with static_server(site) as other:
         driver.get("http://127.0.0.1:%d/index.html" % other)
         deadline = time.time() + 10
         res = {}
@@ -67,8 +53,6 @@ def cross_origin(driver, port, tmp):
         assert n and n[0] >= 2, "origin refusals counted: %s" % n
         print("viewer: a page from http://127.0.0.1:%d: /stream and /frames refused (onerror + onclose, 0 messages; %d origin refusals counted)"
               % (other, n[0]))
-    finally:
-        static.terminate(); static.wait(timeout=10)
 
 
 def main():
@@ -94,23 +78,9 @@ def main():
     port = free_port()
     server = subprocess.Popen([args.cli, "serve", "--listen", "127.0.0.1:%d" % port], stderr=open(os.path.join(tmp, "serve.log"), "w"))
     try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
-            except OSError:
-                time.sleep(0.05)
-        from selenium import webdriver
-        from selenium.webdriver.chrome.options import Options
-        from selenium.webdriver.chrome.service import Service
-        opts = Options()
-        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-fake-ui-for-media-stream",
-                  "--use-fake-device-for-media-stream", "--use-file-for-fake-audio-capture=%s%%noloop" % mic,
-                  "--autoplay-policy=no-user-gesture-required", "--window-size=1400,900"]:
-            opts.add_argument(a)
-        opts.binary_location = "/usr/bin/chromium"
-        opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        wait_for_port(port)
         try:
-            driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+            driver = chromium(fake_wav=mic, window=(1400, 900), console=True)
         except Exception as e:
             msg = "viewer: Chromium could not start: %s" % str(e).splitlines()[0]
             if os.environ.get("CI"):

@@ -14,16 +14,10 @@ plays a STEM-E2VA utterance at 48 kHz. Checks:
 usage: test_browser.py SPEECHFACE_CLI CAPI_FRAMES WAV REPO [--screenshot PNG]
 Exit 77 (skip) where Chromium or the wasm build is missing and CI is not set; under CI=true, a failure.
 """
-import json, os, socket, subprocess, sys, tempfile, time
+import json, os, subprocess, sys, tempfile, time
 
-def free_port():
-    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
-
-def pearson(a, b):
-    n = len(a); ma = sum(a) / n; mb = sum(b) / n
-    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
-    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
-    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from chromium import chromium, pearson, static_server  # tests/chromium.py
 
 def align(page, native):
     """r of the page's aperture series against native's: one lag at 0.1-frame steps within +-1 s, then
@@ -77,38 +71,20 @@ def main():
     native_out = os.path.join(tmp, "native.jsonl")
     subprocess.run([cli, "live", "--input", mic, "--sink", "jsonl", "--out", native_out, "--quiet"], check=True)
     native = [json.loads(l)["aperture_mm"] for l in open(native_out)]
-    port = free_port()
-    static = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", repo],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); break
-            except OSError:
-                time.sleep(0.05)
-        from selenium import webdriver
-        from selenium.webdriver.chrome.options import Options
-        from selenium.webdriver.chrome.service import Service
-        opts = Options()
-        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
-                  "--use-file-for-fake-audio-capture=%s%%noloop" % mic, "--autoplay-policy=no-user-gesture-required"]:
-            opts.add_argument(a)
-        opts.binary_location = "/usr/bin/chromium"
-        opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    def wait_frames(driver, want):  # until the page has want frames, an error, or the file's time + 20 s
+        deadline = time.time() + len(native) / 60.0 + 20
+        while time.time() < deadline:
+            st = driver.execute_script("return {n: window.sf ? window.sf.frames.length : 0, e: window.sf ? window.sf.errors : []}")
+            if st["e"] or st["n"] >= want: break
+            time.sleep(0.25)
+    with static_server(repo) as port:
         try:
-            driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+            viewer = chromium(fake_wav=mic, window=(1400, 900))  # each session its own fake device
         except Exception as e:
             skip("browser: Chromium could not start: %s" % str(e).splitlines()[0])
-        viewer = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)  # its own fake device
         try:
-            viewer.set_window_size(1400, 900)
             viewer.get("http://127.0.0.1:%d/web/index.html?autostart=1&rate=48000" % port)
-            deadline = time.time() + len(native) / 60.0 + 20
-            while time.time() < deadline:
-                v = viewer.execute_script("return {n: window.sf.frames.length, e: window.sf.errors}")
-                if v["e"] or v["n"] >= len(native) + 60: break
-                time.sleep(0.25)
+            wait_frames(viewer, len(native) + 60)
             vsf = viewer.execute_script("return {engine: window.sf.engine, errors: window.sf.errors, status: document.getElementById('status').textContent, "
                                         "budget: document.getElementById('budget').textContent, frames: window.sf.frames.map(f => f.aperture_mm)}")
             if shot:
@@ -117,20 +93,15 @@ def main():
                 viewer.save_screenshot(shot)
         finally:
             viewer.quit()
+        driver = chromium(fake_wav=mic, console=True)
         try:
             driver.get("http://127.0.0.1:%d/tests/wasm/page.html" % port)
-            deadline = time.time() + len(native) / 60.0 + 20
-            while time.time() < deadline:
-                st = driver.execute_script("return {n: window.sf ? window.sf.frames.length : 0, e: window.sf ? window.sf.errors : []}")
-                if st["e"] or st["n"] >= len(native) + 60: break
-                time.sleep(0.25)
+            wait_frames(driver, len(native) + 60)
             sf = driver.execute_script("return window.sf")
             received = driver.execute_async_script("const done = arguments[arguments.length - 1]; window.sf.recorded().then(done, (e) => done(String(e)))")
             console = [l for l in driver.get_log("browser") if l.get("level") == "SEVERE"]
         finally:
             driver.quit()
-    finally:
-        static.terminate(); static.wait(timeout=10)
     assert not sf["errors"], "page errors: %s" % sf["errors"]
     assert not sf["badInputs"], "bad inputs: %s" % sf["badInputs"]
     expected = ("favicon", "/no/such/model.sfm")  # the page asks for the missing model on purpose

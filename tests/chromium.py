@@ -1,0 +1,55 @@
+"""What the browser tests and benchmarks share: a free loopback port, a plain static web server
+(python3 -m http.server) on it, and Debian's headless Chromium under Selenium (python3-selenium),
+optionally with a fake microphone playing a WAV once. Pearson's r for the series they compare."""
+import contextlib, socket, subprocess, sys, time
+
+def free_port():
+    s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
+
+def wait_for_port(port, tries=100):
+    for _ in range(tries):
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.2).close(); return
+        except OSError:
+            time.sleep(0.05)
+
+def pearson(a, b):
+    n = len(a)
+    if n < 3: return float("nan")
+    ma = sum(a) / n; mb = sum(b) / n
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    sa = sum((x - ma) ** 2 for x in a) ** 0.5; sb = sum((y - mb) ** 2 for y in b) ** 0.5
+    return sab / (sa * sb) if sa > 0 and sb > 0 else float("nan")
+
+@contextlib.contextmanager
+def static_server(directory):
+    """A static web server for directory on a free loopback port; yields the port."""
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", directory],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for_port(port)
+        yield port
+    finally:
+        proc.terminate(); proc.wait(timeout=10)
+
+def chromium(fake_wav=None, window=None, console=False):
+    """Headless Chromium (raises when it cannot start). fake_wav: the fake microphone plays it once;
+    window: (w, h); console: keep the page's console for driver.get_log("browser")."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+    opts = Options()
+    args = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+            "--disable-component-update", "--autoplay-policy=no-user-gesture-required"]
+    if fake_wav:
+        args += ["--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+                 "--use-file-for-fake-audio-capture=%s%%noloop" % fake_wav]
+    if window:
+        args.append("--window-size=%d,%d" % window)
+    for a in args:
+        opts.add_argument(a)
+    opts.binary_location = "/usr/bin/chromium"
+    if console:
+        opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
