@@ -47,7 +47,7 @@ struct SynthFlags {
   std::string smoother = "triangular";
   models::SynthConfig cfg;
   void add(CLI::App* app) {
-    app->add_option("--smoother", smoother, "triangular | causal-triangular | spline | none")->capture_default_str();
+    app->add_option("--smoother", smoother, "triangular | causal-triangular | held-triangular (one frame sooner) | spline | none")->capture_default_str();
     app->add_option("--smoother-ms", cfg.triangle_ms, "triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
     app->add_option("--top-n", cfg.top_n, "text-assisted: top-N context-phones (Eq. 4)")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--max-candidates", cfg.weighter.max_candidates, "softmax over the K nearest codewords (0 = the whole codebook)")->capture_default_str();

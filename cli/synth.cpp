@@ -43,8 +43,8 @@ void synth_one(const models::Model& model, const std::string& model_name, const 
     labels = io::load_labels_checked(labels_path, features.n_frames / model.analysis.frame_rate_hz);
   }
   const auto r = models::synthesize(model, features, labels_path.empty() ? nullptr : &labels, cfg);
-  if (cfg.smoother == dsp::SmootherKind::kCausalTriangular && say)
-    say("synth: causal-triangular smoother delay " + std::to_string(r.delay_frames) + " frames (" +
+  if ((cfg.smoother == dsp::SmootherKind::kCausalTriangular || cfg.smoother == dsp::SmootherKind::kHeldTriangular) && say)
+    say(std::string("synth: ") + dsp::smoother_name(cfg.smoother) + " smoother delay " + std::to_string(r.delay_frames) + " frames (" +
         fmt(1000.0 * r.delay_frames / model.analysis.frame_rate_hz, "%.1f") + " ms), compensated in time_s");
   io::AtomicFile file(out);
   auto& os = file.stream();

@@ -11,9 +11,10 @@ SmootherKind parse_smoother(const std::string& name) {
   if (name == "none") return SmootherKind::kNone;
   if (name == "triangular") return SmootherKind::kTriangular;
   if (name == "causal-triangular") return SmootherKind::kCausalTriangular;
+  if (name == "held-triangular") return SmootherKind::kHeldTriangular;
   if (name == "spline") return SmootherKind::kSpline;
   throw std::invalid_argument("unknown smoother '" + name +
-                              "': expected triangular, causal-triangular, spline or none");
+                              "': expected triangular, causal-triangular, held-triangular, spline or none");
 }
 
 const char* smoother_name(SmootherKind kind) {
@@ -21,6 +22,7 @@ const char* smoother_name(SmootherKind kind) {
     case SmootherKind::kNone: return "none";
     case SmootherKind::kTriangular: return "triangular";
     case SmootherKind::kCausalTriangular: return "causal-triangular";
+    case SmootherKind::kHeldTriangular: return "held-triangular";
     case SmootherKind::kSpline: return "spline";
   }
   return "?";
@@ -107,10 +109,11 @@ void smooth_spline(std::vector<double>& traj, int dim, double knot_spacing_ms, d
   }
 }
 
-void CausalTriangular::prepare(int dim, double window_ms, double frame_rate_hz) {
+void CausalTriangular::prepare(int dim, double window_ms, double frame_rate_hz, bool held) {
   dim_ = dim;
   weights_ = triangle_weights(window_ms, frame_rate_hz);
   half_ = static_cast<int>(weights_.size() / 2);
+  held_ = held && half_ > 0 ? 1 : 0;
   ring_.assign(weights_.size() * dim, 0.0);
   reset();
 }
@@ -125,7 +128,8 @@ void CausalTriangular::emit(int64_t pose, double* out) const noexcept {
   for (int d = 0; d < dim_; ++d) out[d] = 0.0;
   double wsum = 0.0;
   for (int j = -half_; j <= half_; ++j) {
-    const int64_t s = pose + j;
+    int64_t s = pose + j;
+    if (s >= n_in_ && held_) s = n_in_ - 1;  // not analysed yet (or past the end): the newest held
     if (s < 0 || s >= n_in_) continue;
     const double w = weights_[j + half_];
     const double* row = &ring_[(s % len) * dim_];
@@ -140,7 +144,7 @@ bool CausalTriangular::push(const double* in, double* out) noexcept {
   double* row = &ring_[(n_in_ % len) * dim_];
   for (int d = 0; d < dim_; ++d) row[d] = in[d];
   ++n_in_;
-  if (n_in_ - 1 < half_) return false;
+  if (n_in_ - 1 < delay()) return false;
   emit(next_pose_++, out);
   return true;
 }

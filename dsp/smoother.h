@@ -4,6 +4,10 @@
 // Trajectories are row-major n_frames x dim arrays at the frame rate. The centred triangle and the
 // causal (delayed) triangle give the same poses: the causal one emits pose (m - delay) after input
 // frame m, and both renormalise the weights over the frames that exist at the signal's ends.
+// The held triangle emits one frame sooner: the triangle's newest tap, not yet analysed, is filled
+// by holding the newest estimate (100 ms at 60 Hz: weights 1:2:3:3 over m-3..m for pose m-1). One
+// 30 ms frame says where the lips are, not where they are heading, so the last frame of look-ahead
+// is kept and the one before it dropped.
 #pragma once
 
 #include <cstdint>
@@ -12,9 +16,10 @@
 
 namespace speechface::dsp {
 
-enum class SmootherKind { kNone, kTriangular, kCausalTriangular, kSpline };
+enum class SmootherKind { kNone, kTriangular, kCausalTriangular, kHeldTriangular, kSpline };
 
-// Parses "none" | "triangular" | "causal-triangular" | "spline"; throws std::invalid_argument.
+// Parses "none" | "triangular" | "causal-triangular" | "held-triangular" | "spline"; throws
+// std::invalid_argument.
 SmootherKind parse_smoother(const std::string& name);
 const char* smoother_name(SmootherKind kind);
 
@@ -31,12 +36,13 @@ void smooth_triangular(std::vector<double>& traj, int dim, double window_ms, dou
 void smooth_spline(std::vector<double>& traj, int dim, double knot_spacing_ms, double frame_rate_hz);
 
 // Streaming causal triangle: push one frame, get the smoothed pose `delay()` frames back.
-// Real-time safe after prepare() (ring buffer sized there).
+// Real-time safe after prepare() (ring buffer sized there). held: the held triangle (one frame less
+// delay, the newest tap holding the newest frame; at the end of input too).
 class CausalTriangular {
  public:
-  void prepare(int dim, double window_ms, double frame_rate_hz);
+  void prepare(int dim, double window_ms, double frame_rate_hz, bool held = false);
   void reset() noexcept;
-  int delay() const { return half_; }
+  int delay() const { return half_ - held_; }
   // Push input frame m; returns true and writes pose (m - delay) into out when it exists (m >= delay).
   bool push(const double* in, double* out) noexcept;
   // At end of input: writes the next pending pose (renormalised over the frames that exist).
@@ -45,7 +51,7 @@ class CausalTriangular {
 
  private:
   void emit(int64_t pose, double* out) const noexcept;
-  int dim_ = 0, half_ = 0;
+  int dim_ = 0, half_ = 0, held_ = 0;  // held_: future taps filled by the newest frame
   std::vector<double> weights_;  // 2*half+1
   std::vector<double> ring_;     // (2*half+1) x dim
   int64_t n_in_ = 0;             // frames pushed

@@ -23,6 +23,9 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
     throw std::invalid_argument("model has " + std::to_string(model.pca.n_components) + " PCs and " +
                                 std::to_string(model.pca.n_dims) + " point coordinates; a stream takes at most " +
                                 std::to_string(kMaxFramePcs) + " and " + std::to_string(kMaxFrameDims));
+  if (config.smoother != dsp::SmootherKind::kCausalTriangular && config.smoother != dsp::SmootherKind::kHeldTriangular)
+    throw std::invalid_argument(std::string("stream: smoother ") + dsp::smoother_name(config.smoother) +
+                                " is offline only; a stream takes causal-triangular or held-triangular");
   if (!input_) {
     own_input_ = std::make_unique<BlockQueue>(config.audio_queue_blocks);
     input_ = own_input_.get();
@@ -33,7 +36,8 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   analyzer_.prepare(ac_);
   weighter_.prepare(model.codebook, config.weighter);
   energy_ref_db_ = model.energy_ref_db;
-  smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz);
+  smoother_.prepare(model.pca.n_components, config.triangle_ms, ac_.frame_rate_hz,
+                    config.smoother == dsp::SmootherKind::kHeldTriangular);
   window_buf_.resize(static_cast<size_t>(ac_.window_samples() + 1));
   lsf_.resize(ac_.lpc_order);
   pcs_.resize(model.pca.n_components);

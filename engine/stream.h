@@ -36,6 +36,9 @@ namespace speechface::engine {
 struct StreamConfig {
   models::WeighterConfig weighter;
   double triangle_ms = 100.0;          // causal triangle (delay = half of it, rounded to frames)
+  // kCausalTriangular (offline's triangle, delayed) or kHeldTriangular (one frame sooner; the
+  // --low-latency preset's): the constructor refuses others.
+  dsp::SmootherKind smoother = dsp::SmootherKind::kCausalTriangular;
   size_t audio_queue_blocks = 512;     // push -> next: ~8 s of 256-sample blocks at 16 kHz
   double speech_threshold_db = -45.0;  // speech flag: frame energy (dBFS) above this
   double record_max_s = 0.0;           // > 0: keep up to this much of the 16 kHz input (recorded())

@@ -117,10 +117,12 @@ SynthResult synthesize(const Model& model, const dsp::Features& features, const 
     case dsp::SmootherKind::kSpline:
       dsp::smooth_spline(r.pcs, r.n_pcs, config.spline_knot_ms, model.analysis.frame_rate_hz);
       break;
-    case dsp::SmootherKind::kCausalTriangular: {
+    case dsp::SmootherKind::kCausalTriangular:
+    case dsp::SmootherKind::kHeldTriangular: {
       // The streaming smoother the live engine uses; its delay is compensated by row position.
       dsp::CausalTriangular causal;
-      causal.prepare(r.n_pcs, config.triangle_ms, model.analysis.frame_rate_hz);
+      causal.prepare(r.n_pcs, config.triangle_ms, model.analysis.frame_rate_hz,
+                     config.smoother == dsp::SmootherKind::kHeldTriangular);
       r.delay_frames = causal.delay();
       std::vector<double> out(r.pcs.size());
       int64_t pose = 0;

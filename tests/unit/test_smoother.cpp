@@ -56,6 +56,43 @@ TEST(CausalTriangle, EqualsCentredTriangleDelayed) {
   for (size_t i = 0; i < out.size(); ++i) EXPECT_DOUBLE_EQ(out[i], centred[i]);
 }
 
+// The held triangle's pose m-1 after frame m is the centred triangle of the frames up to m with
+// frame m+1 replaced by frame m: weights 1:2:3:3 / 9 over m-3..m (100 ms at 60 Hz), one frame of delay.
+TEST(HeldTriangle, IsTheCentredTriangleOverTheNewestFrameHeld) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n;
+  const int dim = 3, frames = 120;
+  std::vector<double> x(dim * frames);
+  for (double& v : x) v = n(rng);
+  CausalTriangular c;
+  c.prepare(dim, 100.0, 60.0, /*held=*/true);
+  ASSERT_EQ(c.delay(), 1);
+  std::vector<double> out(dim * frames);
+  int pose = 0;
+  for (int t = 0; t < frames; ++t) {
+    const bool emitted = c.push(&x[t * dim], &out[pose * dim]);
+    ASSERT_EQ(emitted, t >= 1);
+    if (!emitted) continue;
+    // Reference: the offline centred triangle on x[0..t] followed by x[t] once more, at pose t-1.
+    std::vector<double> held(x.begin(), x.begin() + (t + 1) * dim);
+    held.insert(held.end(), x.begin() + t * dim, x.begin() + (t + 1) * dim);
+    smooth_triangular(held, dim, 100.0, 60.0);
+    for (int d = 0; d < dim; ++d) EXPECT_NEAR(out[pose * dim + d], held[(t - 1) * dim + d], 1e-12) << "pose " << pose;
+    if (t >= 3)  // the interior by hand
+      for (int d = 0; d < dim; ++d)
+        EXPECT_NEAR(out[pose * dim + d], (x[(t - 3) * dim + d] + 2 * x[(t - 2) * dim + d] + 3 * x[(t - 1) * dim + d] + 3 * x[t * dim + d]) / 9, 1e-12);
+    ++pose;
+  }
+  ASSERT_TRUE(c.flush(&out[pose * dim]));  // the last pose: its two future taps both hold frame n-1
+  for (int d = 0; d < dim; ++d)
+    EXPECT_NEAR(out[pose * dim + d],
+                (x[(frames - 3) * dim + d] + 2 * x[(frames - 2) * dim + d] + 3 * x[(frames - 1) * dim + d] + 3 * x[(frames - 1) * dim + d]) / 9, 1e-12);
+  EXPECT_FALSE(c.flush(&out[0]));
+  CausalTriangular shortest;  // a triangle with no look-ahead to drop stays as it is
+  shortest.prepare(1, 33.3, 60.0, true);
+  EXPECT_EQ(shortest.delay(), 0);
+}
+
 TEST(Spline, ReproducesCubicsAndSmoothsNoise) {
   // A least-squares cubic spline reproduces any cubic exactly.
   const int n = 120;
@@ -81,5 +118,7 @@ TEST(Spline, ReproducesCubicsAndSmoothsNoise) {
 TEST(Smoother, ParsesNamesAndRejectsOthers) {
   EXPECT_EQ(parse_smoother("causal-triangular"), SmootherKind::kCausalTriangular);
   EXPECT_EQ(parse_smoother("spline"), SmootherKind::kSpline);
+  EXPECT_EQ(parse_smoother("held-triangular"), SmootherKind::kHeldTriangular);
+  EXPECT_STREQ(smoother_name(SmootherKind::kHeldTriangular), "held-triangular");
   EXPECT_THROW(parse_smoother("gaussian"), std::invalid_argument);
 }
