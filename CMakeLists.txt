@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(speechface VERSION 0.3.0 LANGUAGES C CXX)
+project(speechface VERSION 0.4.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -111,7 +111,7 @@ install(TARGETS speechface_shared speechface_static EXPORT speechfaceTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(FILES include/speechface/speechface.h include/speechface/speechface.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/speechface)
-install(FILES models/builtin/stem-pooled.sfm models/builtin/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/models)
+install(FILES models/builtin/stem-pooled.sfm models/builtin/stem-pooled-20ms.sfm models/builtin/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/models)
 install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/web)
 install(DIRECTORY js/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/js PATTERN node_modules EXCLUDE)  # the in-page engine (dist/ once built)
 install(EXPORT speechfaceTargets NAMESPACE speechface:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)

@@ -30,16 +30,18 @@ void install_signals();
 // Offline commands' large buffers from a heap that grows in big steps (see common.cpp).
 void offline_memory();
 // The model file at path, or the built-in model (embedded in the library) when path is empty.
-const models::Model& load_model_or_builtin(const std::string& path);
+// low_latency (the --low-latency preset, engine::apply_low_latency): the built-in's 20 ms twin; a
+// file keeps its window, with a note when it is longer.
+const models::Model& load_model_or_builtin(const std::string& path, bool low_latency = false);
 // --controls-config (may be empty) and --no-controls -> the controls settings.
 models::ControlsConfig controls_config(const std::string& path, bool disabled);
 
 struct AnalysisFlags {
   dsp::AnalysisConfig cfg;
-  void add(CLI::App* app) {
-    app->add_option("--lpc-order", cfg.lpc_order, "LPC order P")->capture_default_str()->check(CLI::Range(2, dsp::kMaxLpcOrder));
-    app->add_option("--window-ms", cfg.window_ms, "Hamming window length")->capture_default_str()->check(CLI::Range(5.0, 100.0));
-    app->add_option("--preemphasis", cfg.preemphasis, "pre-emphasis coefficient")->capture_default_str()->check(CLI::Range(0.0, 0.99));
+  std::vector<CLI::Option*> add(CLI::App* app) {
+    return {app->add_option("--lpc-order", cfg.lpc_order, "LPC order P")->capture_default_str()->check(CLI::Range(2, dsp::kMaxLpcOrder)),
+            app->add_option("--window-ms", cfg.window_ms, "Hamming window length")->capture_default_str()->check(CLI::Range(5.0, 100.0)),
+            app->add_option("--preemphasis", cfg.preemphasis, "pre-emphasis coefficient")->capture_default_str()->check(CLI::Range(0.0, 0.99))};
   }
 };
 

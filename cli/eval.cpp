@@ -54,7 +54,8 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
 // --leave-one-speaker-out: one manifest per speaker ("TRAIN.tsv" or "TRAIN.tsv:EVAL.tsv"); for each,
 // a model trained on the others' TRAIN parts (default training settings) is evaluated on its EVAL
 // part (or the whole manifest): what every unseen user gets.
-int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bool json, io::EvalConfig ec) {
+int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bool json, io::EvalConfig ec,
+                  const dsp::AnalysisConfig& analysis) {
   if (manifests.size() < 2) throw std::runtime_error("--leave-one-speaker-out needs a --manifest per speaker (at least 2)");
   ec.synth = sfl.resolve();
   struct Part { std::string train, eval; };
@@ -72,7 +73,7 @@ int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bo
     for (size_t i = 0; i < parts.size(); ++i)
       if (i != held) train.push_back(parts[i].train);
     note("eval: leave out " + parts[held].eval + ": training on the other " + std::to_string(train.size()));
-    const auto model = train_on(train, dsp::AnalysisConfig{}, models::TrainConfig{});
+    const auto model = train_on(train, analysis, models::TrainConfig{});
     const auto rep = io::evaluate(model, io::read_manifests({parts[held].eval}), ec, note);
     const double v[4] = {rep.mean.whole, rep.mean.lower, rep.mean.upper, rep.mean.aperture};
     for (int k = 0; k < 4; ++k) sum[k] += v[k];
@@ -87,6 +88,7 @@ int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bo
   const double n = static_cast<double>(parts.size());
   j["mean"] = {{"whole", num(sum[0] / n)}, {"lower", num(sum[1] / n)}, {"upper", num(sum[2] / n)}, {"aperture", num(sum[3] / n)}};
   j["smoother"] = sfl.smoother;
+  j["window_ms"] = analysis.window_ms;
   if (json) {
     std::cout << j.dump(2) << "\n";
     return 0;
@@ -95,7 +97,8 @@ int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bo
   for (const auto& l : lines) std::printf("%s\n", l.c_str());
   std::printf("%-32s %8s %8s %8s %8s\n", "MEAN", fmt(sum[0] / n, "%.3f").c_str(), fmt(sum[1] / n, "%.3f").c_str(),
               fmt(sum[2] / n, "%.3f").c_str(), fmt(sum[3] / n, "%.3f").c_str());
-  std::printf("(each trained on the other speakers' manifests, default settings; smoother %s, text-free)\n", sfl.smoother.c_str());
+  std::printf("(each trained on the other speakers' manifests, default settings but a %s ms window; smoother %s, text-free)\n",
+              fmt(analysis.window_ms, "%g").c_str(), sfl.smoother.c_str());
   return 0;
 }
 
@@ -105,6 +108,7 @@ struct EvalFlags {
   bool text = false, json = false, loso = false;
   io::EvalConfig eval;
   SynthFlags synth;
+  AnalysisFlags analysis;  // the models --leave-one-speaker-out trains
 };
 
 }  // namespace
@@ -115,7 +119,7 @@ Subcommand add_eval(CLI::App& app) {
   auto& ec = f->eval;
   eval->add_option("--model", f->model, "model file (not with --leave-one-speaker-out)");
   eval->add_option("--manifest", f->manifests, "manifest TSV (repeatable; with --leave-one-speaker-out one per speaker, TRAIN.tsv[:EVAL.tsv])")->required();
-  eval->add_flag("--leave-one-speaker-out", f->loso, "train on all manifests but one, evaluate on that one, for each: unseen speakers");
+  auto* loso = eval->add_flag("--leave-one-speaker-out", f->loso, "train on all manifests but one, evaluate on that one, for each: unseen speakers");
   eval->add_flag("--text,!--no-text", f->text, "use the labels (text-assisted); default --no-text");
   eval->add_flag("--json", f->json, "print JSON");
   eval->add_option("--lower-lip", ec.table2.lower_lip, "lower lip point name")->capture_default_str();
@@ -123,9 +127,11 @@ Subcommand add_eval(CLI::App& app) {
   eval->add_option("--axis", ec.table2.vertical_axis, "vertical axis (default: z if present, else y)");
   eval->add_option("--speech-below-peak-db", ec.table2.mask.below_peak_db, "speech = median-filtered energy above peak - this")->capture_default_str();
   f->synth.add(eval);
+  // A model file carries its own analysis settings; only the models trained here take these.
+  for (auto* o : f->analysis.add(eval)) o->needs(loso);
   return {eval, [f] {
             offline_memory();
-            if (f->loso) return cmd_eval_loso(f->manifests, f->synth, f->json, f->eval);
+            if (f->loso) return cmd_eval_loso(f->manifests, f->synth, f->json, f->eval, f->analysis.cfg);
             if (f->model.empty()) throw std::runtime_error("eval: --model is required (or --leave-one-speaker-out)");
             return cmd_eval(f->model, f->manifests, f->synth, f->text, f->json, f->eval);
           }};

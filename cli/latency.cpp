@@ -69,13 +69,13 @@ int run_latency(const LatencyOptions& o) {
   }
   io::JackBurstPlayer player(client, io::make_burst_train(rate, o.bursts, o.seed), speaker);
 
-  const auto& model = load_model_or_builtin(o.model);
+  const auto& model = load_model_or_builtin(o.model, o.low_latency);
   LiveOptions lo;
   lo.backend = o.backend;
   lo.device = o.device.empty() ? client : o.device;
   lo.rate_hz = rate;
   if (o.block_frames) lo.block_frames = o.block_frames;
-  if (o.low_latency) apply_low_latency(lo, o.block_frames != 0, false);
+  if (o.low_latency) apply_low_latency(lo, o.block_frames != 0);
   engine::SessionConfig sc;
   sc.stream = lo.stream;
   sc.device = true;

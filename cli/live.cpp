@@ -60,9 +60,10 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
   return 0;
 }
 
-void apply_low_latency(LiveOptions& lo, bool block_given, bool smoother_given) {
-  if (!block_given) lo.block_frames = kLowLatencyBlockFrames;
-  if (!smoother_given) lo.stream.triangle_ms = kLowLatencyTriangleMs;
+void apply_low_latency(LiveOptions& lo, bool block_given) {
+  if (!block_given) lo.block_frames = engine::kLowLatencyBlockFrames;
+  engine::apply_low_latency(lo.stream);
+  lo.low_latency = true;
 }
 
 int run_live(const LiveOptions& opt) {
@@ -81,8 +82,8 @@ int run_live(const LiveOptions& opt) {
     }
     return 0;
   }
-  const auto& model = load_model_or_builtin(opt.model);
-  if (opt.model.empty() && !opt.quiet) std::cerr << "live: built-in model\n";
+  const auto& model = load_model_or_builtin(opt.model, opt.low_latency);
+  if (opt.model.empty() && !opt.quiet) std::cerr << (opt.low_latency ? "live: built-in low-latency model (20 ms window)\n" : "live: built-in model\n");
   auto sink = io::make_sink(opt.sink, opt.out, opt.sink_options);
   return run_pipeline(opt, model, &source_for, *sink);
 }
@@ -117,18 +118,18 @@ Subcommand add_live(CLI::App& app) {
   live->add_flag("--realtime", f->lo.realtime, "pace --input in real time (default: as fast as possible)");
   live->add_flag("--list-devices", f->lo.list_devices, "print what each backend sees and exit");
   live->add_option("--record", f->lo.record, "also write the 16 kHz input the pipeline analysed to this WAV");
-  live->add_option("--smoother-ms", f->lo.stream.triangle_ms, "causal triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
+  live->add_option("--smoother-ms", f->lo.stream.triangle_ms, "causal (or held, with --low-latency) triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
   live->add_option("--speech-threshold-db", f->lo.stream.speech_threshold_db, "speech flag: frame energy above this dBFS")->capture_default_str();
   live->add_flag("--quiet", f->lo.quiet, "no budget or summary on stderr");
   live->add_flag("--low-latency", f->low_latency,
-                 "64-frame device buffer and a 66.6 ms causal triangle (1 frame delay): budget ~36 ms at 16 kHz when "
-                 "the device (a JACK server: its period) delivers 64 frames at a time, aperture r about 0.02 below the default "
-                 "(bench/RESULTS.md)");
+                 "the held triangle (1 frame of smoother delay instead of 2), the built-in model's 20 ms twin (a --model keeps "
+                 "its window) and a 64-frame device buffer: about 22 ms sooner than the default, dev aperture r within 0.01 "
+                 "(docs/ACCURACY.md section 6)");
   live->add_option("--max-candidates", f->lo.stream.weighter.max_candidates, "softmax over the K nearest codewords (0 = whole codebook)")
       ->capture_default_str()->check(CLI::Range(0, 1 << 30));
 
   return {live, [f, live] {
-            if (f->low_latency) apply_low_latency(f->lo, live->count("--block") > 0, live->count("--smoother-ms") > 0);
+            if (f->low_latency) apply_low_latency(f->lo, live->count("--block") > 0);
             return run_live(f->lo);
           }};
 }

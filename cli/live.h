@@ -21,14 +21,13 @@ struct LiveOptions {
   bool realtime = false;     // file input paced in real time
   bool list_devices = false;
   bool quiet = false;        // no budget/summary on stderr
+  bool low_latency = false;  // the preset (apply_low_latency): its model too
   engine::StreamConfig stream;
 };
 
-// --low-latency (live and latency alike): a 64-frame device buffer and a 66.6 ms causal triangle (one
-// frame of smoother delay instead of two); a --block or --smoother-ms given explicitly wins.
-inline constexpr int kLowLatencyBlockFrames = 64;
-inline constexpr double kLowLatencyTriangleMs = 66.6;
-void apply_low_latency(LiveOptions& lo, bool block_given, bool smoother_given);
+// --low-latency (live and latency alike): engine::apply_low_latency's preset (the held triangle, the
+// built-in's 20 ms twin) and a kLowLatencyBlockFrames device buffer unless --block is given.
+void apply_low_latency(LiveOptions& lo, bool block_given);
 // The device (or --input file) a LiveOptions names.
 std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::BlockQueue& q);
 // Flags -> engine::LiveSession on make_source's source into sink; prints the budget and the summary.

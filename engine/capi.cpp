@@ -84,6 +84,9 @@ struct speechface_model {
   std::unique_ptr<sf::models::Model> owned;
   const sf::models::Model* model = nullptr;
   sf::models::ControlCalibration calibration;
+  // The built-in's handle only: its 20 ms twin, for options.low_latency (engine::low_latency_model).
+  const sf::models::Model* low_latency = nullptr;
+  sf::models::ControlCalibration low_latency_calibration;
 };
 
 struct speechface_stream {
@@ -116,6 +119,8 @@ speechface_model* speechface_model_builtin(void) {
         auto m = std::make_unique<speechface_model>();
         m->model = &sf::models::builtin_model();
         m->calibration = sf::models::calibrate_controls(*m->model);
+        m->low_latency = &sf::engine::low_latency_model(*m->model);
+        m->low_latency_calibration = sf::models::calibrate_controls(*m->low_latency);
         return m.release();
       },
       static_cast<speechface_model*>(nullptr));
@@ -195,6 +200,7 @@ void speechface_options_default(speechface_options* o) {
   d.controls = 1;
   d.speech_threshold_db = c.speech_threshold_db;
   d.queue_blocks = static_cast<int32_t>(c.audio_queue_blocks);
+  d.low_latency = 0;
   copy_out(d, o);
 }
 
@@ -229,8 +235,16 @@ speechface_stream* speechface_stream_create(const speechface_model* model, doubl
         c.speech_threshold_db = o.speech_threshold_db;
         c.audio_queue_blocks = static_cast<size_t>(o.queue_blocks);
         c.calibration = &model->calibration;
+        const sf::models::Model* m = model->model;
+        if (o.low_latency != 0) {
+          sf::engine::apply_low_latency(c);
+          if (model->low_latency) {
+            m = model->low_latency;
+            c.calibration = &model->low_latency_calibration;
+          }
+        }
         auto s = std::make_unique<speechface_stream>();
-        s->stream = std::make_unique<sf::engine::Stream>(*model->model, c, input_rate_hz);
+        s->stream = std::make_unique<sf::engine::Stream>(*m, c, input_rate_hz);
         return s.release();
       },
       static_cast<speechface_stream*>(nullptr));

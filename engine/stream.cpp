@@ -67,6 +67,14 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   advance_frame();
 }
 
+const models::Model& low_latency_model(const models::Model& model) {
+#ifdef __EMSCRIPTEN__
+  return model;  // no embedded models there: the page fetches the twin itself
+#else
+  return &model == &models::builtin_model() ? models::builtin_model(true) : model;
+#endif
+}
+
 void Stream::advance_frame() {
   ++next_frame_;
   next_end_ = ac_.window_start(next_frame_) + ac_.window_samples();

@@ -49,6 +49,18 @@ struct StreamConfig {
   const models::ControlCalibration* calibration = nullptr;
 };
 
+// The low-latency preset, defined once for `live`/`latency --low-latency`, serve's hello
+// "low_latency", the C API's options.low_latency and the browser build's { lowLatency: true }:
+//   - the held triangle (one frame of smoother delay instead of two: 16.7 ms);
+//   - with the built-in model, its twin analysed with a 20 ms window (models::builtin_model(true):
+//     5 ms); a model file keeps the window it was trained with (train --window-ms 20 for those 5 ms);
+//   - where the caller owns a device, a 64-frame buffer (kLowLatencyBlockFrames).
+// Dev aperture r against the default: docs/ACCURACY.md section 6.
+inline constexpr int kLowLatencyBlockFrames = 64;
+inline void apply_low_latency(StreamConfig& config) { config.smoother = dsp::SmootherKind::kHeldTriangular; }
+// The preset's model: the built-in twin when `model` is the built-in, else `model` itself.
+const models::Model& low_latency_model(const models::Model& model);
+
 // Counters are atomics: stats() may be read from any thread while the stream runs (each field is
 // current, the set is not one instant).
 struct StreamStats {

@@ -214,6 +214,7 @@ std::string Server::Impl::metrics_text() const {
 Server::Server(const models::Model& model, const ServeConfig& config) : impl_(std::make_unique<Impl>(model, config)) {
   auto& d = *impl_;
   d.calibration = models::calibrate_controls(model);
+  d.low_latency_calibration = &d.low_latency_model == &model ? d.calibration : models::calibrate_controls(d.low_latency_model);
   d.web_dir = find_web_dir(config.web_dir);
   namespace fs = std::filesystem;
   std::error_code ec;

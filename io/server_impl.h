@@ -80,6 +80,9 @@ struct Server::Impl {
   const models::Model& model;
   ServeConfig cfg;
   models::ControlCalibration calibration;
+  // A hello's "low_latency": engine::low_latency_model (the built-in's 20 ms twin, else model).
+  const models::Model& low_latency_model;
+  models::ControlCalibration low_latency_calibration;
   std::string web_dir;
   std::map<std::string, std::string> files;  // name -> content (loaded at start)
   net::io_context ioc{1};
@@ -99,7 +102,7 @@ struct Server::Impl {
   std::unique_ptr<RequestPolicy> policy;  // made once the port is bound
   RefusalLog refusal_log;
 
-  Impl(const models::Model& m, const ServeConfig& c) : model(m), cfg(c) {}
+  Impl(const models::Model& m, const ServeConfig& c) : model(m), cfg(c), low_latency_model(engine::low_latency_model(m)) {}
   void accept();
   void pump();
   std::string metrics_text() const;

@@ -33,6 +33,9 @@ StreamHello parse_hello(const std::string& text) {
       h.controls = v.is_string() ? v.get<std::string>() : "";
       if (h.controls != "arkit" && h.controls != "vrm0" && h.controls != "vrm1" && h.controls != "none")
         throw std::invalid_argument("hello: controls must be \"arkit\", \"vrm0\", \"vrm1\" or \"none\"");
+    } else if (key == "low_latency") {
+      if (!v.is_boolean()) throw std::invalid_argument("hello: low_latency must be true or false");
+      h.low_latency = v.get<bool>();
     } else {
       throw std::invalid_argument("hello: unknown field '" + key.substr(0, 64) + "'");
     }

@@ -140,9 +140,11 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
     if (srv_.stopping) throw std::runtime_error("server shutting down");
     engine::StreamConfig sc = srv_.cfg.stream;
     sc.audio_queue_blocks = kStreamQueueBlocks;
-    sc.calibration = &srv_.calibration;
+    sc.calibration = hello_.low_latency ? &srv_.low_latency_calibration : &srv_.calibration;
     sc.controls.enabled = hello_.controls != "none";
-    stream_ = std::make_unique<engine::Stream>(srv_.model, sc, hello_.sample_rate_hz);
+    if (hello_.low_latency) engine::apply_low_latency(sc);
+    const models::Model& model = hello_.low_latency ? srv_.low_latency_model : srv_.model;
+    stream_ = std::make_unique<engine::Stream>(model, sc, hello_.sample_rate_hz);
     sink_ = std::make_unique<engine::FrameQueueSink>(kStreamFrameQueue, &srv_.metrics.latency);
     sink_->begin(stream_->layout());
     layout_ = stream_->layout();
@@ -164,18 +166,20 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
     for (int c : layout_.visemes) vis.push_back(layout_.name(c, layout_.name_set));
     Json hello = {{"hello",
                    {{"server", "speechface"},
-                    {"model", srv_.cfg.model_name},
+                    {"model", &model == &srv_.model ? srv_.cfg.model_name : srv_.cfg.model_name + ", low-latency twin (20 ms window)"},
                     {"sample_rate", hello_.sample_rate_hz},
-                    {"analysis_rate_hz", srv_.model.analysis.sample_rate_hz},
-                    {"frame_rate_hz", srv_.model.analysis.frame_rate_hz},
+                    {"analysis_rate_hz", model.analysis.sample_rate_hz},
+                    {"frame_rate_hz", model.analysis.frame_rate_hz},
+                    {"window_ms", model.analysis.window_ms},
+                    {"low_latency", hello_.low_latency},
                     {"latency_budget_ms", std::round(budget_ms * 10) / 10},
                     {"smoother_delay_frames", stream_->delay_frames()},
-                    {"points", srv_.model.point_columns},
-                    {"n_pcs", srv_.model.pca.n_components},
+                    {"points", model.point_columns},
+                    {"n_pcs", model.pca.n_components},
                     {"controls", hello_.controls},
                     {"blendshapes", layout_.controls ? bs : Json::array()},
                     {"visemes", layout_.controls ? vis : Json::array()},
-                    {"measures", models::describe_support(srv_.calibration)}}}};
+                    {"measures", models::describe_support(*sc.calibration)}}}};
     queue_text(hello.dump());
   }
 

@@ -1,36 +1,45 @@
-// The built-in model's bytes, embedded at build time (SPEECHFACE_BUILTIN_SFM: models/builtin/
-// stem-pooled.sfm), so that an embedder or a moved install needs no file to find.
-#include <mutex>
+// The built-in models' bytes, embedded at build time (SPEECHFACE_BUILTIN_SFM: models/builtin/
+// stem-pooled.sfm; SPEECHFACE_BUILTIN_LOW_LATENCY_SFM: its 20 ms twin), so that an embedder or a
+// moved install needs no file to find.
 #include <stdexcept>
 
 #include "model.h"
 
-#ifndef SPEECHFACE_BUILTIN_SFM
-#error "SPEECHFACE_BUILTIN_SFM must name the built-in model file"
+#if !defined(SPEECHFACE_BUILTIN_SFM) || !defined(SPEECHFACE_BUILTIN_LOW_LATENCY_SFM)
+#error "SPEECHFACE_BUILTIN_SFM and SPEECHFACE_BUILTIN_LOW_LATENCY_SFM must name the built-in model files"
 #endif
 
 #ifndef __EMSCRIPTEN__
+#define SPEECHFACE_EMBED(name, file)              \
+  ".balign 16\n"                                  \
+  ".hidden " name "_begin\n"                      \
+  ".hidden " name "_end\n" name "_begin:\n"       \
+  ".incbin \"" file "\"\n" name "_end:\n"
 __asm__(".section .rodata\n"
-        ".balign 16\n"
-        ".hidden speechface_builtin_sfm_begin\n"
-        ".hidden speechface_builtin_sfm_end\n"
-        "speechface_builtin_sfm_begin:\n"
-        ".incbin \"" SPEECHFACE_BUILTIN_SFM "\"\n"
-        "speechface_builtin_sfm_end:\n"
+        SPEECHFACE_EMBED("speechface_builtin_sfm", SPEECHFACE_BUILTIN_SFM)
+        SPEECHFACE_EMBED("speechface_builtin_ll_sfm", SPEECHFACE_BUILTIN_LOW_LATENCY_SFM)
         ".previous\n");
 extern "C" const char speechface_builtin_sfm_begin[], speechface_builtin_sfm_end[];
+extern "C" const char speechface_builtin_ll_sfm_begin[], speechface_builtin_ll_sfm_end[];
 #endif
 
 namespace speechface::models {
 
 #ifdef __EMSCRIPTEN__
-// The browser build ships the model beside speechface.wasm (the page fetches it, then
-// speechface_model_load_memory): 1.9 MB the module need not carry.
-const Model& builtin_model() {
-  throw std::runtime_error("this build (wasm) has no embedded model: load stem-pooled.sfm, shipped beside speechface.wasm, with speechface_model_load_memory");
+// The browser build ships the models beside speechface.wasm (the page fetches one, then
+// speechface_model_load_memory): 1.9 MB each the module need not carry.
+const Model& builtin_model(bool) {
+  throw std::runtime_error("this build (wasm) has no embedded model: load stem-pooled.sfm (or stem-pooled-20ms.sfm), "
+                           "shipped beside speechface.wasm, with speechface_model_load_memory");
 }
 #else
-const Model& builtin_model() {
+const Model& builtin_model(bool low_latency) {
+  if (low_latency) {  // parsed on first use only, each
+    static const Model twin = parse_model(speechface_builtin_ll_sfm_begin,
+                                          static_cast<size_t>(speechface_builtin_ll_sfm_end - speechface_builtin_ll_sfm_begin),
+                                          "built-in low-latency model (stem-pooled-20ms.sfm)");
+    return twin;
+  }
   static const Model model = parse_model(speechface_builtin_sfm_begin,
                                          static_cast<size_t>(speechface_builtin_sfm_end - speechface_builtin_sfm_begin),
                                          "built-in model (stem-pooled.sfm)");

@@ -127,6 +127,8 @@ Model parse_model(const char* bytes, size_t n_bytes, const std::string& name);
 // "" or a note for the user about how this model runs (a version 1 file: without the energy term).
 std::string model_note(const Model& model, const std::string& name);
 // The built-in model (STEM-E2VA pooled, models/builtin/), embedded in the library: no file needed.
-const Model& builtin_model();
+// low_latency: its twin, trained alike with a 20 ms analysis window instead of 30 (5 ms sooner; the
+// low-latency preset's model, docs/ACCURACY.md section 6).
+const Model& builtin_model(bool low_latency = false);
 
 }  // namespace speechface::models

@@ -106,6 +106,9 @@ typedef struct speechface_options {
   int32_t controls;              /* 1: compute the avatar controls (default), 0: leave them out */
   double speech_threshold_db;    /* speech flag and controls gate (-45 dBFS) */
   int32_t queue_blocks;          /* input queue, in blocks of up to 512 samples (512; 4 .. 65536) */
+  int32_t low_latency;           /* 1: the low-latency preset (default 0): the held triangle, one frame
+                                  * (16.7 ms) sooner; with speechface_model_builtin() also its twin
+                                  * analysed with a 20 ms window (5 ms sooner). Since 0.4.0. */
 } speechface_options;
 
 typedef struct speechface_stats {
@@ -117,7 +120,7 @@ typedef struct speechface_stats {
   double latency_p50_ms, latency_p99_ms;   /* push of a pose's audio -> its pop */
 } speechface_stats;
 
-SPEECHFACE_API const char* speechface_version(void);          /* "0.3.0" */
+SPEECHFACE_API const char* speechface_version(void);          /* "0.4.0" */
 SPEECHFACE_API const char* speechface_last_error(void);       /* this thread's last error, "" if none */
 SPEECHFACE_API int speechface_last_error_code(void);          /* a speechface_error; SPEECHFACE_OK if none */
 SPEECHFACE_API const char* speechface_strerror(int code);     /* "bad argument", ...; never NULL */

@@ -77,3 +77,41 @@ for setting in "20 30" "16 25" "16 30" "24 30"; do
   done
   echo "| $1 / $2 ms$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
 done
+echo
+echo "### 6. Low latency: the held triangle and a 20 ms window, dev aperture r (change from the default in brackets)"
+LOW_LATENCY_SETTINGS=("30 causal-triangular 100" "30 causal-triangular 66.6" "30 held-triangular 100" "20 causal-triangular 100" "20 held-triangular 100" "25 held-triangular 100")
+for W in 20 25 30; do for S in CXY DPM JJW; do
+  $SF train --manifest "$D/$S-train.tsv" --window-ms $W --out "$OUT/$S-w$W.sfm" 2>/dev/null
+done; done
+low_latency_table() {  # per-speaker | unseen
+  echo "| window | smoother | delay | CXY | DPM | JJW | mean | worst change |"
+  echo "|---|---|---|---|---|---|---|---|"
+  : > "$OUT/low-latency-$1.txt"
+  for setting in "${LOW_LATENCY_SETTINGS[@]}"; do
+    set -- "$1" $setting
+    if [ "$1" = per-speaker ]; then
+      for S in CXY DPM JJW; do
+        $SF eval --model "$OUT/$S-w$2.sfm" --manifest "$D/$S-dev.tsv" --smoother $3 --smoother-ms $4 --json 2>/dev/null | ap
+      done | paste -sd' '
+    else
+      $SF eval --leave-one-speaker-out "${LOSO[@]}" --window-ms $2 --smoother $3 --smoother-ms $4 --json 2>/dev/null |
+        python3 -c "import json,sys; print(' '.join('%.3f' % h['aperture'] for h in json.load(sys.stdin)['held_out']))"
+    fi | sed "s/^/$2 $3 $4 /" >> "$OUT/low-latency-$1.txt"
+  done
+  python3 - "$OUT/low-latency-$1.txt" <<'PY'
+import sys
+rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
+base = [float(v) for v in rows[0][3:]]
+for w, sm, ms, *vals in rows:
+    v = [float(x) for x in vals]
+    delay = {"causal-triangular": {"100": 2, "66.6": 1}[ms], "held-triangular": 1}[sm]
+    d = [a - b for a, b in zip(v, base)]
+    cells = " | ".join("%.3f (%+.3f)" % (a, x) for a, x in zip(v, d))
+    print("| %s ms | %s %s ms | %d frames | %s | %.3f (%+.3f) | %+.3f |" % (w, sm, ms, delay, cells, sum(v) / 3, sum(d) / 3, min(d)))
+PY
+}
+echo "Per-speaker models:"
+low_latency_table per-speaker
+echo
+echo "Unseen speakers (leave one speaker out, each model trained at the row's window):"
+low_latency_table unseen

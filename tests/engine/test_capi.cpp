@@ -354,3 +354,58 @@ TEST(CApi, ModelFromBytesEqualsTheFileAndRefusesATruncatedCopy) {
   speechface_model_free(from_bytes);
   speechface_model_free(builtin);
 }
+
+// options.low_latency (0.4.0) is the low-latency preset: with the built-in model's handle a stream
+// runs its 20 ms twin with the held triangle, frame for frame what the twin's file gives, and its
+// budget is one frame (16.7 ms) and 5 ms (half of the 10 ms shorter window) below the default's. A
+// 0.3.0 options struct (without the field) keeps the default.
+TEST(CApi, LowLatencyOptionIsThePreset) {
+  speechface_model* builtin = speechface_model_builtin();
+  speechface_model* twin = speechface_model_load(SPEECHFACE_SOURCE_DIR "/models/builtin/stem-pooled-20ms.sfm");
+  ASSERT_NE(builtin, nullptr);
+  ASSERT_NE(twin, nullptr) << speechface_last_error();
+  speechface_options o;
+  o.struct_size = sizeof o;
+  speechface_options_default(&o);
+  EXPECT_EQ(o.low_latency, 0);
+  speechface_options ll = o;
+  ll.low_latency = 1;
+  speechface_options v030 = ll;  // the struct as 0.3.0's header had it: low_latency not in it
+  v030.struct_size = offsetof(speechface_options, low_latency);
+  const auto x = speech(48000);
+  auto frames = [&](const speechface_model* m, const speechface_options* opt, double* budget_ms) {
+    speechface_stream* s = speechface_stream_create(m, 48000, opt);
+    EXPECT_NE(s, nullptr) << speechface_last_error();
+    std::vector<speechface_frame> out;
+    if (!s) return out;
+    *budget_ms = speechface_stream_latency_budget_ms(s);
+    EXPECT_EQ(speechface_stream_push(s, x.data(), x.size()), 0);
+    speechface_stream_finish(s);
+    speechface_frame f;
+    f.struct_size = sizeof f;
+    while (speechface_stream_pop(s, &f) == 1) out.push_back(f);
+    speechface_stream_destroy(s);
+    return out;
+  };
+  double b_default = 0, b_low = 0, b_twin = 0, b_old = 0;
+  const auto def = frames(builtin, &o, &b_default), low = frames(builtin, &ll, &b_low), own = frames(twin, &ll, &b_twin),
+             old = frames(builtin, &v030, &b_old);
+  ASSERT_GT(low.size(), 150u);
+  ASSERT_EQ(low.size(), own.size());
+  ASSERT_EQ(low.size(), def.size());
+  double moved_mm = 0;
+  for (size_t t = 0; t < low.size(); ++t) {
+    for (int d = 0; d < low[t].n_coords; ++d) {
+      ASSERT_EQ(low[t].points[d], own[t].points[d]) << "frame " << t;
+      moved_mm = std::max(moved_mm, std::fabs(low[t].points[d] - def[t].points[d]));
+    }
+    ASSERT_EQ(old[t].aperture_mm, def[t].aperture_mm) << "a 0.3.0 struct gets the default";
+  }
+  EXPECT_GT(moved_mm, 0.1) << "the preset changes the frames";
+  // (each budget holds its own stream's compute, timed at creation: up to ~1 ms under sanitizers)
+  EXPECT_NEAR(b_default - b_low, 1000.0 / 60 + 5.0, 1.5);
+  EXPECT_NEAR(b_twin, b_low, 1.5);
+  EXPECT_NEAR(b_old, b_default, 1.5);
+  speechface_model_free(twin);
+  speechface_model_free(builtin);
+}

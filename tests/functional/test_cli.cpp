@@ -245,6 +245,36 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
 }
 
+// --low-latency is one preset: the held triangle and the built-in's 20 ms twin. From a file, live
+// equals synth with that model and smoother (byte for byte), its budget is one frame (16.7 ms) and
+// 5 ms (half of the 10 ms shorter window) below the default's, and a model file keeps its window,
+// with a note saying so.
+TEST(Cli, LowLatencyIsTheHeldTriangleAndTheTwentyMsTwin) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), off = tmp("ll-off.csv"), live = tmp("ll-live.csv"), dflt = tmp("ll-default.csv");
+  const std::string twin = std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled-20ms.sfm";
+  auto r = run("synth --model " + twin + " --audio " + wav + " --smoother held-triangular --energy-ref live --out " + off);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("held-triangular smoother delay 1 frames"), std::string::npos) << r.err;
+  r = run("live --low-latency --input " + wav + " --no-controls --out " + live);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("built-in low-latency model (20 ms window)"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(live), slurp(off)) << "live --low-latency and synth --model stem-pooled-20ms.sfm --smoother held-triangular differ";
+  const auto budget_ms = [](const std::string& err) {
+    const auto at = err.find("latency budget ");
+    return at == std::string::npos ? -1.0 : std::stod(err.substr(at + 15));
+  };
+  const double low = budget_ms(r.err);
+  r = run("live --input " + wav + " --no-controls --out " + dflt);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(slurp(dflt), slurp(live));
+  EXPECT_NEAR(budget_ms(r.err) - low, 1000.0 / 60 + 5.0, 1.5) << r.err;  // (each holds its own timed compute)
+  r = run("live --low-latency --model " + small_model() + " --input " + wav + " --no-controls --out " + tmp("ll-own.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("--low-latency keeps"), std::string::npos) << "a 30 ms model's window is kept, and said: " << r.err;
+  EXPECT_NE(r.err.find("30 ms analysis window"), std::string::npos) << r.err;
+}
+
 // Paced mode (--realtime): the file plays as a device would, one block per block duration, so the run
 // takes the audio's length (not the fraction of it lossless mode takes), and with nothing dropped
 // the frames still equal offline causal synthesis.

@@ -94,11 +94,12 @@ def validate(msg):
     jsonschema.validate(msg, SCHEMA)
 
 
-async def stream(url, payload, rate, ch, width, fmt="f32le", speed=3.0, block=4800, controls="arkit", read=True, **kw):
-    """Hello, audio paced at speed x real time, end; returns (messages, close code, close reason)."""
+async def stream(url, payload, rate, ch, width, fmt="f32le", speed=3.0, block=4800, controls="arkit", read=True, hello=None, **kw):
+    """Hello (with `hello`'s fields added), audio paced at speed x real time, end; returns (messages,
+    close code, close reason)."""
     msgs = []
     async with websockets.connect(url, max_size=None, **kw) as ws:
-        await ws.send(json.dumps({"sample_rate": rate, "format": fmt, "channels": ch, "controls": controls}))
+        await ws.send(json.dumps({"sample_rate": rate, "format": fmt, "channels": ch, "controls": controls, **(hello or {})}))
 
         async def sender():
             t0 = time.monotonic(); step = block * ch * width
@@ -132,9 +133,9 @@ async def bad(url, first, then=None, **kw):
         return msgs, ws.close_code, ws.close_reason
 
 
-def live_frames(path):
-    out = os.path.join(TMP, "live-%s.jsonl" % os.path.basename(path))
-    subprocess.run([CLI, "live", "--quiet", "--input", path, "--sink", "jsonl", "--out", out], check=True)
+def live_frames(path, *flags):
+    out = os.path.join(TMP, "live-%s%s.jsonl" % (os.path.basename(path), "".join(flags)))
+    subprocess.run([CLI, "live", "--quiet", "--input", path, "--sink", "jsonl", "--out", out, *flags], check=True)
     return [json.loads(l) for l in open(out)]
 
 
@@ -175,6 +176,21 @@ def test_frames():
         msgs, _, _ = asyncio.run(stream(s.url(), payload, r, ch, width, controls="none", speed=4))
         f = [m for m in msgs if "frame" in m][50]
         assert "blendshapes" not in f and "visemes" not in f, f
+        # "low_latency": the preset, as live --low-latency has it: the same frames, a budget one frame
+        # and 5 ms (the 20 ms twin's half window) below the default's
+        payload, r, ch, width = wav_payload(wavs[48000], "f32le")
+        default_hello = asyncio.run(stream(s.url(), payload, r, ch, width, speed=0))[0][0]["hello"]
+        msgs, code, _ = asyncio.run(stream(s.url(), payload, r, ch, width, speed=4, hello={"low_latency": True}))
+        assert code == 1000, code
+        h = msgs[0]["hello"]
+        validate(msgs[0])
+        assert h["low_latency"] is True and h["window_ms"] == 20 and h["smoother_delay_frames"] == 1 and "low-latency" in h["model"], h
+        assert default_hello["low_latency"] is False and default_hello["window_ms"] == 30, default_hello
+        assert abs(default_hello["latency_budget_ms"] - h["latency_budget_ms"] - (1000 / 60 + 5)) < 1.5, (default_hello, h)
+        same_frames([m for m in msgs if "frame" in m], live_frames(wavs[48000], "--low-latency"), "48 kHz low_latency")
+        print("  low_latency: 48 kHz == live --input --low-latency; budget %.1f ms against %.1f" % (h["latency_budget_ms"], default_hello["latency_budget_ms"]))
+        msgs, code, reason = asyncio.run(bad(s.url(), json.dumps({"sample_rate": 16000, "low_latency": "yes"})))
+        assert code == 1008 and "low_latency must be true or false" in reason, (code, reason)
         assert s.stop() == 0
 
 
