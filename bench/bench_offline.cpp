@@ -123,6 +123,7 @@ int main(int argc, char** argv) {
         {"causal-triangular-66.6ms", dsp::SmootherKind::kCausalTriangular, 66.6, 20},
         {"causal-triangular-83.3ms", dsp::SmootherKind::kCausalTriangular, 83.3, 20},
         {"causal-triangular-100ms", dsp::SmootherKind::kCausalTriangular, 100, 20},
+        {"held-triangular-100ms", dsp::SmootherKind::kHeldTriangular, 100, 20},
         {"causal-triangular-133.3ms", dsp::SmootherKind::kCausalTriangular, 133.3, 20},
         {"causal-triangular-166.6ms", dsp::SmootherKind::kCausalTriangular, 166.6, 20},
         {"triangular-100ms", dsp::SmootherKind::kTriangular, 100, 20},
@@ -150,8 +151,10 @@ int main(int argc, char** argv) {
         ul += rep.mean.upper / 3;
         ap += rep.mean.aperture / 3;
         if (s.kind == dsp::SmootherKind::kCausalTriangular) delay = dsp::triangle_delay_frames(s.ms, 60.0);
+        if (s.kind == dsp::SmootherKind::kHeldTriangular) delay = std::max(0, dsp::triangle_delay_frames(s.ms, 60.0) - 1);
       }
-      const bool live = s.kind == dsp::SmootherKind::kCausalTriangular || s.kind == dsp::SmootherKind::kNone;
+      const bool live = s.kind == dsp::SmootherKind::kCausalTriangular || s.kind == dsp::SmootherKind::kHeldTriangular ||
+                        s.kind == dsp::SmootherKind::kNone;
       std::printf("mode=accuracy setting=%s live=%d smoother_delay_ms=%.1f lower=%.3f upper=%.3f aperture=%.3f\n", s.name,
                   live ? 1 : 0, live ? 1000.0 * delay / 60.0 : -1.0, ll, ul, ap);
     }

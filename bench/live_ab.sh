@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # bench_live of a baseline revision beside this tree's, ABBA at each point (neither build always
 # first), and the current / baseline ratios: what bench/run.sh section 4b measures, at chosen points
-# only (minutes instead of the whole bench). Prints the runs and a ratio table in Markdown.
+# only (minutes instead of the whole bench). Prints the runs and a ratio table in Markdown; bench/report.py
+# puts its last run (bench/out/live-ab/) in bench/RESULTS.md section 4b.
 #   bash bench/live_ab.sh REV [K:STREAMS ...]     default points 20:800 256:800; 10 s each run
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,6 +22,7 @@ run() {  # side K N
   "$b" scale --streams "$3" --seconds "$SECS" --candidates "$2" --model "$m" --audio "$DATA/stem-e2va/audio/CXYFNE10.wav" | sed "s/^/$1 /"
 }
 : > "$OUT/runs.txt"
+echo "rev=$(git rev-parse --short "$REV") current=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench' || echo +changes) seconds=$SECS" > "$OUT/meta.txt"
 for p in "${POINTS[@]}"; do
   k=${p%%:*}; n=${p##*:}
   for side in baseline current current baseline; do run $side $k $n | tee -a "$OUT/runs.txt"; done

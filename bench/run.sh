@@ -2,6 +2,8 @@
 # Runs every benchmark and writes bench/RESULTS.md and bench/*.svg (raw outputs in bench/out/).
 # BENCH_SMOKE=1: a short smoke of each (CI); the tables it writes are then not figures to quote.
 # BENCH_SKIP_LATENCY=1: leave out bench/latency.sh (25 minutes) and report its last bench/out/latency.jsonl.
+# BENCH_ONLY="offline jack ...": run only these sections (machine kernels offline live jack latency serve
+# synth) and report the others' last raw outputs in bench/out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/ci/setup.sh >/dev/null
@@ -10,11 +12,15 @@ OUT=bench/out
 SMOKE="${BENCH_SMOKE:-0}"
 mkdir -p "$OUT"
 export SPEECHFACE_DATA="${SPEECHFACE_DATA:-$(realpath ../shared/data 2>/dev/null || echo ../shared/data)}"
+want() { [ -z "${BENCH_ONLY:-}" ] || [[ " $BENCH_ONLY " == *" $1 "* ]]; }
 
+if want machine; then
 echo "bench: machine" >&2
 { grep -m1 "model name" /proc/cpuinfo; echo "cores: $(nproc)"; free -g | awk '/Mem:/{print "memory_gib: "$2}';
   . /etc/os-release; echo "os: $PRETTY_NAME"; g++ --version | head -1; echo "date: $(date -u +%F)"; } > "$OUT/machine.txt"
+fi
 
+if want kernels; then
 echo "bench: kernels (Google Benchmark)" >&2
 if [ "$SMOKE" = 1 ]; then KARGS=(--benchmark_min_time=0.01 --benchmark_filter='/(1024|16384)/20|Lpc|Analyze|Causal|Rebuild');
 else
@@ -24,12 +30,16 @@ else
          --benchmark_report_aggregates_only=true)
 fi
 $B/bench_kernels "${KARGS[@]}" --benchmark_out="$OUT/kernels.json" --benchmark_out_format=json >/dev/null
+fi
 
+if want offline; then
 echo "bench: offline throughput, training, accuracy against latency" >&2
 $B/bench_offline throughput > "$OUT/offline.txt"
 $B/bench_offline train >> "$OUT/offline.txt"
 if [ "$SMOKE" != 1 ]; then $B/bench_offline accuracy >> "$OUT/offline.txt"; fi
+fi
 
+if want live; then
 echo "bench: live memory and scale" >&2
 : > "$OUT/live.txt"
 for n in 1 100; do $B/bench_live rss --streams $n >> "$OUT/live.txt"; done
@@ -70,7 +80,9 @@ if [ -n "${SYNTH_BASELINE_REV:-}" ] && [ "$SMOKE" != 1 ]; then
   done
   git worktree remove --force "$LBS" >/dev/null 2>&1 || true
 fi
+fi
 
+if want jack; then
 echo "bench: capture-to-emit through JACK (dummy backend)" >&2
 : > "$OUT/jack.txt"
 if command -v jackd >/dev/null; then
@@ -83,8 +95,8 @@ for u in ["CXYFNE10", "CXYFNE11", "CXYFNE12", "DPMNE10", "DPMNE11", "JJWMNE10", 
     r = wave.open(f"{data}/stem-e2va/audio/{u}.wav"); w.writeframes(r.readframes(r.getnframes()))
 w.close()
 PY
-  # name period block triangle_ms
-  for setting in "default 256 256 100" "low-latency 64 64 66.6"; do
+  # name period flags (--low-latency: the preset, its built-in 20 ms twin and 64-frame block)
+  for setting in "default 256 --block=256" "low-latency 64 --low-latency"; do
     set -- $setting
     SERVER="sfbench$$"
     JACK_NO_AUDIO_RESERVATION=1 jackd -n "$SERVER" --no-realtime -d dummy -r 16000 -p "$2" > "$OUT/jackd-$1.log" 2>&1 &
@@ -95,24 +107,31 @@ PY
     PLAYER=$!
     sleep 0.5
     DUR=22; [ "$SMOKE" = 1 ] && DUR=3
-    ./build/cli/speechface live --model models/builtin/stem-pooled.sfm --backend portaudio --device sfbenchmic \
-      --block "$3" --smoother-ms "$4" --duration "$DUR" --out "$OUT/frames-$1.csv" 2> "$OUT/live-$1.log" || true
+    ./build/cli/speechface live --backend portaudio --device sfbenchmic \
+      "$3" --duration "$DUR" --out "$OUT/frames-$1.csv" 2> "$OUT/live-$1.log" || true
     kill "$PLAYER" 2>/dev/null || true; wait "$PLAYER" 2>/dev/null || true
     kill "$JACKD" 2>/dev/null || true; wait "$JACKD" 2>/dev/null || true
     unset JACK_DEFAULT_SERVER
-    echo "setting=$1 period=$2 block=$3 triangle_ms=$4 $(grep -h 'latency budget\|summary' "$OUT/live-$1.log" | tr '\n' ' ')" >> "$OUT/jack.txt"
+    echo "setting=$1 period=$2 flags=$3 $(grep -h 'latency budget\|summary' "$OUT/live-$1.log" | tr '\n' ' ')" >> "$OUT/jack.txt"
   done
 fi
+fi
 
+if want latency; then
 echo "bench: latency measured from outside (bench/latency.sh)" >&2
 if [ "${BENCH_SKIP_LATENCY:-0}" != 1 ]; then bash bench/latency.sh; fi  # =1 keeps bench/out/latency.jsonl from its own run
+fi
 
+if want serve; then
 echo "bench: serve (N WebSocket clients in real time)" >&2
 if [ "$SMOKE" = 1 ]; then $B/bench_serve --cli ./build/cli/speechface --streams 1,10 --seconds 3 > "$OUT/serve.md" 2>/dev/null
 else $B/bench_serve --cli ./build/cli/speechface --streams 1,50,100,200,400 --seconds 60 > "$OUT/serve.md" 2>/dev/null; fi
+fi
 
+if want synth; then
 echo "bench: synth at process level (10-minute file) and in batch (all.tsv, 1 and 2 jobs)" >&2
 BENCH_SMOKE="$SMOKE" bash bench/synth.sh
+fi
 
 echo "bench: report" >&2
 DEST=bench; [ "$SMOKE" = 1 ] && DEST="$OUT"  # a smoke never overwrites the committed figures

@@ -18,6 +18,9 @@ export interface StreamOptions {
   queueBlocks?: number;
   /** Viseme names: "vrm1" (aa ih ou ee oh, default) or "vrm0" (A I U E O). */
   visemeNames?: "vrm1" | "vrm0";
+  /** The low-latency preset: the held triangle, one frame (16.7 ms) sooner; with the 20 ms model
+   *  (stem-pooled-20ms.sfm, Speechface.create({ lowLatency: true })) 5 ms more. Default false. */
+  lowLatency?: boolean;
 }
 
 export interface Frame {
@@ -53,8 +56,11 @@ export interface SpeechfaceNode extends AudioWorkletNode {
 }
 
 export class Speechface {
-  /** model, wasm: a URL or the bytes (defaults: dist/stem-pooled.sfm and dist/speechface.wasm of this package). */
-  static create(options?: { model?: string | URL | ArrayBuffer | ArrayBufferView; wasm?: string | URL | ArrayBuffer | ArrayBufferView }): Promise<Speechface>;
+  /** model, wasm: a URL or the bytes (defaults: dist/stem-pooled.sfm, or dist/stem-pooled-20ms.sfm with lowLatency,
+   *  and dist/speechface.wasm of this package). lowLatency: the preset for every stream (a stream's options win). */
+  static create(options?: { model?: string | URL | ArrayBuffer | ArrayBufferView; wasm?: string | URL | ArrayBuffer | ArrayBufferView;
+                            lowLatency?: boolean }): Promise<Speechface>;
+  readonly lowLatency: boolean;
   readonly version: string;
   readonly coordNames: string[];
   /** Every frame of a whole recording (mono samples at sampleRate, 8000 .. 192000 Hz). */

@@ -34,5 +34,5 @@ cmake --build build-wasm
 
 mkdir -p js/dist
 cp build-wasm/wasm/speechface.wasm js/dist/speechface.wasm
-cp models/builtin/stem-pooled.sfm js/dist/stem-pooled.sfm
+cp models/builtin/stem-pooled.sfm models/builtin/stem-pooled-20ms.sfm js/dist/
 echo "build-wasm: js/dist/speechface.wasm $(stat -c %s js/dist/speechface.wasm) bytes, js/dist/stem-pooled.sfm $(stat -c %s js/dist/stem-pooled.sfm) bytes" >&2

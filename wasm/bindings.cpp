@@ -19,6 +19,7 @@ constexpr int32_t kLayout[] = {
     static_cast<int32_t>(sizeof(speechface_options)), SF_FIELD(speechface_options, max_candidates),
     SF_FIELD(speechface_options, smoother_ms), SF_FIELD(speechface_options, controls),
     SF_FIELD(speechface_options, speech_threshold_db), SF_FIELD(speechface_options, queue_blocks),
+    SF_FIELD(speechface_options, low_latency),
     // speechface_stats
     static_cast<int32_t>(sizeof(speechface_stats)), SF_FIELD(speechface_stats, frames_out),
     SF_FIELD(speechface_stats, audio_blocks_dropped), SF_FIELD(speechface_stats, samples_analysed),

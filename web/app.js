@@ -8,6 +8,7 @@
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
+const lowLatency = params.get("low_latency") === "1";  // the low-latency preset, in the page or from serve
 const sf = (window.sf = { frames: [], hello: null, rtts: [], errors: [], closes: [], frozen: false, render: null });
 const MAX_FRAMES = 36000; // 10 minutes kept for the trace and the tests
 
@@ -33,7 +34,7 @@ async function chooseEngine() {
 async function setupInPage() {
   if (!inPage) {
     const { Speechface } = await import(params.get("js") || "../js/src/index.js");
-    inPage = await Speechface.create();
+    inPage = await Speechface.create({ lowLatency });
   }
   node = await inPage.createNode(ctx);
   const names = (set, from, to) => Array.from({ length: to - from }, (_, i) => inPage.core.controlName(from + i, set));
@@ -97,7 +98,7 @@ function connect(rate) {
   sf.engine = "server";
   ws.binaryType = "arraybuffer";
   ws.onopen = () => {
-    ws.send(JSON.stringify({ sample_rate: rate, format: "f32le", channels: 1, controls: "arkit" }));
+    ws.send(JSON.stringify({ sample_rate: rate, format: "f32le", channels: 1, controls: "arkit", low_latency: lowLatency }));
     status("streaming");
   };
   ws.onmessage = (ev) => {

@@ -8,6 +8,7 @@ const LAYOUT = [
   "frame_size", "f_index", "f_pose_time_s", "f_capture_time_s", "f_emit_time_s", "f_speech", "f_energy_db",
   "f_aperture_mm", "f_n_pcs", "f_n_coords", "f_pcs", "f_points", "f_has_controls", "f_controls",
   "options_size", "o_max_candidates", "o_smoother_ms", "o_controls", "o_speech_threshold_db", "o_queue_blocks",
+  "o_low_latency",
   "stats_size", "s_frames_out", "s_audio_blocks_dropped", "s_samples_analysed", "s_compute_mean_ms",
   "s_compute_max_ms", "s_latency_p50_ms", "s_latency_p99_ms",
   "max_pcs", "max_point_coords", "num_controls",
@@ -152,7 +153,8 @@ export class Model {
 
 // One stream: push audio at its rate, pop 60 Hz frames (one caller, one thread; no threads inside).
 export class Stream {
-  // options: { maxCandidates, smootherMs, controls (bool), speechThresholdDb, queueBlocks, visemeNames }
+  // options: { maxCandidates, smootherMs, controls (bool), speechThresholdDb, queueBlocks, visemeNames,
+  // lowLatency (the preset: the held triangle; load stem-pooled-20ms.sfm for its 20 ms window too) }
   constructor(model, inputRateHz, options = {}) {
     const core = model.core, x = core.x, L = core.layout;
     if (!model.ptr) throw new SpeechfaceError("the model was freed", 1);
@@ -169,6 +171,7 @@ export class Stream {
     if (options.controls !== undefined) v.setInt32(o + L.o_controls, options.controls ? 1 : 0, true);
     if (options.speechThresholdDb !== undefined) v.setFloat64(o + L.o_speech_threshold_db, options.speechThresholdDb, true);
     if (options.queueBlocks !== undefined) v.setInt32(o + L.o_queue_blocks, options.queueBlocks, true);
+    if (options.lowLatency !== undefined) v.setInt32(o + L.o_low_latency, options.lowLatency ? 1 : 0, true);
     this.ptr = x.speechface_stream_create(model.ptr, inputRateHz, o);
     x.free(o);
     if (!this.ptr) throw core.error("speechface stream");

@@ -27,19 +27,24 @@ async function bytesOf(src, what) {
 }
 
 export class Speechface {
-  // model: a URL or the bytes of a .sfm (default: stem-pooled.sfm beside speechface.wasm);
-  // wasm: a URL or the bytes of speechface.wasm (default: dist/ of this package).
-  static async create({ model, wasm } = {}) {
+  // model: a URL or the bytes of a .sfm (default: stem-pooled.sfm beside speechface.wasm, or its
+  // 20 ms twin stem-pooled-20ms.sfm with lowLatency); wasm: a URL or the bytes of speechface.wasm
+  // (default: dist/ of this package). lowLatency: the low-latency preset for every stream (the held
+  // triangle and the 20 ms model: about 22 ms sooner; a stream's own options.lowLatency wins).
+  static async create({ model, wasm, lowLatency = false } = {}) {
     const wasmBytes = await bytesOf(wasm ?? new URL("../dist/speechface.wasm", import.meta.url), "speechface.wasm");
-    const modelSrc = model ?? new URL("../dist/stem-pooled.sfm", import.meta.url);
+    const modelSrc = model ?? new URL(lowLatency ? "../dist/stem-pooled-20ms.sfm" : "../dist/stem-pooled.sfm", import.meta.url);
     const modelName = typeof modelSrc === "string" || modelSrc instanceof URL ? String(modelSrc).split("/").pop() : "model bytes";
     const modelBytes = await bytesOf(modelSrc, "speechface model");
     const module = await WebAssembly.compile(wasmBytes);
     const core = Core.createSync(module);
-    return new Speechface(module, core, core.loadModel(modelBytes, modelName), modelBytes, modelName);
+    const sf = new Speechface(module, core, core.loadModel(modelBytes, modelName), modelBytes, modelName);
+    sf.lowLatency = lowLatency;
+    return sf;
   }
 
   constructor(module, core, model, modelBytes, modelName) {
+    this.lowLatency = false;
     this.module = module;
     this.core = core;
     this.model = model;
@@ -52,14 +57,15 @@ export class Speechface {
   // Every frame of a whole recording (mono Float32Array at sampleRate).
   analyze(samples, sampleRate, options = {}) {
     checkRate(sampleRate);
-    return analyze(this.model, samples, sampleRate, options);
+    return analyze(this.model, samples, sampleRate, { lowLatency: this.lowLatency, ...options });
   }
 
   // An AudioWorkletNode running the engine at the context's rate: connect a source to it; frames
   // arrive as node.onframe(frame). Rejects, naming the cause, when the context is suspended or the
-  // worklet cannot start. options: { maxCandidates, smootherMs, controls, visemeNames: "vrm1" | "vrm0",
+  // worklet cannot start. options: { maxCandidates, smootherMs, controls, lowLatency, visemeNames: "vrm1" | "vrm0",
   // recordSeconds (keep what the node received: node.recorded()) }.
   async createNode(audioContext, options = {}) {
+    options = { lowLatency: this.lowLatency, ...options };
     checkRate(audioContext.sampleRate);
     if (audioContext.state === "suspended") {
       await Promise.race([audioContext.resume(), new Promise((r) => setTimeout(r, 1000))]);

@@ -4,7 +4,9 @@
 #   1. Eq. 5's energy term: beta x K (softmax size) on the per-speaker dev sets;
 #   2. the same settings for unseen speakers (leave one speaker out);
 #   3. the built-in model on the English and German fixtures, with and without the term;
-#   4. other attempts (see docs/ACCURACY.md).
+#   4. other attempts (see docs/ACCURACY.md);
+#   5. analysis settings; 6. the low-latency preset: the held triangle and a 20 ms window, per speaker,
+#      unseen, and the built-in model's twin (the preset's model) on the seen speakers.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 SF=./build/cli/speechface
@@ -115,3 +117,16 @@ low_latency_table per-speaker
 echo
 echo "Unseen speakers (leave one speaker out, each model trained at the row's window):"
 low_latency_table unseen
+echo
+echo "The built-in model and its twin on each speaker's dev texts (seen speakers):"
+echo "| model | smoother | CXY | DPM | JJW | mean |"
+echo "|---|---|---|---|---|---|"
+for setting in "stem-pooled.sfm causal-triangular" "stem-pooled-20ms.sfm held-triangular"; do
+  set -- $setting
+  row=""; sum=0
+  for S in CXY DPM JJW; do
+    v=$($SF eval --model models/builtin/$1 --manifest "$D/$S-dev.tsv" --smoother $2 --json 2>/dev/null | ap)
+    row="$row | $v"; sum=$(python3 -c "print($sum + $v)")
+  done
+  echo "| $1 | $2$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
+done

@@ -1,9 +1,10 @@
 // The native C API's frames at full precision, for the wasm equality test (test_node.mjs):
-//   capi_frames RATE < audio.f32 > frames.txt
+//   capi_frames RATE [--low-latency] < audio.f32 > frames.txt
 // raw mono float32 little-endian PCM at RATE Hz in; one line a frame out: index, aperture, the
 // points, the controls (%.17g); on stderr at the end, the frame count and compute per frame. Pushed and popped in 4096-sample blocks, as core.js's analyze().
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "speechface/speechface.h"
@@ -18,12 +19,17 @@ void print(const speechface_frame& f) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 2) {
-    std::fprintf(stderr, "usage: capi_frames RATE < audio.f32\n");
+  const bool low_latency = argc == 3 && std::string(argv[2]) == "--low-latency";
+  if (argc != 2 && !low_latency) {
+    std::fprintf(stderr, "usage: capi_frames RATE [--low-latency] < audio.f32\n");
     return 2;
   }
+  speechface_options options;
+  options.struct_size = sizeof options;
+  speechface_options_default(&options);
+  options.low_latency = low_latency ? 1 : 0;  // with the built-in's handle: its 20 ms twin
   speechface_model* model = speechface_model_builtin();
-  speechface_stream* stream = model ? speechface_stream_create(model, std::atof(argv[1]), nullptr) : nullptr;
+  speechface_stream* stream = model ? speechface_stream_create(model, std::atof(argv[1]), &options) : nullptr;
   if (!stream) {
     std::fprintf(stderr, "capi_frames: %s\n", speechface_last_error());
     return 1;

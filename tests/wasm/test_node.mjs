@@ -1,6 +1,6 @@
 // The wasm build in Node, against the native C API on the same samples: a STEM-E2VA dev utterance
 // resampled by sox to 16, 44.1 and 48 kHz (float32), through js/src/core.js's analyze() and through
-// the native capi_frames. Same frame count; points within 1e-3 mm; controls within 1e-4; aperture
+// the native capi_frames; at 48 kHz also the low-latency preset. Same frame count; points within 1e-3 mm; controls within 1e-4; aperture
 // r >= 0.9999. Then the JS API's errors (a bad model, a bad rate) are named, never a crash.
 //   node test_node.mjs CAPI_FRAMES DATA_DIR REPO_DIR
 // Exit 77 (skip) when js/dist/speechface.wasm is missing, except under CI=true (then it fails).
@@ -11,7 +11,7 @@ import path from "node:path";
 
 const [capiFrames, dataDir, repo] = process.argv.slice(2);
 const dist = path.join(repo, "js", "dist");
-const { Core, analyze, SpeechfaceError } = await import(path.join(repo, "js", "src", "core.js"));
+const { Core, Stream, analyze, SpeechfaceError } = await import(path.join(repo, "js", "src", "core.js"));
 const ci = process.env.CI === "true";
 const wav = path.join(dataDir, "stem-e2va", "audio", "CXYFNE11.wav");
 for (const [what, file] of [["the wasm build (bash scripts/build-wasm.sh)", path.join(dist, "speechface.wasm")], ["the data", wav]]) {
@@ -37,20 +37,24 @@ function corr(a, b) {
   return sab / Math.sqrt(saa * sbb);
 }
 
-for (const rate of [16000, 44100, 48000]) {
+// The low-latency preset: the page loads the 20 ms twin itself (no embedded models in wasm); the
+// native built-in handle swaps to its own embedded copy. The same frames either way.
+const twin = core.loadModel(fs.readFileSync(path.join(dist, "stem-pooled-20ms.sfm")), "stem-pooled-20ms.sfm");
+for (const [rate, lowLatency] of [[16000, false], [44100, false], [48000, false], [48000, true]]) {
+  const model_ = lowLatency ? twin : model, tag = lowLatency ? `${rate} Hz lowLatency` : `${rate} Hz`;
   const raw = path.join(tmp, `in-${rate}.f32`);
   const sox = spawnSync("sox", [wav, "-t", "f32", "-e", "floating-point", "-c", "1", "-r", String(rate), raw]);
   check(sox.status === 0, `sox to ${rate} Hz: ${sox.stderr}`);
   const bytes = fs.readFileSync(raw);
   const samples = new Float32Array(bytes.buffer, bytes.byteOffset, bytes.byteLength / 4);
-  const native = spawnSync(capiFrames, [String(rate)], { input: bytes, maxBuffer: 1 << 28 });
-  check(native.status === 0, `capi_frames ${rate}: ${native.stderr}`);
+  const native = spawnSync(capiFrames, [String(rate), ...(lowLatency ? ["--low-latency"] : [])], { input: bytes, maxBuffer: 1 << 28 });
+  check(native.status === 0, `capi_frames ${tag}: ${native.stderr}`);
   const nat = native.stdout.toString().trim().split("\n").map((l) => l.split(" ").map(Number));
   const t0 = performance.now();
-  const frames = analyze(model, samples, rate);
+  const frames = analyze(model_, samples, rate, { lowLatency });
   const ms = performance.now() - t0;
-  check(frames.length === nat.length, `${rate} Hz: ${frames.length} wasm frames, ${nat.length} native`);
-  const n = Math.min(frames.length, nat.length), nc = model.coordNames.length;
+  check(frames.length === nat.length, `${tag}: ${frames.length} wasm frames, ${nat.length} native`);
+  const n = Math.min(frames.length, nat.length), nc = model_.coordNames.length;
   let dPoint = 0, dControl = 0, dIndex = 0;
   for (let i = 0; i < n; i++) {
     const f = frames[i], g = nat[i];
@@ -60,12 +64,18 @@ for (const rate of [16000, 44100, 48000]) {
     for (let k = 0; k < c.length; k++) dControl = Math.max(dControl, Math.abs(c[k] - g[2 + nc + k]));
   }
   const r = corr(frames.slice(0, n).map((f) => f.aperture_mm), nat.slice(0, n).map((g) => g[1]));
-  console.log(`wasm-vs-native rate=${rate} frames=${frames.length} native_frames=${nat.length} max_point_diff_mm=${dPoint.toExponential(2)} ` +
+  console.log(`wasm-vs-native rate=${rate}${lowLatency ? " low_latency" : ""} frames=${frames.length} native_frames=${nat.length} max_point_diff_mm=${dPoint.toExponential(2)} ` +
               `max_control_diff=${dControl.toExponential(2)} aperture_r=${r.toFixed(6)} wasm_ms=${ms.toFixed(1)} audio_s=${(samples.length / rate).toFixed(2)}`);
-  check(dIndex === 0, `${rate} Hz: frame indices differ`);
-  check(dPoint <= 1e-3, `${rate} Hz: points differ by ${dPoint} mm (> 1e-3)`);
-  check(dControl <= 1e-4, `${rate} Hz: controls differ by ${dControl} (> 1e-4)`);
-  check(r >= 0.9999, `${rate} Hz: aperture r ${r} < 0.9999`);
+  check(dIndex === 0, `${tag}: frame indices differ`);
+  check(dPoint <= 1e-3, `${tag}: points differ by ${dPoint} mm (> 1e-3)`);
+  check(dControl <= 1e-4, `${tag}: controls differ by ${dControl} (> 1e-4)`);
+  check(r >= 0.9999, `${tag}: aperture r ${r} < 0.9999`);
+  if (lowLatency) {  // and it is the preset: one frame of smoother delay, a 20 ms window
+    const budget = (m, o) => { const st = new Stream(m, rate, o), b = st.latencyBudgetMs; st.destroy(); return b; };
+    const d = budget(model, {}) - budget(twin, { lowLatency: true });
+    console.log(`low_latency budget_saving_ms=${d.toFixed(2)}`);
+    check(Math.abs(d - (1000 / 60 + 5)) < 1.5, `${tag}: the budget is ${d} ms below the default's, not 21.7`);
+  }
 }
 
 // Errors are named on the caller's side, with the C API's codes.
