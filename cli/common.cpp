@@ -77,8 +77,15 @@ models::ControlsConfig controls_config(const std::string& path, bool disabled) {
   return c;
 }
 
-models::Model train_on(const std::vector<std::string>& manifests, const dsp::AnalysisConfig& analysis, const models::TrainConfig& tc) {
-  const auto rows = io::read_manifests(manifests);
+models::Model train_on(const std::vector<std::string>& manifests, const dsp::AnalysisConfig& analysis, const models::TrainConfig& tc,
+                       const FitFlags& fit) {
+  std::vector<io::ManifestRow> rows;
+  std::vector<size_t> speaker_of;  // one manifest per speaker
+  for (size_t m = 0; m < manifests.size(); ++m)
+    for (auto& r : io::read_manifests({manifests[m]})) {
+      rows.push_back(std::move(r));
+      speaker_of.push_back(m);
+    }
   const auto columns = io::common_columns(rows, note);
   io::CorpusConfig cc;
   cc.analysis = analysis;
@@ -90,7 +97,56 @@ models::Model train_on(const std::vector<std::string>& manifests, const dsp::Ana
     if (isatty(2) || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
   }
   std::cerr << "\n";
-  return models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
+  auto model = models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
+  if (!fit.wanted(manifests.size())) return model;
+  std::vector<std::vector<const models::TrainUtterance*>> speakers(manifests.size());
+  for (size_t i = 0; i < corpus.size(); ++i) speakers[speaker_of[i]].push_back(&corpus[i]);
+  const auto r = models::fit_eq5_weights(speakers, columns, cc.analysis, tc, fit.config(), [](const std::string& s) { note("train: " + s); });
+  model.codebook.lsf_weight = r.lsf_weight;
+  model.codebook.fitted_energy_weight = r.energy_weight;
+  std::string a;
+  for (float v : r.lsf_weight) a += (a.empty() ? "" : " ") + fmt(v, "%.3g");
+  note("train: Eq. 5 weights fitted across " + std::to_string(manifests.size()) + " speakers (one manifest each) in " +
+       fmt(r.seconds, "%.1f") + " s, " + std::to_string(r.evaluations) + " evaluations: inner cross-speaker aperture r " +
+       fmt(r.r_before, "%.4f") + " -> " + fmt(r.r_after, "%.4f") + (fit.shrink() != 1.0 ? " (shrunk a^" + fmt(fit.shrink(), "%g") + ")" : "") +
+       "; a = [" + a + "], beta = " + fmt(r.energy_weight, "%.3f"));
+  return model;
+}
+
+CLI::Option* FitFlags::add(CLI::App* app) {
+  return app->add_option("--fit-weights", mode,
+                  "Eq. 5's per-LSF weights and beta, fitted across speakers (one manifest each): auto (two or more manifests) | "
+                  "off | full | shrink=X (a^X)")
+      ->capture_default_str()
+      ->check([](const std::string& v) {
+        return v == "auto" || v == "off" || v == "full" || v.rfind("shrink=", 0) == 0 ? std::string() : "expected auto, off, full or shrink=X";
+      });
+}
+
+double FitFlags::shrink() const {
+  if (mode.rfind("shrink=", 0) != 0) return 1.0;
+  double x = 0;
+  try {
+    x = std::stod(mode.substr(7));
+  } catch (const std::exception&) {
+    x = -1;
+  }
+  if (!(x > 0 && x <= 1)) throw std::invalid_argument("--fit-weights " + mode + ": X must be in (0, 1]");
+  return x;
+}
+
+bool FitFlags::wanted(size_t n_speakers) const {
+  if (mode == "off") return false;
+  if (mode == "auto") return n_speakers >= 2;
+  if (n_speakers < 2)
+    throw std::invalid_argument("--fit-weights " + mode + " needs two or more speakers: one --manifest each");
+  return true;
+}
+
+models::FitConfig FitFlags::config() const {
+  models::FitConfig c;
+  c.shrink = shrink();
+  return c;
 }
 
 

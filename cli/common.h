@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "dsp/analysis.h"
+#include "models/fit.h"
 #include "models/controls.h"
 #include "models/model.h"
 #include "models/synth.h"
@@ -53,20 +54,35 @@ struct SynthFlags {
     app->add_option("--smoother-ms", cfg.triangle_ms, "triangle length (ms)")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
     app->add_option("--top-n", cfg.top_n, "text-assisted: top-N context-phones (Eq. 4)")->capture_default_str()->check(CLI::Range(1, 1000000));
     app->add_option("--max-candidates", cfg.weighter.max_candidates, "softmax over the K nearest codewords (0 = the whole codebook)")->capture_default_str();
-    app->add_option("--energy-weight", cfg.weighter.energy_weight, "beta of Eq. 5's energy term (0 = the paper's Eq. 5)")
-        ->capture_default_str()->check(CLI::Range(0.0, 100.0));
+    energy_weight_ = app->add_option("--energy-weight", cfg.weighter.energy_weight,
+                                     "beta of Eq. 5's energy term (0 = the paper's Eq. 5; default: the model's fitted beta, else this)")
+                         ->capture_default_str()->check(CLI::Range(0.0, 100.0));
     app->add_option("--energy-ref", energy_ref, "energy term's E_ref: utterance (its loudest frame) | live (max(P, loudest so far), as live)")
         ->capture_default_str()->check(CLI::IsMember({"utterance", "live"}));
   }
   std::string energy_ref = "utterance";
+  CLI::Option* energy_weight_ = nullptr;
   models::SynthConfig resolve() {
     cfg.smoother = dsp::parse_smoother(smoother);
+    cfg.weighter.model_energy_weight = !(energy_weight_ && energy_weight_->count() > 0);
     cfg.energy_ref = energy_ref == "live" ? models::SynthConfig::EnergyRef::kLive : models::SynthConfig::EnergyRef::kUtterance;
     return cfg;
   }
 };
 
-// Manifests -> a trained model (progress on stderr).
-models::Model train_on(const std::vector<std::string>& manifests, const dsp::AnalysisConfig& analysis, const models::TrainConfig& tc);
+// --fit-weights: Eq. 5's a_k and beta fitted across the training speakers (models/fit.h), one
+// manifest a speaker. auto: when there are two or more (a model of one voice keeps a = 1).
+struct FitFlags {
+  std::string mode = "auto";
+  CLI::Option* add(CLI::App* app);
+  bool wanted(size_t n_speakers) const;  // throws std::invalid_argument: full/shrink with one speaker
+  double shrink() const;
+  models::FitConfig config() const;
+};
+
+// Manifests (one a speaker) -> a trained model, its Eq. 5 weights fitted as `fit` says (progress on
+// stderr).
+models::Model train_on(const std::vector<std::string>& manifests, const dsp::AnalysisConfig& analysis, const models::TrainConfig& tc,
+                       const FitFlags& fit = {});
 
 }  // namespace speechface::cli

@@ -55,7 +55,7 @@ int cmd_eval(const std::string& model_path, const std::vector<std::string>& mani
 // a model trained on the others' TRAIN parts (default training settings) is evaluated on its EVAL
 // part (or the whole manifest): what every unseen user gets.
 int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bool json, io::EvalConfig ec,
-                  const dsp::AnalysisConfig& analysis) {
+                  const dsp::AnalysisConfig& analysis, const FitFlags& fit) {
   if (manifests.size() < 2) throw std::runtime_error("--leave-one-speaker-out needs a --manifest per speaker (at least 2)");
   ec.synth = sfl.resolve();
   struct Part { std::string train, eval; };
@@ -73,7 +73,7 @@ int cmd_eval_loso(const std::vector<std::string>& manifests, SynthFlags& sfl, bo
     for (size_t i = 0; i < parts.size(); ++i)
       if (i != held) train.push_back(parts[i].train);
     note("eval: leave out " + parts[held].eval + ": training on the other " + std::to_string(train.size()));
-    const auto model = train_on(train, analysis, models::TrainConfig{});
+    const auto model = train_on(train, analysis, models::TrainConfig{}, fit);  // its weights fitted on these speakers only
     const auto rep = io::evaluate(model, io::read_manifests({parts[held].eval}), ec, note);
     const double v[4] = {rep.mean.whole, rep.mean.lower, rep.mean.upper, rep.mean.aperture};
     for (int k = 0; k < 4; ++k) sum[k] += v[k];
@@ -109,6 +109,7 @@ struct EvalFlags {
   io::EvalConfig eval;
   SynthFlags synth;
   AnalysisFlags analysis;  // the models --leave-one-speaker-out trains
+  FitFlags fit;            // and how their Eq. 5 weights are fitted
 };
 
 }  // namespace
@@ -129,9 +130,10 @@ Subcommand add_eval(CLI::App& app) {
   f->synth.add(eval);
   // A model file carries its own analysis settings; only the models trained here take these.
   for (auto* o : f->analysis.add(eval)) o->needs(loso);
+  f->fit.add(eval)->needs(loso);
   return {eval, [f] {
             offline_memory();
-            if (f->loso) return cmd_eval_loso(f->manifests, f->synth, f->json, f->eval, f->analysis.cfg);
+            if (f->loso) return cmd_eval_loso(f->manifests, f->synth, f->json, f->eval, f->analysis.cfg, f->fit);
             if (f->model.empty()) throw std::runtime_error("eval: --model is required (or --leave-one-speaker-out)");
             return cmd_eval(f->model, f->manifests, f->synth, f->text, f->json, f->eval);
           }};

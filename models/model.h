@@ -39,6 +39,12 @@ struct Codebook {
   // Eq. 5's energy term (beyond the paper): each codeword's e_c = (E - E_max) / 10, E its frame's LPC
   // energy (dB) and E_max its training utterance's loudest; empty in models without it (format 1).
   std::vector<float> energy;
+  // Eq. 5's per-LSF weights a_k (beyond the paper: d_i = sum_k a_k h_k |w_k - L_ik| + beta mean_k(h_k)
+  // |e_t - e_i|), one per LSF, and the beta fitted with them; empty and < 0: none (a = 1, the
+  // caller's beta). A property of the model (format 4); weighter.h's effective_config applies beta.
+  std::vector<float> lsf_weight;
+  double fitted_energy_weight = -1.0;
+  bool has_lsf_weights() const { return !lsf_weight.empty(); }
   int64_t n_codewords() const { return lsf_order ? static_cast<int64_t>(lsf_rad.size()) / lsf_order : 0; }
   bool has_energy() const { return !energy.empty(); }
   // Dimensions of the search layout: the LSFs, then e_c when the codebook has energy.
@@ -102,7 +108,9 @@ struct Model {
   // 2: + the energy term (codebook energy, energy_ref_db). Version 1 files load without it.
   // 3: + the codewords' k-d order (Codebook::kd_order()), so that load skips computing it. Versions
   // 1 and 2 compute it at load.
-  static constexpr uint32_t kVersion = 3;
+  // 4: + Eq. 5's per-LSF weights and their beta (Codebook::lsf_weight, fitted_energy_weight; empty
+  // and -1 when not fitted). Versions 1 to 3 load with a = 1 and the caller's beta.
+  static constexpr uint32_t kVersion = 4;
   uint32_t file_version = kVersion;    // the version it was read from (not stored)
   dsp::AnalysisConfig analysis;
   std::vector<std::string> point_columns;  // e.g. UL_x, UL_y, UL_z, ...

@@ -123,6 +123,8 @@ std::string serialize_model(const Model& m) {
   const auto& cb = m.codebook;  // version 3: the k-d order (the layout's, when built)
   w.vec(cb.has_search_layout() ? std::vector<int32_t>(cb.search_order.begin(), cb.search_order.begin() + cb.n_codewords())
                                : cb.kd_order());
+  w.vec(cb.lsf_weight);  // version 4: Eq. 5's a_k (empty: none) and their beta (-1: none)
+  w.pod<double>(cb.fitted_energy_weight);
 
   const uint32_t crc = static_cast<uint32_t>(
       crc32(0L, reinterpret_cast<const Bytef*>(w.buf.data()), static_cast<uInt>(w.buf.size())));
@@ -246,6 +248,16 @@ Model parse_model(const char* data, size_t n_bytes, const std::string& path) {
   }
   std::vector<int32_t> kd_order;
   if (version >= 3) kd_order = r.vec<int32_t>("codebook search order", n_cw);
+  if (version >= 4) {
+    m.codebook.lsf_weight = r.vec<float>("Eq. 5 weights");
+    m.codebook.fitted_energy_weight = r.pod<double>("Eq. 5 weights");
+    if (!m.codebook.lsf_weight.empty() && m.codebook.lsf_weight.size() != static_cast<size_t>(a.lpc_order))
+      r.fail("has " + std::to_string(m.codebook.lsf_weight.size()) + " Eq. 5 weights for " + std::to_string(a.lpc_order) + " LSFs");
+    for (float v : m.codebook.lsf_weight)
+      if (!(v > 0.0f && v <= 1000.0f)) r.fail("has an Eq. 5 weight outside (0, 1000]");
+    const double beta = m.codebook.fitted_energy_weight;
+    if (!(beta == -1.0 || (beta >= 0.0 && beta <= 100.0))) r.fail("has a fitted energy weight outside [0, 100] (or -1: none)");
+  }
   if (!r.at_end()) r.fail("has trailing bytes after the payload");
   for (float v : m.codebook.lsf_rad)
     if (!(v > 0.0f && v < 3.1416f)) r.fail("has a codeword LSF outside (0, pi)");

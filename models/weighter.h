@@ -52,7 +52,14 @@ struct WeighterConfig {
   // candidates, same output; false: every distance in full (distances() then holds them all).
   bool bounded_search = true;
   double energy_weight = 0.25;  // beta of the energy term (0: the paper's Eq. 5; 0.25: docs/ACCURACY.md); needs codebook energy
+  // A model's fitted beta (Codebook::fitted_energy_weight) replaces energy_weight; false: energy_weight
+  // wins (`--energy-weight` given).
+  bool model_energy_weight = true;
 };
+
+// The settings a weighter of this codebook runs with: config, with the model's fitted beta when it
+// has one and config lets it. (Its a_k need nothing here: they fold into h_k.)
+WeighterConfig effective_config(const Codebook& codebook, const WeighterConfig& config);
 
 struct WeighterResult {
   double gamma = 0.0;         // chosen gamma (Eq. 7)

@@ -84,7 +84,14 @@ void Weighter::fit_scratch(WeighterScratch& scratch) const {
   if (codebook_) scratch.fit(own_.lsf_order ? own_ : *codebook_, config_);
 }
 
-void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config) {
+WeighterConfig effective_config(const Codebook& codebook, const WeighterConfig& config) {
+  WeighterConfig c = config;
+  if (config.model_energy_weight && codebook.fitted_energy_weight >= 0.0) c.energy_weight = codebook.fitted_energy_weight;
+  return c;
+}
+
+void Weighter::prepare(const Codebook& codebook, const WeighterConfig& config_in) {
+  const WeighterConfig config = effective_config(codebook, config_in);
   if (codebook.n_codewords() == 0) throw std::invalid_argument("weighter: empty codebook");
   if (config.max_candidates < 0) throw std::invalid_argument("weighter: max_candidates must be >= 0");
   gammas_ = gamma_grid(config);
@@ -226,11 +233,13 @@ int64_t Weighter::probe_blocks(const Codebook& cb) noexcept {
 int Weighter::query(const Codebook& cb, const double* lsf, double energy_norm, float* wf, float* hf) noexcept {
   const int order = cb.lsf_order;
   dsp::lsf_weights(lsf, order, h_.data());  // Eq. 5 h_k from the incoming frame
-  double h_mean = 0.0;
+  const float* a = cb.has_lsf_weights() ? cb.lsf_weight.data() : nullptr;
+  double h_mean = 0.0;  // of the unweighted h: the energy term's scale
   for (int k = 0; k < order; ++k) {
+    h_mean += h_[k] / order;
+    if (a) h_[k] *= a[k];  // a_k folded into h_k: the search and Eq. 7 see a_k h_k
     hf[k] = static_cast<float>(h_[k]);
     wf[k] = static_cast<float>(lsf[k]);
-    h_mean += h_[k] / order;
   }
   // The energy term as one more dimension of the search: weight beta * mean_k(h_k) on |e_t - e_i|
   // (weight 0 when off: a codebook with energy then searches its LSFs alone).

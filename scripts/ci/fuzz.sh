@@ -65,6 +65,17 @@ PY
 if [ -f "$DATA/fixtures/hprc/labelled.tsv" ]; then
   ./build/cli/speechface train --manifest "$DATA/fixtures/hprc/labelled.tsv" --out "$C/model/hprc.sfm" 2>/dev/null
   head -c 5000 "$C/model/hprc.sfm" > "$C/model/hprc-truncated.sfm"
+  # and with Eq. 5 weights (format 4's last fields: a_k and beta), so that mutations reach them
+  python3 - "$C/model/hprc.sfm" "$C/model/hprc-weighted.sfm" <<'PY'
+import struct, sys, zlib
+b = open(sys.argv[1], "rb").read()
+head, payload = b[:8], b[20:-4]
+version = struct.unpack("<I", b[8:12])[0]
+assert version == 4 and payload[-16:] == struct.pack("<Qd", 0, -1.0), "a version 4 model without weights"
+a = [4.1, 2.56, 2.56, 2.56, 1.6, .36, .36, .36, .6, 1.6, .36, 1.0, .36, .96, .22, .36, .22, .22, .36, 1.0]
+payload = payload[:-16] + struct.pack("<Q", len(a)) + struct.pack("<%df" % len(a), *a) + struct.pack("<d", 0.4)
+open(sys.argv[2], "wb").write(head + struct.pack("<IQ", version, len(payload)) + payload + struct.pack("<I", zlib.crc32(payload)))
+PY
 fi
 
 found=0

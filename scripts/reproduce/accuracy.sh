@@ -6,7 +6,8 @@
 #   3. the built-in model on the English and German fixtures, with and without the term;
 #   4. other attempts (see docs/ACCURACY.md);
 #   5. analysis settings; 6. the low-latency preset: the held triangle and a 20 ms window, per speaker,
-#      unseen, and the built-in model's twin (the preset's model) on the seen speakers.
+#      unseen, and the built-in model's twin (the preset's model) on the seen speakers;
+#   7. Eq. 5's per-LSF weights fitted across speakers: unseen, per speaker, the fit itself.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 SF=./build/cli/speechface
@@ -31,23 +32,27 @@ for B in 0 0.1 0.25 0.5 1 2; do
   done
 done
 echo
-echo "### 2. Unseen speakers: leave one speaker out, aperture r"
+echo "### 2. Unseen speakers: leave one speaker out, aperture r (without section 7's fitted weights)"
 echo "| beta | K | CXY | DPM | JJW | mean | mean UL |"
 echo "|---|---|---|---|---|---|---|"
 LOSO=()
 for S in CXY DPM JJW; do LOSO+=(--manifest "$D/$S-train.tsv:$D/$S-dev.tsv"); done
 for setting in "0 256" "0 20" "0.25 20" "0.5 20" "1 20"; do
   set -- $setting
-  $SF eval --leave-one-speaker-out "${LOSO[@]}" --energy-weight $1 --max-candidates $2 --json 2>/dev/null | python3 -c "
+  $SF eval --leave-one-speaker-out "${LOSO[@]}" --fit-weights off --energy-weight $1 --max-candidates $2 --json 2>/dev/null | python3 -c "
 import json, sys
 j = json.load(sys.stdin)
 print('| $1 | $2 | ' + ' | '.join('%.3f' % h['aperture'] for h in j['held_out']) + ' | %.3f | %.3f |' % (j['mean']['aperture'], j['mean']['upper']))"
 done
 echo
-echo "### 3. Cross-corpus, the built-in model: the paper's Eq. 5 (beta 0, K 256) against the default (beta 0.25, K 20)"
-echo "Paper's Eq. 5:"
-python3 scripts/reproduce/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA" --energy-weight 0 --max-candidates 256
-echo "Default:"
+echo "### 3. Cross-corpus, the built-in model: the paper's Eq. 5 (a = 1, beta 0, K 256), the default before section 7's fit (a = 1, beta 0.25, K 20) and the fitted built-in"
+# The built-in model before Eq. 5's fitted weights (section 7) is 215e466's: a = 1, the paper's Eq. 5 with beta 0.
+git show 215e466:models/builtin/stem-pooled.sfm > "$OUT/stem-pooled-before-fit.sfm"
+echo "Paper's Eq. 5 (the model before the fit):"
+python3 scripts/reproduce/cross_corpus.py "$SF" "$OUT/stem-pooled-before-fit.sfm" "$DATA" --energy-weight 0 --max-candidates 256
+echo "Default, the model before the fit (215e466):"
+python3 scripts/reproduce/cross_corpus.py "$SF" "$OUT/stem-pooled-before-fit.sfm" "$DATA"
+echo "Default, the built-in model (its fitted weights):"
 python3 scripts/reproduce/cross_corpus.py "$SF" models/builtin/stem-pooled.sfm "$DATA"
 echo
 # 4a (temporal continuity, --continuity-weight) and the mixed lengths of 4b (--segment-frames A,B) were
@@ -96,7 +101,7 @@ low_latency_table() {  # per-speaker | unseen
         $SF eval --model "$OUT/$S-w$2.sfm" --manifest "$D/$S-dev.tsv" --smoother $3 --smoother-ms $4 --json 2>/dev/null | ap
       done | paste -sd' '
     else
-      $SF eval --leave-one-speaker-out "${LOSO[@]}" --window-ms $2 --smoother $3 --smoother-ms $4 --json 2>/dev/null |
+      $SF eval --leave-one-speaker-out "${LOSO[@]}" --fit-weights off --window-ms $2 --smoother $3 --smoother-ms $4 --json 2>/dev/null |
         python3 -c "import json,sys; print(' '.join('%.3f' % h['aperture'] for h in json.load(sys.stdin)['held_out']))"
     fi | sed "s/^/$2 $3 $4 /" >> "$OUT/low-latency-$1.txt"
   done
@@ -115,7 +120,7 @@ PY
 echo "Per-speaker models:"
 low_latency_table per-speaker
 echo
-echo "Unseen speakers (leave one speaker out, each model trained at the row's window):"
+echo "Unseen speakers (leave one speaker out, each model trained at the row's window; without section 7's fit):"
 low_latency_table unseen
 echo
 echo "The built-in model and its twin on each speaker's dev texts (seen speakers):"
@@ -130,3 +135,56 @@ for setting in "stem-pooled.sfm causal-triangular" "stem-pooled-20ms.sfm held-tr
   done
   echo "| $1 | $2$row | $(python3 -c "print('%.3f' % ($sum / 3))") |"
 done
+echo
+echo "### 7. Eq. 5's per-LSF weights and beta fitted across speakers (train --fit-weights), dev aperture r"
+echo "Unseen speakers (leave one speaker out; the weights fitted inside each fold on its two training speakers):"
+echo "| weights | CXY | DPM | JJW | mean | paired change (mean, worst) |"
+echo "|---|---|---|---|---|---|"
+: > "$OUT/fit-unseen.txt"
+for FW in off full shrink=0.5; do
+  $SF eval --leave-one-speaker-out "${LOSO[@]}" --fit-weights $FW --json 2>/dev/null |
+    python3 -c "import json,sys; print('$FW ' + ' '.join('%.4f' % h['aperture'] for h in json.load(sys.stdin)['held_out']))" >> "$OUT/fit-unseen.txt"
+done
+fit_table() {
+  python3 - "$1" <<'PY'
+import sys
+rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
+base = [float(v) for v in rows[0][1:]]
+for name, *vals in rows:
+    v = [float(x) for x in vals]; d = [a - b for a, b in zip(v, base)]
+    print("| %s | %s | %.3f | %+.3f, %+.3f |" % (name, " | ".join("%.3f" % x for x in v), sum(v) / len(v), sum(d) / len(d), min(d)))
+PY
+}
+fit_table "$OUT/fit-unseen.txt"
+echo
+echo "The low-latency preset with the fit, unseen speakers (the held triangle; 30 and 20 ms windows):"
+echo "| setting | CXY | DPM | JJW | mean | paired change from the fitted default (mean, worst) |"
+echo "|---|---|---|---|---|---|"
+grep "^full " "$OUT/fit-unseen.txt" | sed 's/^full/default,fitted/' > "$OUT/fit-ll.txt"
+for W in 30 20; do
+  $SF eval --leave-one-speaker-out "${LOSO[@]}" --fit-weights full --window-ms $W --smoother held-triangular --json 2>/dev/null |
+    python3 -c "import json,sys; print('held,${W}ms,fitted ' + ' '.join('%.4f' % h['aperture'] for h in json.load(sys.stdin)['held_out']))" >> "$OUT/fit-ll.txt"
+done
+fit_table "$OUT/fit-ll.txt"
+echo
+echo "Per-speaker models (one speaker: no fit, a = 1, the default), and with the pooled fit's weights applied:"
+echo "| weights | CXY | DPM | JJW | mean | paired change (mean, worst) |"
+echo "|---|---|---|---|---|---|"
+POOLED=()
+for S in CXY DPM JJW; do POOLED+=(--manifest "$D/$S-train.tsv"); done
+: > "$OUT/fit-train.log"
+for FW in full shrink=0.5; do $SF train "${POOLED[@]}" --fit-weights $FW --out "$OUT/pooled-fit-$FW.sfm" 2>> "$OUT/fit-train.log"; done
+: > "$OUT/fit-speaker.txt"
+for FW in off full shrink=0.5; do
+  row="$FW"
+  for S in CXY DPM JJW; do
+    if [ $FW = off ]; then m="$OUT/$S.sfm"; else
+      m="$OUT/$S-fit-$FW.sfm"; $SF train --manifest "$D/$S-train.tsv" --weights-from "$OUT/pooled-fit-$FW.sfm" --out "$m" 2>/dev/null; fi
+    row="$row $($SF eval --model "$m" --manifest "$D/$S-dev.tsv" --json 2>/dev/null | python3 -c "import json,sys; print('%.4f' % json.load(sys.stdin)['mean']['aperture'])")"
+  done
+  echo "$row" >> "$OUT/fit-speaker.txt"
+done
+fit_table "$OUT/fit-speaker.txt"
+echo
+echo "The fit on the three speakers' training texts (the built-in model's corpus; segments of 5 frames here):"
+grep "Eq. 5 weights fitted" "$OUT/fit-train.log" | sed 's/^train: /- /'

@@ -497,3 +497,42 @@ TEST(Cli, HugeFloatSamplesAndAbsurdRatesAreHandled) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("1000000 Hz"), std::string::npos) << r.err;
 }
+
+// Eq. 5's weights fitted across speakers (train, one manifest a speaker): two STEM-E2VA speakers'
+// dev texts (small, for time) give 20 weights and a beta stored in the model, the inner
+// cross-speaker r printed before and after (after >= before: the search only keeps steps that
+// raise it); one speaker keeps a = 1; --fit-weights full with one speaker is an error naming why;
+// --weights-from copies them.
+TEST(Cli, TrainFitsEq5WeightsAcrossSpeakersOnly) {
+  REQUIRE_DATA("stem-e2va/CXY-dev.tsv");
+  const std::string two = tmp("fit2.sfm"), one = tmp("fit1.sfm"), copy = tmp("fitcopy.sfm");
+  auto r = run("train --manifest " + stem("CXY-dev.tsv") + " --manifest " + stem("DPM-dev.tsv") + " --out " + two);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto at = r.err.find("inner cross-speaker aperture r ");
+  ASSERT_NE(at, std::string::npos) << r.err;
+  const double before = std::atof(r.err.c_str() + at + 31);
+  const auto arrow = r.err.find("-> ", at);
+  ASSERT_NE(arrow, std::string::npos) << r.err;
+  const double after = std::atof(r.err.c_str() + arrow + 3);
+  std::cerr << "fit: inner r " << before << " -> " << after << "\n";
+  EXPECT_GT(before, 0.2);
+  EXPECT_GE(after, before);
+  const auto m2 = models::load_model(two);
+  ASSERT_EQ(m2.codebook.lsf_weight.size(), 20u);
+  EXPECT_GE(m2.codebook.fitted_energy_weight, 0.0);
+  bool moved = false;
+  for (float a : m2.codebook.lsf_weight) moved |= a != 1.0f;
+  EXPECT_TRUE(moved || after == before) << "no weight moved, yet r rose";
+  r = run("train --manifest " + stem("CXY-dev.tsv") + " --out " + one);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("Eq. 5 weights fitted"), std::string::npos) << r.err;
+  EXPECT_FALSE(models::load_model(one).codebook.has_lsf_weights());
+  r = run("train --manifest " + stem("CXY-dev.tsv") + " --fit-weights full --out " + tmp("fitbad.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("needs two or more speakers"), std::string::npos) << r.err;
+  r = run("train --manifest " + stem("CXY-dev.tsv") + " --weights-from " + two + " --out " + copy);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto mc = models::load_model(copy);
+  EXPECT_EQ(mc.codebook.lsf_weight, m2.codebook.lsf_weight);
+  EXPECT_EQ(mc.codebook.fitted_energy_weight, m2.codebook.fitted_energy_weight);
+}

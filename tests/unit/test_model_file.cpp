@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <thread>
@@ -11,6 +12,7 @@
 
 #include "io/files.h"
 #include "models/model.h"
+#include "models/weighter.h"
 
 using namespace speechface::models;
 
@@ -62,6 +64,7 @@ std::string wrap(const std::string& payload, uint32_t version) {
   return f;
 }
 constexpr size_t kHeaderBytes = 8 + 4 + 8;
+constexpr size_t kV4TailBytes = 8 + 8;  // version 4's fields without weights: an empty vector's count, beta -1
 std::string payload_of(const std::string& file) { return file.substr(kHeaderBytes, file.size() - kHeaderBytes - 4); }
 std::string error_of(const std::string& p) {
   try {
@@ -89,6 +92,8 @@ TEST(ModelFile, RoundTrips) {
   m.nu = 8.5;
   m.info.n_utterances = 17;
   m.info.n_frames = 12345;
+  for (int k = 0; k < a.lpc_order; ++k) m.codebook.lsf_weight.push_back(0.25f + 0.5f * static_cast<float>(k));
+  m.codebook.fitted_energy_weight = 0.4;
   speechface::io::save_model(m, p);
   const Model r = load_model(p);
   EXPECT_EQ(r.analysis.sample_rate_hz, a.sample_rate_hz);
@@ -122,6 +127,8 @@ TEST(ModelFile, RoundTrips) {
   EXPECT_EQ(r.info.n_frames, m.info.n_frames);
   EXPECT_EQ(r.codebook.energy, m.codebook.energy);
   EXPECT_EQ(r.energy_ref_db, m.energy_ref_db);
+  EXPECT_EQ(r.codebook.lsf_weight, m.codebook.lsf_weight);
+  EXPECT_EQ(r.codebook.fitted_energy_weight, 0.4);
   EXPECT_EQ(r.file_version, Model::kVersion);
   EXPECT_EQ(r.codebook.search_dims(), m.analysis.lpc_order + 1);
   EXPECT_EQ(r.codebook.search_order, m.codebook.search_order) << "the stored k-d order";
@@ -133,10 +140,10 @@ TEST(ModelFile, Version1LoadsWithoutTheEnergyTerm) {
   Model m = small_model();
   m.codebook.energy.clear();
   m.energy_ref_db = 0.0;
-  // Version 1 = version 3 without the trailing k-d order (its u64 count and the 10 indices), energy
-  // vector (its u64 count, 0 here) and E_ref double.
+  // Version 1 = version 4 without its Eq. 5 weights, the k-d order (its u64 count and the 10
+  // indices), energy vector (its u64 count, 0 here) and E_ref double.
   std::string payload = payload_of(speechface::models::serialize_model(m));
-  payload.resize(payload.size() - (8 + 10 * 4) - 16);
+  payload.resize(payload.size() - kV4TailBytes - (8 + 10 * 4) - 16);
   const std::string v1 = wrap(payload, 1);
   const Model r = speechface::models::parse_model(v1.data(), v1.size(), "old.sfm");
   EXPECT_EQ(r.file_version, 1u);
@@ -150,29 +157,71 @@ TEST(ModelFile, Version1LoadsWithoutTheEnergyTerm) {
 // same layout as version 3 (which loads the order it stored).
 TEST(ModelFile, Version2ComputesTheSearchOrder) {
   const Model m = small_model();
-  const std::string v3 = speechface::models::serialize_model(m);
-  std::string payload = payload_of(v3);
-  payload.resize(payload.size() - (8 + 10 * 4));
+  const std::string v4 = speechface::models::serialize_model(m);
+  std::string payload = payload_of(v4);
+  payload.resize(payload.size() - kV4TailBytes - (8 + 10 * 4));
   const std::string v2 = wrap(payload, 2);
   const Model r2 = speechface::models::parse_model(v2.data(), v2.size(), "v2.sfm");
   EXPECT_EQ(r2.file_version, 2u);
   EXPECT_TRUE(r2.codebook.has_search_layout());
   EXPECT_EQ(r2.codebook.search_order, m.codebook.search_order);
   EXPECT_EQ(r2.codebook.lsf_blocked, m.codebook.lsf_blocked);
-  EXPECT_EQ(speechface::models::serialize_model(r2), v3) << "saved again: version 3, the order it computed";
+  EXPECT_EQ(speechface::models::serialize_model(r2), v4) << "saved again: version 4, the order it computed";
+}
+
+// A version 3 file (before Eq. 5's weights, as the built-in models are): a = 1 and the caller's beta.
+TEST(ModelFile, Version3LoadsWithoutEq5Weights) {
+  Model m = small_model();
+  std::string payload = payload_of(speechface::models::serialize_model(m));
+  payload.resize(payload.size() - kV4TailBytes);
+  const std::string v3 = wrap(payload, 3);
+  const Model r = speechface::models::parse_model(v3.data(), v3.size(), "v3.sfm");
+  EXPECT_EQ(r.file_version, 3u);
+  EXPECT_FALSE(r.codebook.has_lsf_weights());
+  EXPECT_EQ(r.codebook.fitted_energy_weight, -1.0);
+  EXPECT_EQ(speechface::models::effective_config(r.codebook, {}).energy_weight, WeighterConfig{}.energy_weight);
+  EXPECT_EQ(speechface::models::model_note(r, "v3.sfm"), "");
+}
+
+// Eq. 5 weights that cannot be (a count other than the LSFs', zero, negative, NaN, a beta out of
+// range), behind a valid checksum: a clear error naming the file and the field.
+TEST(ModelFile, BadEq5WeightsAreNamed) {
+  auto file_with = [](std::vector<float> a, double beta) {
+    Model m = small_model();
+    m.codebook.lsf_weight = std::move(a);
+    m.codebook.fitted_energy_weight = beta;
+    return speechface::models::serialize_model(m);
+  };
+  const int P = small_model().analysis.lpc_order;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {file_with(std::vector<float>(3, 1.0f), 0.4), "Eq. 5 weights for"},
+      {file_with(std::vector<float>(P, 0.0f), 0.4), "Eq. 5 weight outside"},
+      {file_with(std::vector<float>(P, -1.0f), 0.4), "Eq. 5 weight outside"},
+      {file_with(std::vector<float>(P, std::nanf("")), 0.4), "Eq. 5 weight outside"},
+      {file_with(std::vector<float>(P, 1.0f), 1e9), "fitted energy weight outside"},
+      {file_with(std::vector<float>(P, 1.0f), std::nan("")), "fitted energy weight outside"}};
+  for (const auto& [bytes, want] : cases) {
+    try {
+      speechface::models::parse_model(bytes.data(), bytes.size(), "w.sfm");
+      ADD_FAILURE() << "loaded, expected '" << want << "'";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("w.sfm: model file has"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+  }
 }
 
 // A stored order that is not a permutation of the codewords (out of range either way, or a
 // duplicate), behind a valid checksum: a clear error naming it, not a layout that lost a codeword.
 TEST(ModelFile, ABadSearchOrderIsNamed) {
   const std::string payload = payload_of(speechface::models::serialize_model(small_model()));
-  const size_t order_at = payload.size() - 10 * 4;  // the 10 indices end the payload
+  const size_t order_at = payload.size() - kV4TailBytes - 10 * 4;  // the 10 indices, then version 4's fields
   int32_t second;
   std::memcpy(&second, payload.data() + order_at + 4, 4);
   for (const int32_t bad : {-1, 10, second}) {
     std::string p = payload;
     std::memcpy(p.data() + order_at, &bad, 4);
-    const std::string f = wrap(p, 3);
+    const std::string f = wrap(p, Model::kVersion);
     try {
       speechface::models::parse_model(f.data(), f.size(), "bad.sfm");
       ADD_FAILURE() << "a bad search order loaded (first entry " << bad << ")";

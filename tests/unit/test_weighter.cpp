@@ -69,6 +69,22 @@ std::vector<double> query_near(const models::Codebook& cb, int base, double sd, 
   dsp::enforce_lsf_order(w.data(), order, 0.005);
   return w;
 }
+
+// The weighter's candidates `got` are the K nearest of `all` (every codeword's distance computed in
+// double, sorted), less those past the exact pruning bound (prune_nats / gamma_min from the nearest);
+// float against double distances may swap a near-tie at the K-th place: one is allowed. Sorts got.
+void expect_k_nearest(const std::vector<std::pair<double, int32_t>>& all, std::vector<int32_t>& got, int K,
+                      const models::WeighterConfig& cfg, const std::string& what) {
+  std::vector<int32_t> want;
+  for (int i = 0; i < K; ++i)
+    if (all[i].first - all[0].first <= cfg.prune_nats / cfg.gamma_min) want.push_back(all[i].second);
+  std::sort(want.begin(), want.end());
+  std::sort(got.begin(), got.end());
+  std::vector<int32_t> common;
+  std::set_intersection(want.begin(), want.end(), got.begin(), got.end(), std::back_inserter(common));
+  EXPECT_GE(common.size() + 1, want.size()) << what;
+  EXPECT_LE(got.size(), want.size() + 1) << what;
+}
 }  // namespace
 
 TEST(Weighter, MatchesPlainEquationsAndPruningIsExact) {
@@ -356,17 +372,8 @@ TEST(Weighter, EnergyTermMatchesReferenceInBothPaths) {
         all[i] = {di, i};
       }
       std::sort(all.begin(), all.end());
-      // The K nearest, less those past the exact pruning bound (prune_nats / gamma_min from the nearest).
-      std::vector<int32_t> want, got(wt.candidates(), wt.candidates() + r.n_candidates);
-      for (int i = 0; i < K; ++i)
-        if (all[i].first - all[0].first <= cfg.prune_nats / cfg.gamma_min) want.push_back(all[i].second);
-      std::sort(want.begin(), want.end());
-      std::sort(got.begin(), got.end());
-      // float vs double distances may swap a near-tie at the K-th place: allow one.
-      std::vector<int32_t> common;
-      std::set_intersection(want.begin(), want.end(), got.begin(), got.end(), std::back_inserter(common));
-      EXPECT_GE(common.size() + 1, want.size()) << "beta " << beta << " trial " << trial;
-      EXPECT_LE(got.size(), want.size() + 1);
+      std::vector<int32_t> got(wt.candidates(), wt.candidates() + r.n_candidates);
+      expect_k_nearest(all, got, K, cfg, "beta " + std::to_string(beta) + " trial " + std::to_string(trial));
       const auto rr = models::reference_weigh(cb, cfg, w.data(), got.data(), static_cast<int64_t>(got.size()), p_ref.data(), e_t);
       if (std::fabs(r.gamma - rr.gamma) < 1e-9) {
         ++compared;
@@ -875,4 +882,78 @@ TEST(WeighterBatch, EqualsOneByOne) {
   std::vector<std::vector<double>> speech_short(speech.begin(), speech.begin() + 200);
   const int64_t mixed = expect_batch_equals_one_by_one({&model.codebook, &other}, k256, speech_short, none, 6, 6, 30, "two codebooks");
   EXPECT_EQ(mixed, 6 * 30);  // each batch of 6: three frames of each, two passes
+}
+
+// Eq. 5's per-LSF weights a_k and a fitted beta (a model property, format 4): with them folded into
+// h_k, the bounded search and the full pass select the K nearest by the weighted distance (computed
+// here by hand, in double) and weigh them as reference_weigh does, at K = 20 and 256. All a_k = 1
+// gives bit for bit what no weights give; config.model_energy_weight = false keeps the caller's beta.
+TEST(Weighter, LsfWeightsMatchReferenceInBothSearchPaths) {
+  std::mt19937 rng(38);
+  const int order = 20, n_pcs = 6, n = 4000;
+  auto cb = random_codebook(n, order, n_pcs, rng);
+  std::uniform_real_distribution<double> ue(-6.0, 0.0), ua(std::log(0.2), std::log(5.0));
+  for (int i = 0; i < n; ++i) cb.energy.push_back(static_cast<float>(ue(rng)));
+  auto plain = cb;
+  plain.build_search_layout();
+  for (int k = 0; k < order; ++k) cb.lsf_weight.push_back(static_cast<float>(std::exp(ua(rng))));
+  cb.fitted_energy_weight = 0.4;
+  cb.build_search_layout();
+  for (int K : {20, 256}) {
+    for (bool bounded : {true, false}) {
+      models::WeighterConfig cfg;
+      cfg.max_candidates = K;
+      cfg.bounded_search = bounded;
+      EXPECT_EQ(models::effective_config(cb, cfg).energy_weight, 0.4);
+      models::Weighter wt;
+      wt.prepare(cb, cfg);
+      int compared = 0;
+      for (int trial = 0; trial < 30; ++trial) {
+        const auto w = query_near(cb, (trial * 331) % n, 0.02, rng);
+        const double e_t = ue(rng);
+        std::vector<double> p(n_pcs), p_ref(n_pcs);
+        const auto r = wt.process(w.data(), e_t, nullptr, 0, p.data());
+        std::vector<double> h(order);
+        dsp::lsf_weights(w.data(), order, h.data());
+        double h_mean = 0;
+        for (double v : h) h_mean += v / order;
+        std::vector<std::pair<double, int32_t>> all(n);
+        for (int i = 0; i < n; ++i) {
+          double di = 0.4 * h_mean * std::fabs(e_t - cb.energy[i]);
+          for (int k = 0; k < order; ++k) di += cb.lsf_weight[k] * h[k] * std::fabs(w[k] - cb.lsf_rad[i * order + k]);
+          all[i] = {di, i};
+        }
+        std::sort(all.begin(), all.end());
+        std::vector<int32_t> got(wt.candidates(), wt.candidates() + r.n_candidates);
+        expect_k_nearest(all, got, K, cfg, "K " + std::to_string(K) + (bounded ? " bounded" : " full") + " trial " + std::to_string(trial));
+        EXPECT_NEAR(r.min_distance, all[0].first, 1e-4 * all[0].first);
+        const auto rr = models::reference_weigh(cb, cfg, w.data(), got.data(), static_cast<int64_t>(got.size()), p_ref.data(), e_t);
+        if (std::fabs(r.gamma - rr.gamma) < 1e-9) {
+          ++compared;
+          // float distances, up to 5x larger than unweighted ones here: 5x the unweighted test's 1e-5
+          for (int k = 0; k < n_pcs; ++k) EXPECT_NEAR(p[k], p_ref[k], 5e-5) << "K " << K << " trial " << trial;
+        }
+      }
+      EXPECT_GE(compared, 27) << "K " << K << (bounded ? " bounded" : " full");
+    }
+  }
+  // a = 1 and no fitted beta: the unweighted model, bit for bit.
+  auto ones = plain;
+  ones.lsf_weight.assign(order, 1.0f);
+  ones.build_search_layout();
+  models::WeighterConfig keep;
+  keep.model_energy_weight = false;  // and a caller who set beta keeps it on a fitted model
+  EXPECT_EQ(models::effective_config(cb, keep).energy_weight, models::WeighterConfig{}.energy_weight);
+  models::Weighter a, b;
+  a.prepare(plain, {});
+  b.prepare(ones, {});
+  for (int trial = 0; trial < 10; ++trial) {
+    const auto w = query_near(plain, trial * 97, 0.02, rng);
+    std::vector<double> pa(n_pcs), pb(n_pcs);
+    const auto ra = a.process(w.data(), -2.0, nullptr, 0, pa.data());
+    const auto rb = b.process(w.data(), -2.0, nullptr, 0, pb.data());
+    EXPECT_EQ(ra.gamma, rb.gamma);
+    EXPECT_EQ(ra.min_distance, rb.min_distance);
+    for (int k = 0; k < n_pcs; ++k) EXPECT_EQ(pa[k], pb[k]);
+  }
 }
