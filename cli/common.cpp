@@ -5,8 +5,10 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <regex>
 #include <iostream>
 #include <memory>
 
@@ -80,11 +82,30 @@ models::ControlsConfig controls_config(const std::string& path, bool disabled) {
 models::Model train_on(const std::vector<std::string>& manifests, const dsp::AnalysisConfig& analysis, const models::TrainConfig& tc,
                        const FitFlags& fit) {
   std::vector<io::ManifestRow> rows;
-  std::vector<size_t> speaker_of;  // one manifest per speaker
+  std::vector<size_t> speaker_of;  // one manifest per speaker, or --speaker-from-name's groups
+  std::vector<std::string> speaker_names;
+  std::regex speaker_re;
+  if (!fit.speaker_from_name.empty()) {
+    try {
+      speaker_re = std::regex(fit.speaker_from_name);
+    } catch (const std::regex_error& e) {
+      throw std::invalid_argument("--speaker-from-name '" + fit.speaker_from_name + "': not a regular expression (" + e.what() + ")");
+    }
+  }
   for (size_t m = 0; m < manifests.size(); ++m)
     for (auto& r : io::read_manifests({manifests[m]})) {
+      std::string name = manifests[m];
+      if (!fit.speaker_from_name.empty()) {
+        std::smatch match;
+        if (!std::regex_search(r.utt, match, speaker_re))
+          throw std::invalid_argument("--speaker-from-name '" + fit.speaker_from_name + "' does not match utterance '" + r.utt +
+                                      "' (" + r.manifest + " line " + std::to_string(r.line) + ")");
+        name = match.size() > 1 ? match[1].str() : match[0].str();
+      }
+      const auto at = std::find(speaker_names.begin(), speaker_names.end(), name);
+      speaker_of.push_back(static_cast<size_t>(at - speaker_names.begin()));
+      if (at == speaker_names.end()) speaker_names.push_back(name);
       rows.push_back(std::move(r));
-      speaker_of.push_back(m);
     }
   const auto columns = io::common_columns(rows, note);
   io::CorpusConfig cc;
@@ -98,15 +119,18 @@ models::Model train_on(const std::vector<std::string>& manifests, const dsp::Ana
   }
   std::cerr << "\n";
   auto model = models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });
-  if (!fit.wanted(manifests.size())) return model;
-  std::vector<std::vector<const models::TrainUtterance*>> speakers(manifests.size());
+  if (!fit.wanted(speaker_names.size())) return model;
+  std::vector<std::vector<const models::TrainUtterance*>> speakers(speaker_names.size());
   for (size_t i = 0; i < corpus.size(); ++i) speakers[speaker_of[i]].push_back(&corpus[i]);
   const auto r = models::fit_eq5_weights(speakers, columns, cc.analysis, tc, fit.config(), [](const std::string& s) { note("train: " + s); });
   model.codebook.lsf_weight = r.lsf_weight;
   model.codebook.fitted_energy_weight = r.energy_weight;
   std::string a;
   for (float v : r.lsf_weight) a += (a.empty() ? "" : " ") + fmt(v, "%.3g");
-  note("train: Eq. 5 weights fitted across " + std::to_string(manifests.size()) + " speakers (one manifest each) in " +
+  std::string who;  // one manifest each, or the names --speaker-from-name found
+  for (const auto& n : speaker_names) who += (who.empty() ? "" : ", ") + n;
+  if (fit.speaker_from_name.empty()) who = "one manifest each";
+  note("train: Eq. 5 weights fitted across " + std::to_string(speaker_names.size()) + " speakers (" + who + ") in " +
        fmt(r.seconds, "%.1f") + " s, " + std::to_string(r.evaluations) + " evaluations: inner cross-speaker aperture r " +
        fmt(r.r_before, "%.4f") + " -> " + fmt(r.r_after, "%.4f") + (fit.shrink() != 1.0 ? " (shrunk a^" + fmt(fit.shrink(), "%g") + ")" : "") +
        "; a = [" + a + "], beta = " + fmt(r.energy_weight, "%.3f"));
@@ -114,8 +138,11 @@ models::Model train_on(const std::vector<std::string>& manifests, const dsp::Ana
 }
 
 CLI::Option* FitFlags::add(CLI::App* app) {
+  app->add_option("--speaker-from-name", speaker_from_name,
+                  "the fit's speakers from each utterance's name: this regular expression's first group (or match), "
+                  "e.g. '^([A-Z]{3})' (default: one manifest a speaker)");
   return app->add_option("--fit-weights", mode,
-                  "Eq. 5's per-LSF weights and beta, fitted across speakers (one manifest each): auto (two or more manifests) | "
+                  "Eq. 5's per-LSF weights and beta, fitted across speakers (one manifest each, or --speaker-from-name): auto (two or more) | "
                   "off | full | shrink=X (a^X)")
       ->capture_default_str()
       ->check([](const std::string& v) {
@@ -139,7 +166,7 @@ bool FitFlags::wanted(size_t n_speakers) const {
   if (mode == "off") return false;
   if (mode == "auto") return n_speakers >= 2;
   if (n_speakers < 2)
-    throw std::invalid_argument("--fit-weights " + mode + " needs two or more speakers: one --manifest each");
+    throw std::invalid_argument("--fit-weights " + mode + " needs two or more speakers: one --manifest each, or --speaker-from-name");
   return true;
 }
 

@@ -71,9 +71,11 @@ struct SynthFlags {
 };
 
 // --fit-weights: Eq. 5's a_k and beta fitted across the training speakers (models/fit.h), one
-// manifest a speaker. auto: when there are two or more (a model of one voice keeps a = 1).
+// manifest a speaker or --speaker-from-name's groups. auto: when there are two or more (a model of
+// one voice keeps a = 1).
 struct FitFlags {
   std::string mode = "auto";
+  std::string speaker_from_name;  // a regex on utterance names: its first group names the speaker
   CLI::Option* add(CLI::App* app);
   bool wanted(size_t n_speakers) const;  // throws std::invalid_argument: full/shrink with one speaker
   double shrink() const;

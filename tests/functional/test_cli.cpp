@@ -536,3 +536,27 @@ TEST(Cli, TrainFitsEq5WeightsAcrossSpeakersOnly) {
   EXPECT_EQ(mc.codebook.lsf_weight, m2.codebook.lsf_weight);
   EXPECT_EQ(mc.codebook.fitted_energy_weight, m2.codebook.fitted_energy_weight);
 }
+
+// --speaker-from-name: the fit's speakers from the utterance names of one manifest (two speakers'
+// dev texts in one file here): the same two groups, so the same weights as one manifest each; a
+// pattern that misses a name is an error naming the utterance.
+TEST(Cli, SpeakerFromNameGroupsOneManifest) {
+  REQUIRE_DATA("stem-e2va/CXY-dev.tsv");
+  const std::string both = tmp("both-dev.tsv");
+  {
+    std::ofstream out(both);
+    out << "utt\taudio\ttrajectory\tlabels\n";
+    for (const char* s : {"CXY-dev.tsv", "DPM-dev.tsv"})
+      for (const auto& r : io::read_manifest(stem(s))) out << r.utt << "\t" << r.audio << "\t" << r.trajectory << "\t\n";
+  }
+  const std::string by_name = tmp("fit-name.sfm"), by_file = tmp("fit-file.sfm");
+  auto r = run("train --manifest " + both + " --speaker-from-name '^([A-Z]{3})' --out " + by_name);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("fitted across 2 speakers (CXY, DPM)"), std::string::npos) << r.err;
+  r = run("train --manifest " + stem("CXY-dev.tsv") + " --manifest " + stem("DPM-dev.tsv") + " --out " + by_file);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(models::load_model(by_name).codebook.lsf_weight, models::load_model(by_file).codebook.lsf_weight);
+  r = run("train --manifest " + both + " --speaker-from-name '^DPM' --out " + tmp("fit-bad.sfm"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("does not match utterance 'CXY"), std::string::npos) << r.err;
+}
