@@ -3,6 +3,11 @@
 optionally with a fake microphone playing a WAV once. Pearson's r for the series they compare."""
 import contextlib, os, socket, subprocess, sys, time
 
+# SPEECHFACE_PIN_CPUS=0 (scripts/ci/slow-check.sh): the browser test, and so its Chromium, chromedriver,
+# web server and speechface processes, which inherit it, on those CPUs only: a slower machine.
+if os.environ.get("SPEECHFACE_PIN_CPUS"):
+    os.sched_setaffinity(0, {int(c) for c in os.environ["SPEECHFACE_PIN_CPUS"].split(",")})
+
 def free_port():
     s = socket.socket(); s.bind(("127.0.0.1", 0)); p = s.getsockname()[1]; s.close(); return p
 

@@ -13,6 +13,21 @@ const params = new URLSearchParams(location.search);
 const lowLatency = params.get("low_latency") === "1";  // the low-latency preset, in the page or from serve
 const sf = (window.sf = { frames: [], hello: null, rtts: [], errors: [], closes: [], frozen: false, render: null, reconnects: 0, streamIds: [] });
 const MAX_FRAMES = 36000; // 10 minutes kept for the trace and the tests
+// What became of the frames. Every frame received is drawn or counted as skipped (a newer one arrived
+// before the next animation frame: a page drawing at 25 Hz skips about every other 60 Hz frame), so
+// drawn + skipped = lastDrawn + 1 (the count of frames up to the last drawn, in arrival order); those
+// after it wait for the next draw. gaps: frame
+// indices missing from the received sequence; outOfOrder: an index not above the last. pageLagMs: per
+// drawn frame, from its emission (in the page: the context's clock at its arrival against the quantum
+// that emitted it, 20-30 ms in headless Chromium, where the audio thread renders ahead) to the end of
+// its draw (the wait for an animation frame + the draw), the last 300.
+const LAG_KEPT = 300;
+sf.stats = { received: 0, drawn: 0, skipped: 0, lastDrawn: -1, gaps: 0, outOfOrder: 0, pageLagMs: [] };
+let lastIndex = -1, lastDrawnSeq = -1;
+function resetStats() {
+  Object.assign(sf.stats, { received: 0, drawn: 0, skipped: 0, lastDrawn: -1, gaps: 0, outOfOrder: 0, pageLagMs: [] });
+  lastIndex = -1; lastDrawnSeq = -1;
+}
 
 let ctx = null, node = null, micStream = null, micSource = null, fileSource = null, ws = null;
 let head = null; // the 3-D head (head.js, three.js from web/vendor/), once loaded
@@ -40,7 +55,15 @@ async function setupInPage() {
     const { Speechface } = await import(params.get("js") || "../js/src/index.js");
     inPage = await Speechface.create({ lowLatency });
   }
-  node = await inPage.createNode(ctx);
+  // ?record_s=N keeps the first N s the node received (sf.recorded(): base64 float32), so a check can
+  // run the native engine on exactly that audio.
+  node = await inPage.createNode(ctx, { recordSeconds: Number(params.get("record_s") || 0) });
+  sf.recorded = async () => {
+    const b = new Uint8Array((await node.recorded()).buffer);
+    let s = "";
+    for (let i = 0; i < b.length; i += 0x8000) s += String.fromCharCode.apply(null, b.subarray(i, i + 0x8000));
+    return btoa(s);
+  };
   const names = (set, from, to) => Array.from({ length: to - from }, (_, i) => inPage.core.controlName(from + i, set));
   sf.hello = { points: inPage.coordNames, blendshapes: names("arkit", 0, 12), visemes: names("vrm1", 12, 17),
                latency_budget_ms: node.latencyBudgetMs, model: inPage.modelName + " (in the page)" };
@@ -54,6 +77,8 @@ async function setupInPage() {
   status("in-page engine (WebAssembly)");
   sf.engine = "wasm";
   node.onframe = (f) => onFrame({
+    // the message's wait, in the context's clock: now against the end of the quantum that emitted it
+    emit_wait_ms: Math.max(0, 1000 * (ctx.currentTime - f.emitContextTime)),
     frame: f.index, pose_time_s: f.poseTime, aperture_mm: f.aperture_mm, energy_db: f.energy_db, speech: f.speech,
     points: Object.fromEntries(sf.hello.points.map((n, i) => [n, f.points[i]])), blendshapes: f.blendshapes, visemes: f.visemes,
   });
@@ -122,6 +147,7 @@ async function connect(rate) {
     if (m.hello) {
       sf.hello = m.hello;
       reconnectMs = 0;
+      lastIndex = -1;  // a new stream (a reconnect) counts its frames from 0
       sf.streamIds.push(m.hello.stream_id || m.hello.source);
       idx = columnIndices(m.hello.points);
       buildBars(m.hello);
@@ -129,6 +155,7 @@ async function connect(rate) {
       $("model").textContent = m.hello.model;
       $("rate").textContent = mic ? "the server's microphone" : rate + " Hz";
       if (mic) $("rtt").textContent = "none: nothing sent";
+      flushAudio(false);  // the audio that waited for the hello
     } else if (m.frame !== undefined) {
       onFrame(m);
     } else if (m.error) {
@@ -159,6 +186,10 @@ function watchServerMic() { stopped = false; connect(null); $("start").disabled 
 
 function onFrame(f) {
   const now = performance.now();
+  const st = sf.stats;
+  if (lastIndex >= 0) { if (f.frame <= lastIndex) st.outOfOrder++; else st.gaps += f.frame - lastIndex - 1; }
+  lastIndex = f.frame;
+  f.seq = st.received++; f.rx_ms = now;
   if (!ctx) { sf.frames.push(f); if (sf.frames.length > MAX_FRAMES) sf.frames.shift(); return; }  // ?source=mic: no audio here
   // Round trip: when the audio at this pose's time was sent, to now.
   const sample = f.pose_time_s * ctx.sampleRate;
@@ -196,26 +227,32 @@ async function setupAudio() {
   }
   if (ctx.state === "suspended") await ctx.resume();
   sf.frames.length = 0;
+  resetStats();
   if (engine === "wasm") return setupInPage();
   node = new AudioWorkletNode(ctx, "speechface-capture");
   node.port.onmessage = (ev) => {
-    if (!sf.hello) return; // no stream yet (connecting, or reconnecting): the live audio of the gap is lost
+    // Before the first hello the audio waits (up to 2 s), so the stream starts with the first words;
+    // while reconnecting the gap's audio is lost and the stream goes on with the live audio.
+    if (!sf.hello && (sf.reconnects > 0 || pendingN >= 2 * ctx.sampleRate)) return;
     pending.push(ev.data); pendingN += ev.data.length; flushAudio(false);
   };
   sentSamples = 0; sendLog.length = 0; sf.frames.length = 0;
   connect(ctx.sampleRate);
 }
 
+// The engine (or the server's stream) first, then the microphone: what it hears from its first moment
+// reaches the engine (the other order lost the time the engine took to load: 0.5-1 s of speech).
 async function startMic() {
   try {
+    await setupAudio();
     micStream = await navigator.mediaDevices.getUserMedia({
       audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false, channelCount: 1 },
     });
-    await setupAudio();
     micSource = ctx.createMediaStreamSource(micStream);
     micSource.connect(node);
     $("start").disabled = true; $("stop").disabled = false; $("camera").disabled = false;
   } catch (e) {
+    stop();
     sf.errors.push(String(e));
     status("microphone: " + e.message);
   }
@@ -360,8 +397,21 @@ function render(f) {
 
 sf.render = (i) => { sf.frozen = true; render(sf.frames[i]); return sf.frames[i].frame; };
 
+// Draws the latest frame; those received since the last draw and never drawn are counted as skipped.
+function drawLatest() {
+  const f = sf.frames[sf.frames.length - 1];
+  render(f);
+  if (f.seq === undefined || f.seq <= lastDrawnSeq) return;
+  const st = sf.stats;
+  st.skipped += f.seq - lastDrawnSeq - 1;
+  st.drawn++;
+  lastDrawnSeq = st.lastDrawn = f.seq;
+  st.pageLagMs.push(performance.now() - f.rx_ms + (f.emit_wait_ms || 0));
+  if (st.pageLagMs.length > LAG_KEPT) st.pageLagMs.shift();
+}
+
 function loop() {
-  if (!sf.frozen && sf.frames.length) render(sf.frames[sf.frames.length - 1]);
+  if (!sf.frozen && sf.frames.length) drawLatest();
   else if (head && !sf.frozen) head.draw(); // the idle blink before any frame
   requestAnimationFrame(loop);
 }
@@ -393,17 +443,21 @@ async function loadAvatarFile(file) {
 }
 
 // The head as a camera for a web call: the canvas' frames and the microphone delayed by what the
-// face lags the voice at the far end: the engine's budget in the page (serve's measured round trip,
-// which holds the budget, the network and the batching) less one audio packet: WebRTC sends the voice
-// in 20 ms Opus packets (its default ptime) and the far end buffers one before it plays, where a video
-// frame leaves when drawn (docs/VIEWER.md: the offsets measured at the far end). ?av_delay_ms=N sets it.
+// face lags the voice at the far end: the engine's lag (in the page its budget; through serve the
+// measured round trip, which holds the budget, the network and the batching), plus what this page adds
+// between a frame's arrival and its draw (measured: the median pageLagMs; tens of ms on a page drawing
+// at 25 Hz), less one audio packet: WebRTC sends the voice in 20 ms Opus packets (its default ptime)
+// and the far end buffers one before it plays, where a video frame leaves when drawn (docs/VIEWER.md:
+// the offsets measured at the far end). ?av_delay_ms=N sets it.
 const AUDIO_PACKET_MS = 20;
+const median = (xs) => { const r = xs.slice().sort((a, b) => a - b); return r.length ? r[r.length >> 1] : 0; };
 function avDelayMs() {
   if (params.get("av_delay_ms") !== null) return Number(params.get("av_delay_ms"));
   let lag = sf.hello ? sf.hello.latency_budget_ms : 0;
   if (sf.engine === "wasm" && node && node.budgetMs) lag = node.budgetMs.engine + node.budgetMs.quantum;
-  else if (sf.rtts.length) { const r = sf.rtts.slice(-300).sort((a, b) => a - b); lag = r[r.length >> 1]; }
-  return Math.max(0, lag - AUDIO_PACKET_MS);
+  else if (sf.rtts.length) lag = median(sf.rtts.slice(-300));
+  sf.avLag = { engineMs: lag, pageMs: median(sf.stats.pageLagMs), packetMs: AUDIO_PACKET_MS };
+  return Math.max(0, lag + sf.avLag.pageMs - AUDIO_PACKET_MS);
 }
 
 const CAMERA_FPS = 30;

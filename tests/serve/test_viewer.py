@@ -5,8 +5,10 @@ it to `speechface serve` and draws the frames it gets back. Checks:
   - the aperture series the page received, aligned by frame index (best lag within +-0.5 s: the fake
     device starts before the page's stream does), correlates with offline
     `synth --smoother causal-triangular` of the same file: r >= 0.9;
+  - every frame arrives, in order (indices 0..n-1), and the renderer draws or counts as skipped each one
+    (sf.stats), whatever the page's draw rate;
   - the 3-D head (web/head.js) drew the frames: its jawOpen morph influence follows the received jawOpen
-    (r >= 0.99 over the drawn frames), and its mouth box at the most open and most closed frames
+    (r >= 0.99 over at least 20 drawn frames spanning 0.2 of jawOpen), and its mouth box at the most open and most closed frames
     differs in more than 15 % of its pixels; the 2-D front diagram (second tab) differs too;
   - the page logged no console errors; round trips were measured;
   - a screenshot of the whole page is saved (docs/viewer.png with --screenshot);
@@ -97,7 +99,7 @@ def main():
                 n = driver.execute_script("return window.sf.frames.length")
                 if n >= len(offline) + 30: break
                 time.sleep(0.25)
-            frames = driver.execute_script("return window.sf.frames.map(f => [f.frame, f.aperture_mm])")
+            frames, st = driver.execute_script("return [window.sf.frames.map(f => [f.frame, f.aperture_mm]), window.sf.stats]")
             if os.environ.get("SF_DEBUG"): print(driver.execute_script("return window.sf.frames.map(f => f.energy_db.toFixed(0)).join(\" \")"))
             rtts = driver.execute_script("return window.sf.rtts")
             errors = driver.execute_script("return window.sf.errors")
@@ -105,6 +107,12 @@ def main():
             assert frames_kind == "binary", "the viewer's hello asked for binary frames; the server's says %r" % frames_kind
             assert not errors, "page errors: %s" % errors
             assert len(frames) > len(offline) * 0.8, "page received %d frames for %d offline" % (len(frames), len(offline))
+            # Every frame kept, in order, each drawn or counted as skipped by the renderer, whatever the
+            # page's draw rate (a slow machine's software WebGL draws at 6-25 Hz).
+            idx = [f for f, _ in frames]
+            assert idx == list(range(len(idx))) and st["gaps"] == 0 and st["outOfOrder"] == 0 and st["received"] == len(idx) \
+                and st["drawn"] > 0 and st["drawn"] + st["skipped"] == st["lastDrawn"] + 1 <= len(idx), "frames %d..%d, %d kept; stats %s" % (idx[0], idx[-1], len(idx), {k: v for k, v in st.items() if k != "pageLagMs"})
+            print("viewer: frames 0..%d in order, none missing; the renderer drew %d and skipped %d" % (idx[-1], st["drawn"], st["skipped"]))
             got = {f: a for f, a in frames if a is not None}
             # The fake device starts before the page's stream does, by a fraction of a frame too: align at
             # 0.1-frame steps (linear interpolation of the page's series), within +-1 s.
@@ -132,7 +140,8 @@ def main():
             drawn = [(j, v) for _, j, v in log if v is not None]
             r_head = pearson([j for j, _ in drawn], [v for _, v in drawn])
             print("viewer: 3-D head drew %d frames, its jawOpen influence vs received jawOpen r %.4f" % (len(drawn), r_head))
-            assert len(drawn) > 0.3 * len(frames) and r_head >= 0.99, "head: %d frames drawn, r %.4f" % (len(drawn), r_head)
+            spread = max(j for j, _ in drawn) - min(j for j, _ in drawn) if drawn else 0
+            assert len(drawn) >= 20 and spread > 0.2 and r_head >= 0.99, "head: %d frames drawn (jawOpen range %.2f), r %.4f" % (len(drawn), spread, r_head)
             # open vs closed: render the most and least open received frame; compare the head's mouth box
             # and the 2-D front diagram
             k_open, k_closed, jaw, frac = head_open_closed(driver)

@@ -11,7 +11,9 @@ plays a STEM-E2VA utterance at 48 kHz. Checks:
     file at r >= 0.9 (best lag within +-1 s: the fake device starts before the node does);
   - no page errors; a missing model URL and bad model bytes reject with SpeechfaceError naming them;
   - the viewer (web/index.html) from the same static server runs the engine in the page (no serve):
-    its frames follow native at r >= 0.9; --screenshot saves it mid-utterance (docs/viewer-wasm.png);
+    it keeps every frame in order (indices 0..n-1, each drawn or counted as skipped by its renderer),
+    they equal the native C API's on what its node received (?record_s=8), and follow native `live
+    --input` at r >= 0.9; --screenshot saves it mid-utterance (docs/viewer-wasm.png);
   - prints the worklet's compute per frame (its own clock) and the in-page budget.
 usage: test_browser.py SPEECHFACE_CLI CAPI_FRAMES WAV REPO [--screenshot PNG]
 Exit 77 (skip) where Chromium or the wasm build is missing and CI is not set; under CI=true, a failure.
@@ -55,6 +57,39 @@ def align(page, native):
     r = pearson(xs, ys)
     return r, r_global, lag
 
+def against_native(capi_frames, received, frames, who):
+    """frames: [index, points] the page made; received: base64 float32 of what its node received. Runs
+    the native C API on exactly that audio; every frame must match it (see the comment below)."""
+    import base64
+    raw = base64.b64decode(received)
+    out = subprocess.run([capi_frames, "48000"], input=raw, capture_output=True, check=True).stdout.decode().split("\n")
+    nat = [list(map(float, l.split())) for l in out if l.strip()]
+    n_rx = len(raw) // 4
+    usable = [f for f in frames if f[0] < len(nat) and (f[0] + 6) * 800 < n_rx]  # clear of the recording's end
+    d = [max(abs(a - b) for a, b in zip(f[1], nat[f[0]][2:2 + len(f[1])])) for f in usable]
+    assert len(usable) > 100 and all(nat[f[0]][0] == f[0] for f in usable), "%s: frame indices (%d usable)" % (who, len(usable))
+    # Float rounding differs between builds (wasm SIMD128 without FMA; native AVX-512 clones, and -O2 for
+    # the sanitizer builds): a codeword at the edge of the K nearest can swap on a rare analysis frame, a
+    # step of hundredths of a mm there, which the 100 ms triangle spreads over up to 7 output frames (a
+    # fresh-clone CI's ASan stage saw one: 5 frames, max 0.075 mm). So: every frame within 0.2 mm, and the
+    # frames off by more than 1e-3 mm form at most one run a 100 frames (at least one allowed), none
+    # longer than the triangle. A wrong engine differs on long stretches and fails both.
+    exact = sum(x <= 1e-3 for x in d)
+    runs, k = [], 0
+    while k < len(d):
+        if d[k] > 1e-3:
+            j = k
+            while j < len(d) and d[j] > 1e-3 and usable[j][0] == usable[k][0] + (j - k): j += 1
+            runs.append(j - k); k = j
+        else:
+            k += 1
+    print("%s: %d frames on the %.2f s the node received: %d within 1e-3 mm of the native C API's (%d runs off: %s), the largest difference %.1e mm"
+          % (who, len(usable), n_rx / 48000, exact, len(runs), runs, max(d)))
+    assert max(d) <= 0.2 and len(runs) <= max(1, len(d) // 100) and all(n <= 7 for n in runs), \
+        "%s: points differ from the native C API: %d of %d within 1e-3 mm in %d runs %s, max %g mm" % (who, exact, len(d), len(runs), runs, max(d))
+
+RECORDED = "const done = arguments[arguments.length - 1]; window.sf.recorded().then(done, (e) => done(String(e)))"
+
 def skip(msg):
     if os.environ.get("CI") == "true":
         print(msg + " (CI=true: required)"); sys.exit(1)
@@ -85,10 +120,12 @@ def main():
         except Exception as e:
             skip("browser: Chromium could not start: %s" % str(e).splitlines()[0])
         try:
-            viewer.get("http://127.0.0.1:%d/web/index.html?autostart=1&rate=48000" % port)
+            viewer.get("http://127.0.0.1:%d/web/index.html?autostart=1&rate=48000&record_s=8" % port)
             wait_frames(viewer, len(native) + 60)
             vsf = viewer.execute_script("return {engine: window.sf.engine, errors: window.sf.errors, status: document.getElementById('status').textContent, "
-                                        "budget: document.getElementById('budget').textContent, frames: window.sf.frames.map(f => f.aperture_mm)}")
+                                        "budget: document.getElementById('budget').textContent, frames: window.sf.frames.map(f => f.aperture_mm), "
+                                        "points: window.sf.frames.map(f => [f.frame, window.sf.hello.points.map(n => f.points[n])]), stats: window.sf.stats}")
+            vreceived = viewer.execute_async_script(RECORDED)
             if shot:
                 ap = vsf["frames"]; i = max(range(len(ap)), key=lambda k: ap[k])  # the widest-open mouth
                 viewer.execute_script("window.sf.render(%d)" % i)
@@ -100,7 +137,7 @@ def main():
             driver.get("http://127.0.0.1:%d/tests/wasm/page.html" % port)
             wait_frames(driver, len(native) + 60)
             sf = driver.execute_script("return window.sf")
-            received = driver.execute_async_script("const done = arguments[arguments.length - 1]; window.sf.recorded().then(done, (e) => done(String(e)))")
+            received = driver.execute_async_script(RECORDED)
             console = [l for l in driver.get_log("browser") if l.get("level") == "SEVERE"]
         finally:
             driver.quit()
@@ -110,33 +147,7 @@ def main():
     assert not [l for l in console if not any(x in l["message"] for x in expected)], "console errors: %s" % console
     frames = sf["frames"]
     # The engine against the native C API on exactly what the node received.
-    import base64, struct
-    raw = base64.b64decode(received)
-    out = subprocess.run([capi_frames, "48000"], input=raw, capture_output=True, check=True).stdout.decode().split("\n")
-    nat = [list(map(float, l.split())) for l in out if l.strip()]
-    n_rx = len(raw) // 4
-    usable = [f for f in frames if f[0] < len(nat) and (f[0] + 6) * 800 < n_rx]  # clear of the recording's end
-    d = [max(abs(a - b) for a, b in zip(f[4], nat[f[0]][2:2 + len(f[4])])) for f in usable]
-    assert len(usable) > 100 and all(nat[f[0]][0] == f[0] for f in usable), "frame indices (%d usable)" % len(usable)
-    # Float rounding differs between builds (wasm SIMD128 without FMA; native AVX-512 clones, and -O2 for
-    # the sanitizer builds): a codeword at the edge of the K nearest can swap on a rare analysis frame, a
-    # step of hundredths of a mm there, which the 100 ms triangle spreads over up to 7 output frames (a
-    # fresh-clone CI's ASan stage saw one: 5 frames, max 0.075 mm). So: every frame within 0.2 mm, and the
-    # frames off by more than 1e-3 mm form at most one run a 100 frames (at least one allowed), none
-    # longer than the triangle. A wrong engine differs on long stretches and fails both.
-    exact = sum(x <= 1e-3 for x in d)
-    runs, k = [], 0
-    while k < len(d):
-        if d[k] > 1e-3:
-            j = k
-            while j < len(d) and d[j] > 1e-3 and usable[j][0] == usable[k][0] + (j - k): j += 1
-            runs.append(j - k); k = j
-        else:
-            k += 1
-    print("browser: %d frames on the %.2f s the node received: %d within 1e-3 mm of the native C API's (%d runs off: %s), the largest difference %.1e mm"
-          % (len(usable), n_rx / 48000, exact, len(runs), runs, max(d)))
-    assert max(d) <= 0.2 and len(runs) <= max(1, len(d) // 100) and all(n <= 7 for n in runs), \
-        "points differ from the native C API: %d of %d within 1e-3 mm in %d runs %s, max %g mm" % (exact, len(d), len(runs), runs, max(d))
+    against_native(capi_frames, received, [[f[0], f[4]] for f in frames], "browser")
     assert len(frames) >= len(native), "page made %d frames for the file's %d" % (len(frames), len(native))
     page = [f[1] for f in frames]
     r, r_global, lag = align(page, native)
@@ -156,9 +167,23 @@ def main():
     # The viewer (web/) from the same static server: it runs the engine itself.
     assert vsf["engine"] == "wasm" and not vsf["errors"], "viewer: engine %s, errors %s" % (vsf["engine"], vsf["errors"])
     assert len(vsf["frames"]) >= len(native), "viewer made %d frames" % len(vsf["frames"])
+    # The viewer keeps every frame the engine made, in order, whatever its draw rate (a slow page skips
+    # drawing some, and counts them), and they are the engine's on what its node received.
+    vst, idx = vsf["stats"], [f[0] for f in vsf["points"]]
+    assert idx == list(range(len(idx))) and vst["gaps"] == 0 and vst["outOfOrder"] == 0, \
+        "viewer: frames %d..%d, %d kept, %d gaps, %d out of order" % (idx[0], idx[-1], len(idx), vst["gaps"], vst["outOfOrder"])
+    assert vst["received"] == len(idx) and vst["drawn"] > 0 and vst["drawn"] + vst["skipped"] == vst["lastDrawn"] + 1 <= len(idx), \
+        "viewer: stats %s for %d frames kept" % (
+        {k: v for k, v in vst.items() if k != "pageLagMs"}, len(idx))
+    against_native(capi_frames, vreceived, vsf["points"], "viewer")
     vr, _, vlag = align(vsf["frames"], native)
-    print("viewer from a static server: engine %s (%s), budget %s; %d frames, aperture r %.4f with native at lag %.1f frames%s"
-          % (vsf["engine"], vsf["status"], vsf["budget"], len(vsf["frames"]), vr, vlag, "; screenshot " + shot if shot else ""))
+    lag = sorted(vst["pageLagMs"])
+    print("viewer from a static server: engine %s (%s), budget %s; %d frames, %d drawn and %d skipped by the renderer (arrival to draw p50 %.1f ms); "
+          "aperture r %.4f with native at lag %.1f frames%s"
+          % (vsf["engine"], vsf["status"], vsf["budget"], len(idx), vst["drawn"], vst["skipped"], lag[len(lag) // 2] if lag else float("nan"),
+             vr, vlag, "; screenshot " + shot if shot else ""))
+    # The engine is ready before the microphone opens (app.js startMic), so the node hears the file from
+    # its start on a slow machine too (a later start left < 80 % of the file to align, and a wrong lag).
     assert vr >= 0.9, "viewer aperture r %.4f < 0.9" % vr
     print("browser: 2 passed, 0 failed")
 
