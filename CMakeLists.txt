@@ -35,15 +35,24 @@ if(EMSCRIPTEN)
   set(CMAKE_POSITION_INDEPENDENT_CODE OFF)  # one static module, no dynamic linking
   add_compile_options(-fwasm-exceptions -msimd128)
   add_link_options(-fwasm-exceptions)
-  include(wasm/deps.cmake)
+  include(cmake/source-deps.cmake)
+  add_library(sf_wasm_threads INTERFACE)  # no threads in the wasm core: one stream, driven by its caller
+  add_library(Threads::Threads ALIAS sf_wasm_threads)
   function(speechface_warnings target)
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unknown-attributes -Wno-ignored-attributes)
   endfunction()
   add_subdirectory(dsp)
   add_subdirectory(models)
   add_subdirectory(engine)
-  target_link_libraries(sf_engine PUBLIC sf_wasm_headers)
+  target_link_libraries(sf_engine PUBLIC sf_src_headers)
   add_subdirectory(wasm)
+  return()
+endif()
+
+# The Windows build (mingw-w64 from Linux: scripts/build-windows.sh, cmake/mingw-w64-x86_64.cmake):
+# cmake/windows.cmake says what it builds and what it leaves out.
+if(WIN32)
+  include(cmake/windows.cmake)
   return()
 endif()
 
@@ -115,35 +124,6 @@ install(FILES models/builtin/stem-pooled.sfm models/builtin/stem-pooled-20ms.sfm
 install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/web PATTERN node_modules EXCLUDE)  # vendor/ once scripts/web-deps.sh ran
 install(DIRECTORY js/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/js PATTERN node_modules EXCLUDE)  # the in-page engine (dist/ once built)
 install(EXPORT speechfaceTargets NAMESPACE speechface:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
-include(CMakePackageConfigHelpers)
-file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake.in [=[
-@PACKAGE_INIT@
-include(CMakeFindDependencyMacro)
-find_dependency(ZLIB)
-find_dependency(Threads)
-include("${CMAKE_CURRENT_LIST_DIR}/speechfaceTargets.cmake")
-if(NOT TARGET speechface::speechface)
-  add_library(speechface::speechface INTERFACE IMPORTED)
-  set_target_properties(speechface::speechface PROPERTIES INTERFACE_LINK_LIBRARIES speechface::speechface_shared)
-endif()
-]=])
-configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
-write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfigVersion.cmake COMPATIBILITY SameMajorVersion)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/speechfaceConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)
-file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc.in [=[
-prefix=${pcfiledir}/../..
-exec_prefix=${prefix}
-libdir=${prefix}/@CMAKE_INSTALL_LIBDIR@
-includedir=${prefix}/@CMAKE_INSTALL_INCLUDEDIR@
-
-Name: speechface
-Description: speech-driven 60 Hz face frames (points, ARKit blendshapes, VRM visemes)
-Version: @PROJECT_VERSION@
-Libs: -L${libdir} -lspeechface
-Libs.private: -lspeexdsp -lz -lpthread -lstdc++ -lm
-Cflags: -I${includedir}
-]=])
-configure_file(${CMAKE_CURRENT_BINARY_DIR}/speechface.pc.in ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc @ONLY)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/speechface.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+set(SPEECHFACE_CONFIG_DEPS "find_dependency(ZLIB)\nfind_dependency(Threads)")
+set(SPEECHFACE_PC_LIBS_PRIVATE "-lspeexdsp -lz -lpthread -lstdc++ -lm")
+include(cmake/package-files.cmake)

@@ -11,8 +11,10 @@ inline constexpr double kPi = 3.14159265358979323846;
 #else
 #define SF_DSP_INLINE
 #endif
-// GCC on x86-64 (not under TSan): kernels are also built for AVX2 and x86-64-v4, picked at load time.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+// GCC on x86-64 (not under TSan, not for Windows): kernels are also built for AVX2 and x86-64-v4,
+// picked at load time. Windows has no ifunc for target_clones, and mingw's GCC does not align the stack
+// for spilled 32- and 64-byte vectors (GCC PR 54412): the plain x86-64 build there (dsp/simd.cpp).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__) && !defined(_WIN32)
 #define SF_DSP_WIDE 1
 #endif
 // W doubles (and 64-bit lane masks) as one SIMD value (GCC vector extensions): 4 = AVX2's width

@@ -2,7 +2,8 @@
 
 namespace speechface::simd {
 namespace {
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+// Windows: none of the wide paths (mingw's GCC does not align the stack for AVX values: dsp/kernels.h).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(_WIN32)
 struct Features {
   bool v4, f, vnni, avx2;
   Features() {

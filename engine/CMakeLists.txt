@@ -1,7 +1,7 @@
 # engine: the core's live side: frame type, lock-free queues, clock, stream resampler (speexdsp),
 # Stream (the core a caller drives), StreamPool, LiveSession, Source / FrameSink interfaces, the C API. Depends on
 # models and dsp only: no device, file or network library.
-if(NOT EMSCRIPTEN)
+if(NOT TARGET PkgConfig::SPEEXDSP)  # the wasm and Windows builds compile it from source (cmake/source-deps.cmake)
   pkg_check_modules(SPEEXDSP REQUIRED IMPORTED_TARGET speexdsp)
 endif()
 set(SF_ENGINE_SOURCES queue.cpp resampler.cpp frame.cpp latency.cpp stream.cpp capi.cpp)

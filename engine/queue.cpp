@@ -1,16 +1,16 @@
 #include "queue.h"
 
 #include <algorithm>
-#include <ctime>
+#include <chrono>
 
 namespace speechface::engine {
 
 std::atomic<RtProbe> g_rt_probe{nullptr};
 
+// steady_clock: CLOCK_MONOTONIC on Linux (the clock the io edge's clock_gettime calls read), the
+// performance counter on Windows.
 double steady_now_s() noexcept {
-  timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 BlockQueue::BlockQueue(size_t capacity_blocks)

@@ -10,15 +10,25 @@
 #endif
 
 #ifndef __EMSCRIPTEN__
+// ELF: read-only data, the symbols hidden (not exported from libspeechface.so). PE (Windows): .rdata,
+// which has no hidden symbols (the DLL exports only what speechface.def lists) and no .previous.
+#ifdef _WIN32
+#define SPEECHFACE_EMBED_SECTION ".section .rdata,\"dr\"\n"
+#define SPEECHFACE_EMBED_HIDE(name) ""
+#define SPEECHFACE_EMBED_DONE ".text\n"
+#else
+#define SPEECHFACE_EMBED_SECTION ".section .rodata\n"
+#define SPEECHFACE_EMBED_HIDE(name) ".hidden " name "_begin\n.hidden " name "_end\n"
+#define SPEECHFACE_EMBED_DONE ".previous\n"
+#endif
 #define SPEECHFACE_EMBED(name, file)              \
-  ".balign 16\n"                                  \
-  ".hidden " name "_begin\n"                      \
-  ".hidden " name "_end\n" name "_begin:\n"       \
+  ".balign 16\n" SPEECHFACE_EMBED_HIDE(name)      \
+  name "_begin:\n"                                \
   ".incbin \"" file "\"\n" name "_end:\n"
-__asm__(".section .rodata\n"
+__asm__(SPEECHFACE_EMBED_SECTION
         SPEECHFACE_EMBED("speechface_builtin_sfm", SPEECHFACE_BUILTIN_SFM)
         SPEECHFACE_EMBED("speechface_builtin_ll_sfm", SPEECHFACE_BUILTIN_LOW_LATENCY_SFM)
-        ".previous\n");
+        SPEECHFACE_EMBED_DONE);
 extern "C" const char speechface_builtin_sfm_begin[], speechface_builtin_sfm_end[];
 extern "C" const char speechface_builtin_ll_sfm_begin[], speechface_builtin_ll_sfm_end[];
 #endif

@@ -1,17 +1,16 @@
 // Model file: "SPFACEMD" magic, u32 format version, u64 payload bytes, payload, u32 CRC-32 (zlib)
 // of the payload. Little-endian, fixed-width fields. Bytes only here: io::save_model writes them
 // atomically; load_model reads a file (one read of its size, or a pipe to its end) or memory (the embedded built-in model).
-#include <fcntl.h>
-#include <sys/stat.h>
 #include <zlib.h>
 
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <stdexcept>
 #include <string_view>
-#include <unistd.h>
 
 #include "model.h"
 
@@ -145,29 +144,30 @@ std::string model_note(const Model& m, const std::string& name) {
 }
 
 Model load_model(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw std::runtime_error(path + ": cannot open model file (" + std::strerror(errno) + ")");
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) throw std::runtime_error(path + ": cannot stat model file (" + std::strerror(errno) + ")");
-  if (S_ISDIR(st.st_mode)) throw std::runtime_error(path + ": is a directory, not a model file");
+  namespace fs = std::filesystem;
+  // path is UTF-8 (the C API's and the CLI's); as a char8_t path it reaches Windows as a wide one.
+  const fs::path p(std::u8string_view(reinterpret_cast<const char8_t*>(path.data()), path.size()));
+  std::error_code ec;
+  const auto status = fs::status(p, ec);
+  if (fs::is_directory(status)) throw std::runtime_error(path + ": is a directory, not a model file");
+  errno = 0;
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open model file (" + std::strerror(errno ? errno : ENOENT) + ")");
   // A file: its size in one read (a file that shrinks meanwhile reads short, and parse names it). A
   // pipe: to the end, 64 KiB at a time.
-  std::string bytes(S_ISREG(st.st_mode) ? static_cast<size_t>(st.st_size) : size_t{1} << 16, '\0');
+  const bool regular = fs::is_regular_file(status);
+  const auto size = regular ? fs::file_size(p, ec) : std::uintmax_t{0};
+  std::string bytes(regular && !ec ? static_cast<size_t>(size) : size_t{1} << 16, '\0');
   size_t got = 0;
   for (;;) {
     if (got == bytes.size()) {
-      if (S_ISREG(st.st_mode)) break;
+      if (regular) break;
       bytes.resize(2 * bytes.size());
     }
-    const ssize_t n = ::read(fd, bytes.data() + got, bytes.size() - got);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw std::runtime_error(path + ": read failed (" + std::strerror(errno) + ")");
-    if (n == 0) break;
-    got += static_cast<size_t>(n);
+    in.read(bytes.data() + got, static_cast<std::streamsize>(bytes.size() - got));
+    got += static_cast<size_t>(in.gcount());
+    if (in.bad()) throw std::runtime_error(path + ": read failed");
+    if (in.eof()) break;
   }
   return parse_model(bytes.data(), got, path);
 }

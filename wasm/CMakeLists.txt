@@ -1,6 +1,6 @@
 # wasm: the core (dsp, models, engine: the C API's objects, no io) as speechface.wasm, for the
 # browser (an AudioWorklet) and Node. Built with Debian's emscripten by scripts/build-wasm.sh:
-#   emcmake cmake -S . -B build-wasm -DSPEECHFACE_WASM_DEPS=<folder with the zlib and speexdsp sources>
+#   emcmake cmake -S . -B build-wasm -DSPEECHFACE_SOURCE_DEPS=<folder with the zlib and speexdsp sources>
 # A standalone module (no emscripten JS glue): it imports only a few WASI calls, which js/src/core.js
 # provides in any JavaScript environment (a page, a worklet, a worker, Node).
 add_executable(speechface_wasm bindings.cpp)

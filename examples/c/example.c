@@ -9,6 +9,10 @@
 #include <speechface/speechface.h>
 #include <stdio.h>
 #include <stdlib.h>
+#ifdef _WIN32
+#include <fcntl.h>
+#include <io.h>
+#endif
 
 #define BLOCK 256
 
@@ -23,6 +27,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   const double rate = atof(argv[1]);
+#ifdef _WIN32
+  _setmode(_fileno(stdin), _O_BINARY); /* Windows opens stdin as text: bytes 0x1a and \r\n would not pass */
+#endif
   speechface_model* model = speechface_model_builtin();
   if (!model) {
     fprintf(stderr, "example: %s\n", speechface_last_error());

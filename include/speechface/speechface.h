@@ -48,7 +48,9 @@
 extern "C" {
 #endif
 
-#if defined(__GNUC__)
+#if defined(_WIN32)
+#define SPEECHFACE_API /* speechface.dll exports what speechface.def lists; calls go through its import library */
+#elif defined(__GNUC__)
 #define SPEECHFACE_API __attribute__((visibility("default")))
 #else
 #define SPEECHFACE_API

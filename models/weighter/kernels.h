@@ -20,8 +20,8 @@
 // compares, and the same bits as v3, both fusing with FMA), one
 // for x86-64-v3 (AVX2 + FMA), one for plain x86-64, picked at load time by what the CPU supports.
 // Other compilers (clang for the fuzz build) and ThreadSanitizer builds (TSan cannot run an ifunc
-// resolver before it is initialised): the plain one.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__)
+// resolver before it is initialised) and Windows (no ifunc; dsp/kernels.h says why): the plain one.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_THREAD__) && !defined(_WIN32)
 #define SF_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #define SF_SIMD_CLONES16 __attribute__((target_clones("arch=x86-64-v4", "default")))
 // The same builds with contraction off: loops whose bits must be the plain build's (the softmax's).

@@ -1,0 +1,37 @@
+# The Windows build's tests (cmake/windows.cmake), run by ctest under Wine: CMAKE_CROSSCOMPILING_EMULATOR
+# (scripts/wine-run.sh) runs the .exe targets, and test_windows.sh drives the ones that need the Linux
+# build beside them (its reference frames) or the install prefix. tests/windows/README.md lists what
+# runs here and what does not, and why.
+set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the shared real recordings")
+set(SPEECHFACE_LINUX_BUILD "${PROJECT_SOURCE_DIR}/build" CACHE PATH "the native Linux build (its capi_frames: the reference frames)")
+
+# GoogleTest from Debian's sources (libgtest-dev ships them in /usr/src/googletest), built by mingw.
+set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+
+# The core's unit tests that need no io edge (controls, smoothers, trainer, trajectories), each a ctest
+# test, listed under Wine when ctest runs.
+include(GoogleTest)
+add_executable(core_unit_tests ../unit/test_controls.cpp ../unit/test_smoother.cpp ../unit/test_trainer.cpp ../unit/test_trajectory.cpp)
+target_link_libraries(core_unit_tests PRIVATE sf_engine sf_models GTest::gtest_main)
+target_compile_definitions(core_unit_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(core_unit_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 TEST_PREFIX "Windows.")
+
+# The lock-free audio block queue under randomised timing, on Windows' threads.
+add_executable(queue_tests ../engine/test_queue.cpp)
+target_link_libraries(queue_tests PRIVATE sf_engine GTest::gtest_main)
+add_test(NAME Windows.QueueStress COMMAND queue_tests)
+set_tests_properties(Windows.QueueStress PROPERTIES TIMEOUT 600)
+
+# The C API's frames through speechface.dll, as an embedder links it (the import library).
+add_executable(capi_frames ../wasm/capi_frames.cpp)
+target_link_libraries(capi_frames PRIVATE speechface_shared)
+set(_t ${CMAKE_CURRENT_SOURCE_DIR}/test_windows.sh)
+set(_env "SPEECHFACE_WINDOWS_BUILD=${CMAKE_BINARY_DIR}" "SPEECHFACE_LINUX_BUILD=${SPEECHFACE_LINUX_BUILD}"
+         "SPEECHFACE_DATA=${SPEECHFACE_DATA_DIR}" "SPEECHFACE_SOURCE=${PROJECT_SOURCE_DIR}")
+foreach(what frames imports example)
+  add_test(NAME Windows.${what} COMMAND bash ${_t} ${what})
+  set_tests_properties(Windows.${what} PROPERTIES ENVIRONMENT "${_env}" TIMEOUT 600)
+endforeach()
+set_tests_properties(Windows.frames PROPERTIES DEPENDS Windows.imports)
