@@ -14,7 +14,8 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 DATA = os.environ.get("SPEECHFACE_DATA", os.path.join(ROOT, "..", "shared", "data"))
 
 def synth_rtf(cli, tmp):
-    """x real time (audio s / CPU s of the process) of `speechface synth` on a minute of speech."""
+    """x real time (audio s / CPU s of the process, the best of 3) of `speechface synth` with the built-in
+    model on a minute of speech."""
     import glob
     files = sorted(glob.glob(os.path.join(DATA, "stem-e2va", "audio", "CXY*.wav")))
     wav = os.path.join(tmp, "minute.wav")
@@ -23,7 +24,7 @@ def synth_rtf(cli, tmp):
     best = None
     for _ in range(3):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        subprocess.run([cli, "synth", "--audio", wav, "--out", os.path.join(tmp, "minute.csv")], check=True, stderr=subprocess.DEVNULL)
+        subprocess.run([cli, "synth", "--model", os.path.join(ROOT, "models", "builtin", "stem-pooled.sfm"), "--audio", wav, "--out", os.path.join(tmp, "minute.csv")], check=True, stderr=subprocess.DEVNULL)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         best = max(best or 0, audio_s / cpu)
@@ -69,10 +70,11 @@ def main():
             rows.append((what, c))
     print("call_machine label=%s synth_x_realtime_cpu=%.0f head_draw_hz=%.1f page_lag_p50_ms=%.1f skipped_share=%.2f"
           % (label.replace(" ", "_"), rtf, draw_hz, page_lag, st["skipped"] / max(1, st["received"])))
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     new = not os.path.exists(args.out)
     with open(args.out, "a") as f:
         if new:
-            f.write("| machine | synth x real time (CPU) | head drawn (Hz) | arrival to draw p50 (ms) | delay | delay ms | far-end median (ms) | p90 of abs (ms) | received video fps |\n"
+            f.write("| machine | synth x real time (CPU) | head drawn (Hz) | page lag p50 (ms, emission to draw) | delay | delay ms | far-end median (ms) | p90 of abs (ms) | received video fps |\n"
                     "|---|---|---|---|---|---|---|---|---|\n")
         for what, c in rows:
             print("call label=%s delay=%s delay_ms=%.1f median_ms=%+.1f p90_ms=%.1f fps=%.1f" % (label.replace(" ", "_"), what.replace(" ", "_").replace("'", ""),

@@ -363,6 +363,16 @@ if syn:
             md.append(f"| batch | {r['jobs']} | {r['files']} | {r['audio_s']} | - | {r['wall_s']} | {float(r['cpu_s']):.2f} | {r['files_per_s']} | {r['x_realtime_wall']} (wall) |")
     md.append("")
 
+# ---- the head as a call camera (bench/call.py)
+callmd = os.path.join(out, "call.md")
+if os.path.exists(callmd):
+    md += ["## 11. The viewer's head as a web-call camera, by the machine's speed (`bench/call.py`)", "",
+           "Headless Chromium (SwiftShader WebGL) on this machine's 2 cores and pinned to one (a slower machine),",
+           "with `speechface synth`'s real-time factor measured in the same run. Per call: the canvas's draw rate, the",
+           "page's own lag (frame emission to draw, median), and at the far end of a call in one page the audio onset to",
+           "mouth half open per burst (16 bursts), without the delay and with the page's (engine + page - one 20 ms packet).", ""]
+    md += open(callmd).read().splitlines() + [""]
+
 # ---- targets
 def first(rows, **kw):
     return next((r for r in rows if all(r.get(k) == v for k, v in kw.items())), None)

@@ -3,7 +3,7 @@
 # BENCH_SMOKE=1: a short smoke of each (CI); the tables it writes are then not figures to quote.
 # BENCH_SKIP_LATENCY=1: leave out bench/latency.sh (25 minutes) and report its last bench/out/latency.jsonl.
 # BENCH_ONLY="offline jack ...": run only these sections (machine kernels offline live jack latency serve
-# synth) and report the others' last raw outputs in bench/out/.
+# synth call) and report the others' last raw outputs in bench/out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/ci/setup.sh >/dev/null
@@ -137,6 +137,13 @@ fi
 if want synth; then
 echo "bench: synth at process level (10-minute file) and in batch (all.tsv, 1 and 2 jobs)" >&2
 BENCH_SMOKE="$SMOKE" bash bench/synth.sh
+fi
+
+if want call; then
+echo "bench: the head as a call camera in Chromium, on both cores and on one (bench/call.py)" >&2
+rm -f "$OUT/call.md"
+python3 bench/call.py >/dev/null
+python3 bench/call.py --pin 0 >/dev/null
 fi
 
 echo "bench: report" >&2
