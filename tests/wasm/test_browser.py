@@ -178,7 +178,7 @@ def main():
     against_native(capi_frames, vreceived, vsf["points"], "viewer")
     vr, _, vlag = align(vsf["frames"], native)
     lag = sorted(vst["pageLagMs"])
-    print("viewer from a static server: engine %s (%s), budget %s; %d frames, %d drawn and %d skipped by the renderer (arrival to draw p50 %.1f ms); "
+    print("viewer from a static server: engine %s (%s), budget %s; %d frames, %d drawn and %d skipped by the renderer (page lag, emission to draw, p50 %.1f ms); "
           "aperture r %.4f with native at lag %.1f frames%s"
           % (vsf["engine"], vsf["status"], vsf["budget"], len(idx), vst["drawn"], vst["skipped"], lag[len(lag) // 2] if lag else float("nan"),
              vr, vlag, "; screenshot " + shot if shot else ""))
