@@ -44,7 +44,7 @@ for x, y in zip(a, b):
         if run: runs.append(run); run = 0
 if run: runs.append(run)
 # The bound: the Linux build runs the x86-64-v3/v4 clones (FMA), Windows the plain x86-64 one (no FMA:
-# dsp/kernels.h), so the last bits differ (measured: at most 3.3e-4 mm). As between the wasm and native
+# dsp/kernels.h), so the last bits differ (measured on the dev utterances: at most 1.1e-4 mm). As between the wasm and native
 # builds, a codeword at the edge of the K nearest may then swap on a rare analysis frame, a step the
 # 100 ms triangle spreads over up to 7 frames: every frame within 0.2 mm, the frames over 1e-3 mm at most
 # one run a 100 frames, none longer than 7; the controls within 1e-4 outside them.
