@@ -16,11 +16,11 @@ const MAX_FRAMES = 36000; // 10 minutes kept for the trace and the tests
 // What became of the frames. Every frame received is drawn or counted as skipped (a newer one arrived
 // before the next animation frame: a page drawing at 25 Hz skips about every other 60 Hz frame), so
 // drawn + skipped = lastDrawn + 1 (the count of frames up to the last drawn, in arrival order); those
-// after it wait for the next draw. gaps: frame
-// indices missing from the received sequence; outOfOrder: an index not above the last. pageLagMs: per
-// drawn frame, from its emission (in the page: the context's clock at its arrival against the quantum
-// that emitted it, 20-30 ms in headless Chromium, where the audio thread renders ahead) to the end of
-// its draw (the wait for an animation frame + the draw), the last 300.
+// after it wait for the next draw. gaps: frame indices missing from the received sequence; outOfOrder:
+// an index not above the last. pageLagMs: per drawn frame, from its emission (in the page: the
+// context's clock at its arrival against the quantum that emitted it, 20-30 ms in headless Chromium,
+// where the audio thread renders ahead) to the end of its draw (the wait for an animation frame + the
+// draw), the last 300.
 const LAG_KEPT = 300;
 sf.stats = { received: 0, drawn: 0, skipped: 0, lastDrawn: -1, gaps: 0, outOfOrder: 0, pageLagMs: [] };
 let lastIndex = -1, lastDrawnSeq = -1;
@@ -445,8 +445,8 @@ async function loadAvatarFile(file) {
 // The head as a camera for a web call: the canvas' frames and the microphone delayed by what the
 // face lags the voice at the far end: the engine's lag (in the page its budget; through serve the
 // measured round trip, which holds the budget, the network and the batching), plus what this page adds
-// between a frame's arrival and its draw (measured: the median pageLagMs; tens of ms on a page drawing
-// at 25 Hz), less one audio packet: WebRTC sends the voice in 20 ms Opus packets (its default ptime)
+// from a frame's emission to its draw (measured: the median pageLagMs, tens of ms, more on a slow
+// page), less one audio packet: WebRTC sends the voice in 20 ms Opus packets (its default ptime)
 // and the far end buffers one before it plays, where a video frame leaves when drawn (docs/VIEWER.md:
 // the offsets measured at the far end). ?av_delay_ms=N sets it.
 const AUDIO_PACKET_MS = 20;
