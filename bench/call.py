@@ -1,14 +1,14 @@
 #!/usr/bin/python3
 """The viewer's head as a web-call camera, measured (what tests/web/test_head.py asserts without
 figures): how fast this machine draws the head (SwiftShader WebGL in headless Chromium), what the page
-adds between a frame's arrival and its draw, and at the far end of a call in one page the audio onset
+adds between a frame's emission and its draw, and at the far end of a call in one page the audio onset
 to mouth half open per burst, without and with the camera's delay; beside them, in the same run, the
 machine's speed: `speechface synth`'s real-time factor (CPU) on one minute of speech.
 usage: python3 bench/call.py [--pin CPUS] [--label L] [--out bench/out/call.md]
   --pin 0: this process and so Chromium and chromedriver on CPU 0 only (a slower machine).
 Appends one row per call to the markdown table in --out (bench/run.sh's "call" section; report.py
 section 11) and prints key=value lines."""
-import argparse, os, resource, statistics, subprocess, sys, tempfile, time
+import argparse, os, resource, subprocess, sys, tempfile, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 DATA = os.environ.get("SPEECHFACE_DATA", os.path.join(ROOT, "..", "shared", "data"))
@@ -59,9 +59,7 @@ def main():
             d.quit()
         lag = sorted(st["pageLagMs"])
         page_lag = lag[len(lag) // 2] if lag else float("nan")
-        frame_ms = 1000 / min(draw_hz, 30)
-        windows = (max(250, 3.5 * frame_ms), max(600, 7 * frame_ms))
-        period_s = max(1.2, (windows[0] + windows[1]) / 1000 + 0.35)
+        windows, period_s = test_head.call_windows(draw_hz)
         train = os.path.join(tmp, "bursts48k.wav")
         starts = test_head.burst_train(utt, train, tmp, period_s=period_s)
         rows = []

@@ -13,7 +13,7 @@ page on Chromium's fake microphone. Checks:
   2. a call in one page: the microphone plays a train of real speech bursts (a STEM-E2VA utterance's
      loudest 300 ms, every 1.2 s or longer where the page draws slowly); the viewer's camera (the head's
      canvas.captureStream(0), a frame requested at each drawn pose, and the microphone delayed by the
-     page's measured lag: the in-page budget plus arrival-to-draw, less one 20 ms packet) goes through two
+     page's measured lag: the in-page budget plus emission-to-draw, less one 20 ms packet) goes through two
      RTCPeerConnections joined in the page. On the receiving side the decoded video is drawn to a canvas
      at each frame (requestVideoFrameCallback) and the received audio's level is read in an AudioWorklet.
      Per burst, the offset from the audio's onset to the mouth half open (half-way from its rest to its
@@ -226,6 +226,13 @@ def offsets(video, audio, rest_ms=250, after_ms=600):
 def pctl(xs, q):
     xs = sorted(xs); return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))]
 
+def call_windows(draw_hz):
+    """The windows before and after each onset (ms) that hold 3 and 6 received frames at draw_hz (the
+    camera sends at most 30 a second), and the burst train's period (s) that fits them."""
+    frame_ms = 1000 / min(draw_hz, 30)
+    windows = (max(250, 3.5 * frame_ms), max(600, 7 * frame_ms))
+    return windows, max(1.2, (windows[0] + windows[1]) / 1000 + 0.35)
+
 def call(port, trainwav, starts, query, label, windows):
     """One call in one page; the per-burst offsets at the far end, at the moments each is handed on
     (the video frame to the compositor, the audio block to the audio graph) and as perceived (the
@@ -307,9 +314,7 @@ def main():
         # train's period widen to hold them; below 4 Hz the check cannot mean anything here, and says so.
         if draw_hz < 4:
             raise AssertionError("this machine draws the head at %.1f Hz: the call check needs 4 Hz or more (the machine, not the code)" % draw_hz)
-        frame_ms = 1000 / min(draw_hz, 30)
-        windows = (max(250, 3.5 * frame_ms), max(600, 7 * frame_ms))
-        period_s = max(1.2, (windows[0] + windows[1]) / 1000 + 0.35)
+        windows, period_s = call_windows(draw_hz)
         trainwav = os.path.join(tmp, "bursts48k.wav")
         starts = burst_train(args.wav, trainwav, tmp, period_s=period_s)
         print("head: the head drawn at %.1f Hz: windows %.0f ms before and %.0f ms after each onset, bursts every %.2f s" % (draw_hz, windows[0], windows[1], period_s))
