@@ -1,10 +1,5 @@
 #include "common.h"
 
-#include <malloc.h>
-#include <signal.h>
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +9,7 @@
 
 #include "io/corpus.h"
 #include "io/files.h"
+#include "io/platform.h"
 
 namespace speechface::cli {
 
@@ -32,33 +28,11 @@ void on_signal(int sig) { g_signal.store(sig); }
 }  // namespace
 
 void install_signals() {
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  signal(SIGPIPE, SIG_IGN);  // a closed stdout becomes EPIPE on write: the sink reports it
+  io::platform::on_interrupt(&on_signal, false);
+  io::platform::ignore_write_signals();  // a closed stdout becomes EPIPE on write: the sink reports it
 }
 
-// Offline commands' memory: their buffers (features, PCs, points, CSV) are tens of MB, made once and
-// written once. glibc gives each block of 128 KiB and more a fresh mmap, which the kernel then faults
-// in 4 KiB at a time, and on a VM faults are dear (bench/RESULTS.md section 10). Instead, blocks up
-// to 32 MiB come from the heap, which grows 64 MiB at a time, kept, and asked for transparent huge
-// pages (a fault per 2 MiB where the system allows them: THP "madvise" or "always"; nothing changes
-// where it does not). Only when the heap is glibc's: under a sanitizer's allocator, nothing is done.
-void offline_memory() {
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest
-  mallopt(M_TOP_PAD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 512 << 20);
-  const auto before = reinterpret_cast<uintptr_t>(sbrk(0));
-  void* block = malloc(16 << 20);  // grows the heap now, by this and the top pad (neither touched)
-  const auto after = reinterpret_cast<uintptr_t>(sbrk(0)), at = reinterpret_cast<uintptr_t>(block);
-  const uintptr_t huge = 2u << 20;
-  const uintptr_t lo = (at + huge - 1) & ~(huge - 1), hi = after & ~(huge - 1);
-  if (block && after >= before + (16u << 20) && at < after && at + (16u << 20) <= after && hi > lo)
-    madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint: a refusal changes nothing
-  free(block);
-}
+void offline_memory() { io::platform::offline_memory(); }
 
 const models::Model& load_model_or_builtin(const std::string& path, bool low_latency) {
   if (path.empty()) return models::builtin_model(low_latency);
@@ -115,7 +89,7 @@ models::Model train_on(const std::vector<std::string>& manifests, const dsp::Ana
   std::vector<models::TrainUtterance> corpus;
   for (size_t i = 0; i < rows.size(); ++i) {
     corpus.push_back(io::load_utterance(rows[i], columns, cc, note));
-    if (isatty(2) || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
+    if (io::platform::stderr_is_terminal() || i + 1 == rows.size() || (i + 1) % 20 == 0) std::cerr << "\rtrain: analysed " << (i + 1) << "/" << rows.size() << " utterances" << std::flush;
   }
   std::cerr << "\n";
   auto model = models::train(corpus, columns, cc.analysis, tc, [](const std::string& s) { note("train: " + s); });

@@ -28,7 +28,7 @@ std::string fmt(double v, const char* f = "%.6g");        // "nan" for non-finit
 // SIGINT / SIGTERM set g_signal (live, serve, latency stop gracefully on it).
 extern std::atomic<int> g_signal;
 void install_signals();
-// Offline commands' large buffers from a heap that grows in big steps (see common.cpp).
+// Offline commands' large buffers from a heap that grows in big steps (io/platform_linux.cpp).
 void offline_memory();
 // The model file at path, or the built-in model (embedded in the library) when path is empty.
 // low_latency (the --low-latency preset, engine::apply_low_latency): the built-in's 20 ms twin; a

@@ -1,15 +1,15 @@
 // `speechface demo`: the built-in model and built-in speech (espeak-ng) through the live engine in
 // real time, with SVG plots of the lips and the controls.
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 
 #include "commands.h"
 #include "io/files.h"
+#include "io/platform.h"
 #include "io/playback.h"
 #include "io/plot.h"
 #include "live.h"
@@ -57,12 +57,7 @@ const char* kDemoText =
     "papa, mama, baby, a big bad bear. Five wise fish swim by the pier.";
 
 std::vector<float> demo_speech(const std::string& text) {
-  char tmpl[] = "/tmp/speechface-demo-XXXXXX";
-  const int fd = mkstemp(tmpl);
-  if (fd < 0) throw std::runtime_error("demo: cannot make a temporary file");
-  ::close(fd);
-  const std::string wav = std::string(tmpl) + ".wav";
-  std::rename(tmpl, wav.c_str());
+  const std::string wav = io::platform::unique_temp_file("speechface-demo", ".wav");
   std::string quoted;
   for (char c : text) quoted += (c == '\'') ? std::string("'\\''") : std::string(1, c);
   const std::string cmd = "espeak-ng -v en-us -s 140 -w '" + wav + "' '" + quoted + "' 2>/dev/null";
@@ -73,6 +68,13 @@ std::vector<float> demo_speech(const std::string& text) {
   auto samples = io::read_audio(wav, kDemoRateHz);
   std::remove(wav.c_str());
   return samples;
+}
+
+// The plot's folder, one level, as `mkdir` would (a failure shows when the plot is written).
+void make_parent_folder(const std::string& file) {
+  std::error_code ec;
+  const auto parent = io::platform::native_path(file).parent_path();
+  if (!parent.empty()) std::filesystem::create_directory(parent, ec);
 }
 
 std::vector<float> g_demo_samples;
@@ -104,8 +106,7 @@ int run_demo(const DemoOptions& d) {
   TeeSink tee(inner.get(), lips.upper, lips.lower);
   const int rc = run_pipeline(opt, model, &demo_source, tee);
   if (!d.svg.empty() && !tee.t.empty()) {
-    const auto slash = d.svg.find_last_of('/');
-    if (slash != std::string::npos) ::mkdir(d.svg.substr(0, slash).c_str(), 0755);
+    make_parent_folder(d.svg);
     io::write_svg_plot(d.svg, "speechface demo: synthesized lip trajectories from the live pipeline (causal triangular smoothing)", tee.t,
                        {{"upper lip, vertical (mm)", "#2c3e50", tee.ul},
                         {"lower lip, vertical (mm)", "#2980b9", tee.ll},
@@ -124,8 +125,7 @@ int run_demo(const DemoOptions& d) {
       for (const auto& row : tee.controls) y.push_back(row[c]);
       return y;
     };
-    const auto slash = d.controls_svg.find_last_of('/');
-    if (slash != std::string::npos) ::mkdir(d.controls_svg.substr(0, slash).c_str(), 0755);
+    make_parent_folder(d.controls_svg);
     io::write_svg_plot(d.controls_svg, "speechface demo: avatar controls (0-1) beside the lip aperture (scaled to 0-1)", tee.t,
                        {{"lip aperture (scaled)", "#bbbbbb", ap01},
                         {"jawOpen", "#c0392b", series(models::kJawOpen)},

@@ -1,11 +1,11 @@
 // `speechface synth`: one speech file, or a manifest of them (batch), -> PCs and face points (CSV),
 // optionally the avatar controls.
-#include <sys/stat.h>
 
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -16,6 +16,7 @@
 #include "io/corpus.h"
 #include "io/files.h"
 #include "io/frame_text.h"
+#include "io/platform.h"
 #include "io/temp_file.h"
 
 namespace speechface::cli {
@@ -103,7 +104,12 @@ int cmd_synth_batch(const std::string& model_path, const std::vector<std::string
       throw std::invalid_argument("--shard must be i/N with 0 <= i < N, got '" + shard + "'");
   }
   if (out_dir.empty()) throw std::invalid_argument("--manifest needs --out-dir");
-  if (::mkdir(out_dir.c_str(), 0777) != 0 && errno != EEXIST) throw std::runtime_error(out_dir + ": cannot create the output directory");
+  {
+    std::error_code ec;
+    std::filesystem::create_directory(io::platform::native_path(out_dir), ec);
+    if (!std::filesystem::is_directory(io::platform::native_path(out_dir)))
+      throw std::runtime_error(out_dir + ": cannot create the output directory" + (ec ? ": " + ec.message() : std::string()));
+  }
   const auto model = models::load_model(model_path);
   if (const auto n = models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
   if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");

@@ -1,7 +1,7 @@
 # The core's dependencies for the builds that cannot use the system's (wasm: scripts/build-wasm.sh;
 # Windows: scripts/build-windows.sh): zlib and speexdsp compiled from Debian's source packages (the
 # scripts fetch them with apt-get source into SPEECHFACE_SOURCE_DEPS; nothing of theirs is kept in git),
-# and the header-only ones (Eigen, nlohmann/json, concurrentqueue) from their own include folders, not
+# and the header-only ones (Eigen, nlohmann/json, concurrentqueue; for Windows Boost and CLI11 too) from their own include folders, not
 # all of /usr/include.
 set(SPEECHFACE_SOURCE_DEPS "${CMAKE_BINARY_DIR}/deps" CACHE PATH "folder holding the zlib-* and speexdsp-* sources")
 file(GLOB _zlib_dir LIST_DIRECTORIES true "${SPEECHFACE_SOURCE_DEPS}/zlib-*")
@@ -37,7 +37,11 @@ add_library(PkgConfig::SPEEXDSP ALIAS sf_src_speexdsp)
 # Header-only: each from a folder of links to its own include folder.
 set(_hdr "${CMAKE_BINARY_DIR}/header-only")
 file(MAKE_DIRECTORY "${_hdr}")
-foreach(d nlohmann concurrentqueue)
+set(_header_only nlohmann concurrentqueue)
+if(WIN32)
+  list(APPEND _header_only boost CLI)  # Beast/Asio and CLI11, for speechface.exe
+endif()
+foreach(d IN LISTS _header_only)
   if(NOT EXISTS "/usr/include/${d}")
     message(FATAL_ERROR "/usr/include/${d} is missing (scripts/ci/setup.sh installs it)")
   endif()

@@ -4,10 +4,33 @@
 # import library libspeechface.dll.a and an MSVC one (speechface.lib, by dlltool from the .def), the static
 # libspeechface.a; an install prefix with the headers, the models, a CMake package and a pkg-config file;
 # and the tests that run under Wine (ctest, CMAKE_CROSSCOMPILING_EMULATOR).
-# What it leaves out, for now: the io edge and the command line (speechface.exe): devices, files, sinks
-# and serve. JACK and ALSA are Linux's and stay out of a Windows build for good.
+# speechface.exe: the io edge (files, devices through PortAudio's and RtAudio's Windows host APIs, sinks,
+# serve) and the command line, linked statically against libraries scripts/build-windows.sh cross-builds
+# from Debian's source packages into one prefix (CMAKE_FIND_ROOT_PATH).
+# Left out on Windows, for good: JACK and ALSA (Linux's), so `speechface latency` (a JACK loopback) and
+# `--realtime`'s memory locking; `demo` speaks through espeak-ng, which this build does not carry.
 include(cmake/source-deps.cmake)
 find_package(Threads REQUIRED)
+# An imported static library of the deps prefix, under the name the Linux build's pkg-config gives it.
+function(speechface_prefix_library target header file)  # then: the Windows libraries it needs
+  string(MAKE_C_IDENTIFIER ${target} _id)
+  find_library(${_id}_LIB NAMES ${file} REQUIRED NO_DEFAULT_PATH PATHS ${CMAKE_FIND_ROOT_PATH} PATH_SUFFIXES lib)
+  find_path(${_id}_INC ${header} REQUIRED NO_DEFAULT_PATH PATHS ${CMAKE_FIND_ROOT_PATH} PATH_SUFFIXES include)
+  add_library(${target} STATIC IMPORTED)
+  set_target_properties(${target} PROPERTIES IMPORTED_LOCATION ${${_id}_LIB} INTERFACE_INCLUDE_DIRECTORIES ${${_id}_INC}
+    INTERFACE_LINK_LIBRARIES "${ARGN}")
+endfunction()
+speechface_prefix_library(PkgConfig::SNDFILE sndfile.h libsndfile.a)
+speechface_prefix_library(PkgConfig::SOXR soxr.h libsoxr.a)
+speechface_prefix_library(PkgConfig::PORTAUDIO portaudio.h libportaudio.a winmm ole32 uuid setupapi)
+speechface_prefix_library(PkgConfig::RTAUDIO rtaudio/RtAudio.h librtaudio.a ole32 winmm dsound ksuser mfplat mfuuid wmcodecdspuuid)
+set_property(TARGET PkgConfig::RTAUDIO PROPERTY INTERFACE_COMPILE_DEFINITIONS __WINDOWS_DS__ __WINDOWS_WASAPI__)
+speechface_prefix_library(PkgConfig::LIBLO lo/lo.h liblo.a ws2_32 iphlpapi)
+add_library(sf_win_boost INTERFACE)  # Beast and Asio: header-only, on Winsock; Windows 10's API level
+target_link_libraries(sf_win_boost INTERFACE sf_src_headers ws2_32 mswsock)
+target_compile_definitions(sf_win_boost INTERFACE _WIN32_WINNT=0x0A00 WIN32_LEAN_AND_MEAN NOMINMAX)
+add_library(Boost::headers ALIAS sf_win_boost)
+add_library(CLI11::CLI11 ALIAS sf_src_headers)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})  # the DLL beside the programs that load it
 add_link_options($<$<CONFIG:Release>:-s>)  # no symbol table in the shipped DLL and programs (1.8 MB of 7.4)
 function(speechface_warnings target)
@@ -17,6 +40,8 @@ add_subdirectory(dsp)
 add_subdirectory(models)
 add_subdirectory(engine)
 target_link_libraries(sf_engine PUBLIC sf_src_headers)
+add_subdirectory(io)
+add_subdirectory(cli)
 
 # speechface.dll: the core's objects, exporting the C API's functions only (the .def, from the header's
 # SPEECHFACE_API lines); libspeechface.dll.a (mingw) and speechface.lib (MSVC, by dlltool) import it.

@@ -1,64 +1,24 @@
 #include "capture.h"
 
-#include <alsa/asoundlib.h>
-#include <fcntl.h>
-#include <jack/jack.h>
 #include <portaudio.h>
 #include <rtaudio/RtAudio.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdarg>
 #include <cstdio>
 #include <mutex>
 #include <stdexcept>
+
+#include "platform.h"
 
 
 namespace speechface::io {
 using engine::steady_now_s;
 namespace {
 
-// PortAudio's ALSA probing prints pages of warnings to stderr on a machine without a sound card;
-// silence stderr while it initialises (not on any audio thread).
-class QuietStderr {
- public:
-  QuietStderr() {
-    fflush(stderr);
-    saved_ = dup(2);
-    const int devnull = ::open("/dev/null", O_WRONLY);
-    if (devnull >= 0) {
-      dup2(devnull, 2);
-      ::close(devnull);
-    }
-  }
-  ~QuietStderr() {
-    fflush(stderr);
-    if (saved_ >= 0) {
-      dup2(saved_, 2);
-      ::close(saved_);
-    }
-  }
-
- private:
-  int saved_ = -1;
-};
-
-// ALSA's library messages (pages of "ALSA lib confmisc.c..." on a machine without a sound card) are
-// routed here instead of stderr; the last one is kept to explain a "no device" error in one line.
-char g_alsa_last[256] = "";
-void alsa_message(const char*, int, const char*, int, const char* fmt, ...) {
-  va_list ap;
-  va_start(ap, fmt);
-  std::vsnprintf(g_alsa_last, sizeof g_alsa_last, fmt, ap);
-  va_end(ap);
-}
-void route_audio_library_messages() {
-  static std::once_flag once;
-  std::call_once(once, [] { snd_lib_error_set_handler(&alsa_message); });
-}
-std::string alsa_hint() { return g_alsa_last[0] ? std::string("; ALSA: ") + g_alsa_last : std::string(); }
+using platform::QuietStderr;
+using platform::route_audio_library_messages;
 
 struct PaSession {
   PaSession() {
@@ -72,16 +32,6 @@ struct PaSession {
   PaError err;
 };
 
-// The running JACK server's period in frames (0 when none answers).
-int jack_period_frames() {
-  jack_status_t status;
-  jack_client_t* c = jack_client_open("speechface-period", JackNoStartServer, &status);
-  if (!c) return 0;
-  const int n = static_cast<int>(jack_get_buffer_size(c));
-  jack_client_close(c);
-  return n;
-}
-
 bool is_number(const std::string& s) {
   return !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
 }
@@ -92,7 +42,7 @@ int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want,
     if (default_index >= 0) return default_index;
     for (const auto& d : devices)
       if (d.max_input_channels > 0) return d.index;
-    throw std::runtime_error(backend + ": no input device (use --list-devices" + alsa_hint() + ")");
+    throw std::runtime_error(backend + ": no input device" + platform::audio_library_hint() + ": " + platform::audio_setup_hint());
   }
   if (is_number(want)) {
     const int idx = std::stoi(want);
@@ -141,7 +91,7 @@ class PortAudioSource final : public Source {
     // is the larger of our block and the server's period (measured from outside: `speechface latency`).
     const double reported = si ? si->inputLatency : 0.0;
     int buffer_frames = cfg.block_frames;
-    if (Pa_GetHostApiInfo(di->hostApi)->type == paJACK) buffer_frames = std::max(buffer_frames, jack_period_frames());
+    if (Pa_GetHostApiInfo(di->hostApi)->type == paJACK) buffer_frames = std::max(buffer_frames, platform::jack_period_frames());
     latency_ = buffer_frames / rate_ + ((std::isfinite(reported) && reported > 0 && reported < 0.5) ? reported : 0.0);
   }
   ~PortAudioSource() override {

@@ -3,8 +3,6 @@
 
 #include <sndfile.h>
 #include <soxr.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -14,19 +12,24 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <system_error>
+
+#include "platform.h"
 
 namespace speechface::io {
 namespace {
 
 [[noreturn]] void fail(const std::string& where, const std::string& what) { throw std::runtime_error(where + ": " + what); }
 
+using platform::native_path;
+
 std::string dirname_of(const std::string& path) {
-  const auto slash = path.find_last_of('/');
-  return slash == std::string::npos ? "." : path.substr(0, slash);
+  const std::u8string d = native_path(path).parent_path().u8string();
+  return d.empty() ? "." : std::string(d.begin(), d.end());
 }
 
 std::string resolve(const std::string& base_dir, const std::string& p) {
-  if (p.empty() || p[0] == '/') return p;
+  if (p.empty() || p[0] == '/' || native_path(p).is_absolute()) return p;
   return base_dir + "/" + p;
 }
 
@@ -96,8 +99,8 @@ void clean_samples(const float* in, size_t n, float* out, int64_t* n_nonfinite, 
 }  // namespace
 
 bool file_exists(const std::string& path) {
-  struct stat st;
-  return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+  std::error_code ec;
+  return std::filesystem::is_regular_file(native_path(path), ec);
 }
 
 std::vector<float> resample(std::vector<float> in, double in_rate_hz, double out_rate_hz) {
@@ -119,7 +122,7 @@ MonoReader::MonoReader(const std::string& path) : path_(path) {
   if (!file_exists(path)) fail(path, "audio file not found");
   SF_INFO sfi;
   std::memset(&sfi, 0, sizeof sfi);
-  sf_ = sf_open(path.c_str(), SFM_READ, &sfi);
+  sf_ = platform::open_sound_file(path, SFM_READ, &sfi);
   if (!sf_) fail(path, std::string("cannot read audio: ") + sf_strerror(nullptr));
   info_.source_rate_hz = sfi.samplerate;
   info_.source_channels = sfi.channels;
@@ -204,7 +207,7 @@ void write_wav(const std::string& path, const std::vector<float>& samples, int r
   sfi.samplerate = rate_hz;
   sfi.channels = 1;
   sfi.format = SF_FORMAT_WAV | (float32 ? SF_FORMAT_FLOAT : SF_FORMAT_PCM_16);
-  SNDFILE* sf = sf_open(file.temp_path().c_str(), SFM_WRITE, &sfi);
+  SNDFILE* sf = static_cast<SNDFILE*>(platform::open_sound_file(file.temp_path(), SFM_WRITE, &sfi));
   if (!sf) fail(path, std::string("cannot write audio: ") + sf_strerror(nullptr));
   const sf_count_t n = sf_writef_float(sf, samples.data(), static_cast<sf_count_t>(samples.size()));
   const int close_err = sf_close(sf);
@@ -220,7 +223,7 @@ void save_model(const models::Model& model, const std::string& path) {
 }
 
 models::RawTrajectory read_trajectory_csv(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(native_path(path));
   if (!in) fail(path, "trajectory file not found or unreadable");
   std::string line;
   if (!std::getline(in, line)) fail(path, "trajectory file is empty: expected a header 'time_s,<POINT>_<axis>,...'");
@@ -269,7 +272,7 @@ models::RawTrajectory read_trajectory_csv(const std::string& path) {
 }
 
 models::Labels read_labels(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(native_path(path));
   if (!in) fail(path, "label file not found or unreadable");
   models::Labels labels;
   std::string line;
@@ -299,7 +302,7 @@ models::Labels read_labels(const std::string& path) {
 }
 
 std::vector<ManifestRow> read_manifest(const std::string& path, bool need_trajectory) {
-  std::ifstream in(path);
+  std::ifstream in(native_path(path));
   if (!in) fail(path, "manifest not found or unreadable");
   std::string line;
   if (!std::getline(in, line)) fail(path, "manifest is empty: expected a header 'utt<TAB>audio<TAB>trajectory<TAB>labels'");
@@ -345,7 +348,7 @@ std::vector<ManifestRow> read_manifest(const std::string& path, bool need_trajec
 AtomicFile::AtomicFile(std::string path, Mode mode) : path_(std::move(path)), tmp_(temp_path_for(path_)), mode_(mode) {
   register_temp_file(tmp_);
   if (mode_ == Mode::kPathOnly) return;
-  out_.open(tmp_, mode_ == Mode::kBinary ? std::ios::binary | std::ios::trunc : std::ios::trunc);
+  out_.open(native_path(tmp_), std::ios::binary | std::ios::trunc);  // text too: "\n" on every OS, as on Linux
   if (!out_) {
     unregister_temp_file(tmp_);  // the destructor does not run for a throwing constructor
     fail(path_, "cannot open for writing");
@@ -355,7 +358,8 @@ AtomicFile::AtomicFile(std::string path, Mode mode) : path_(std::move(path)), tm
 AtomicFile::~AtomicFile() {
   if (!committed_) {
     out_.close();
-    std::remove(tmp_.c_str());
+    std::error_code ec;
+    std::filesystem::remove(native_path(tmp_), ec);
   }
   unregister_temp_file(tmp_);
 }
@@ -367,8 +371,10 @@ void AtomicFile::commit() {
     ok = static_cast<bool>(out_);
     out_.close();
   }
-  if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
-    std::remove(tmp_.c_str());
+  std::error_code ec;  // std::filesystem's rename replaces an existing file on Windows too
+  if (ok) std::filesystem::rename(native_path(tmp_), native_path(path_), ec);
+  if (!ok || ec) {
+    std::filesystem::remove(native_path(tmp_), ec);
     committed_ = true;
     fail(path_, "write failed (disk full or not writable)");
   }
@@ -376,7 +382,7 @@ void AtomicFile::commit() {
 }
 
 std::string read_text_file(const std::string& path, size_t max_bytes) {
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(native_path(path), std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open: " + std::strerror(errno));
   std::string s;
   char buf[4096];

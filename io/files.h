@@ -72,7 +72,8 @@ struct ManifestRow {
 std::vector<ManifestRow> read_manifest(const std::string& path, bool need_trajectory = true);
 
 // The one atomic-write helper: output goes to "<path>.tmp.<pid>" (registered for removal if a signal
-// ends the process) and is renamed over path by commit(); removed if never committed. kPathOnly: no
+// ends the process) and is renamed over path by commit(); removed if never committed. Bytes as given
+// (no CRLF on Windows) in both kText and kBinary. kPathOnly: no
 // stream is opened; another writer (libsndfile) writes temp_path() and closes it before commit().
 class AtomicFile {
  public:

@@ -1,6 +1,6 @@
 #include "request_policy.h"
 
-#include <arpa/inet.h>
+#include <boost/asio/ip/address_v6.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -52,12 +52,12 @@ std::optional<std::string> normal_name(std::string_view s) {
 }
 
 std::optional<std::string> normal_ipv6(std::string_view s) {
-  const std::string text(s);
-  in6_addr a{};
-  if (inet_pton(AF_INET6, text.c_str(), &a) != 1) return std::nullopt;
-  char buf[INET6_ADDRSTRLEN];
-  if (!inet_ntop(AF_INET6, &a, buf, sizeof buf)) return std::nullopt;
-  return std::string(buf);
+  // The canonical text of an IPv6 literal (Asio: inet_pton/inet_ntop, or Winsock's); no scope ids.
+  if (s.find('%') != std::string_view::npos) return std::nullopt;
+  boost::system::error_code ec;
+  const auto a = boost::asio::ip::make_address_v6(std::string(s), ec);
+  if (ec) return std::nullopt;
+  return a.to_string();
 }
 
 // "host[:port]" or "[v6][:port]".

@@ -2,8 +2,6 @@
 // (files, /healthz, /metrics, who may connect), the upgrade to a WebSocket (ws_session.cpp), the drain.
 #include "server.h"
 
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -11,6 +9,7 @@
 
 #include "capture.h"
 #include "frame_text.h"
+#include "platform.h"
 #include "server_impl.h"
 #include "ws_session.h"
 
@@ -38,10 +37,13 @@ std::string find_web_dir(const std::string& configured) {
   namespace fs = std::filesystem;
   if (!configured.empty()) return configured;
   std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
+  const fs::path exe = platform::executable_path();
+  if (!exe.empty()) {
     const fs::path installed = exe.parent_path().parent_path() / "share" / "speechface" / "web";
-    if (fs::exists(installed / "index.html", ec)) return installed.string();
+    if (fs::exists(installed / "index.html", ec)) {
+      const std::u8string u = installed.u8string();
+      return std::string(u.begin(), u.end());
+    }
   }
   return SPEECHFACE_WEB_SOURCE_DIR;
 }
@@ -272,9 +274,9 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
   }
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!d.web_dir.empty() && fs::is_directory(d.web_dir, ec))
+  if (!d.web_dir.empty() && fs::is_directory(platform::native_path(d.web_dir), ec))
     // Subfolders too (vendor/: three.js, from scripts/web-deps.sh), but not npm's node_modules/.
-    for (auto it = fs::recursive_directory_iterator(d.web_dir, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    for (auto it = fs::recursive_directory_iterator(platform::native_path(d.web_dir), ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
       const std::string leaf = it->path().filename().string();
       if (it->is_directory() && (leaf == "node_modules" || leaf.front() == '.')) {
         it.disable_recursion_pending();
@@ -284,7 +286,7 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
       std::ifstream in(it->path(), std::ios::binary);
       std::stringstream ss;
       ss << in.rdbuf();
-      d.files[fs::relative(it->path(), d.web_dir).generic_string()] = ss.str();
+      d.files[fs::relative(it->path(), platform::native_path(d.web_dir)).generic_string()] = ss.str();
     }
   if (!d.files.count("index.html"))
     throw std::runtime_error("serve: the viewer's files are not at '" + d.web_dir + "' (index.html missing; see --web-dir)");

@@ -1,10 +1,9 @@
 #include "sinks.h"
 
-#include <arpa/inet.h>
 #include <lo/lo.h>
-#include <netdb.h>
-#include <sys/socket.h>
-#include <unistd.h>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/udp.hpp>
 
 #include <cerrno>
 #include <cmath>
@@ -93,25 +92,21 @@ void split_host_port(const std::string& rest, const std::string& spec, std::stri
   *port = rest.substr(colon + 1);
 }
 
-// getaddrinfo for a datagram peer; an unresolvable host or a bad port is an error naming the spec.
-addrinfo* resolve_udp(const std::string& host, const std::string& port, const std::string& spec) {
+namespace asio = boost::asio;
+using udp = asio::ip::udp;
+
+// A datagram peer, resolved once (Asio: getaddrinfo, or Winsock's); an unresolvable host or a bad
+// port is an error naming the spec.
+udp::endpoint resolve_udp(const std::string& host, const std::string& port, const std::string& spec) {
   char* end = nullptr;
   const long p = std::strtol(port.c_str(), &end, 10);
   if (*end || p < 1 || p > 65535) throw std::invalid_argument("--sink " + spec + ": port must be 1-65535, got '" + port + "'");
-  addrinfo hints{};
-  hints.ai_family = AF_UNSPEC;
-  hints.ai_socktype = SOCK_DGRAM;
-  addrinfo* res = nullptr;
-  if (getaddrinfo(host.c_str(), port.c_str(), &hints, &res) != 0 || !res)
-    throw std::runtime_error("--sink " + spec + ": cannot resolve " + host);
-  return res;
-}
-
-// The numeric host of a resolved address (liblo then never resolves again on the sink thread).
-std::string numeric_host(const addrinfo* a) {
-  char buf[NI_MAXHOST];
-  if (getnameinfo(a->ai_addr, a->ai_addrlen, buf, sizeof buf, nullptr, 0, NI_NUMERICHOST) != 0) return "";
-  return buf;
+  asio::io_context ioc;
+  udp::resolver resolver(ioc);
+  boost::system::error_code ec;
+  const auto results = resolver.resolve(host, port, ec);
+  if (ec || results.empty()) throw std::runtime_error("--sink " + spec + ": cannot resolve " + host);
+  return results.begin()->endpoint();
 }
 
 class UdpJsonSink : public FrameSink {
@@ -119,22 +114,20 @@ class UdpJsonSink : public FrameSink {
   explicit UdpJsonSink(const std::string& spec) : spec_(spec) {
     std::string host, port;
     split_host_port(spec.substr(6), spec, &host, &port);
-    addrinfo* res = resolve_udp(host, port, spec);
-    fd_ = socket(res->ai_family, res->ai_socktype, res->ai_protocol);
-    if (fd_ < 0 || connect(fd_, res->ai_addr, res->ai_addrlen) != 0) {
-      freeaddrinfo(res);
-      throw std::runtime_error("--sink " + spec + ": " + std::strerror(errno));
-    }
-    freeaddrinfo(res);
-  }
-  ~UdpJsonSink() override {
-    if (fd_ >= 0) ::close(fd_);
+    const udp::endpoint peer = resolve_udp(host, port, spec);
+    boost::system::error_code ec;
+    socket_.open(peer.protocol(), ec);
+    if (!ec) socket_.connect(peer, ec);
+    if (!ec) socket_.non_blocking(true, ec);  // a full send buffer drops the datagram, never blocks
+    if (ec) throw std::runtime_error("--sink " + spec + ": " + ec.message());
   }
   void begin(const FrameLayout& layout) override { layout_ = layout; }
   bool write(const FaceFrame& f) override {
     const std::string s = json_frame(f, layout_);
     // Unreachable peers (ICMP refused) are not fatal for a datagram feed: count and go on.
-    if (send(fd_, s.data(), s.size(), MSG_DONTWAIT) < 0) ++n_send_errors_;
+    boost::system::error_code ec;
+    socket_.send(asio::buffer(s), 0, ec);
+    if (ec) ++n_send_errors_;
     return true;
   }
   bool finish() override { return true; }
@@ -145,7 +138,8 @@ class UdpJsonSink : public FrameSink {
 
  private:
   std::string spec_;
-  int fd_ = -1;
+  asio::io_context ioc_;
+  udp::socket socket_{ioc_};
   FrameLayout layout_;
   uint64_t n_send_errors_ = 0;
 };
@@ -154,10 +148,9 @@ class UdpJsonSink : public FrameSink {
 class LoPeer {
  public:
   LoPeer(const std::string& host, const std::string& port, const std::string& spec) {
-    addrinfo* res = resolve_udp(host, port, spec);
-    const std::string numeric = numeric_host(res);
-    freeaddrinfo(res);
-    addr_ = lo_address_new(numeric.empty() ? host.c_str() : numeric.c_str(), port.c_str());
+    // The numeric host: liblo then never resolves again on the sink thread.
+    const std::string numeric = resolve_udp(host, port, spec).address().to_string();
+    addr_ = lo_address_new(numeric.c_str(), port.c_str());
     if (!addr_) throw std::runtime_error("--sink " + spec + ": cannot make an OSC address");
   }
   ~LoPeer() { lo_address_free(addr_); }

@@ -1,10 +1,9 @@
 #include "temp_file.h"
 
-#include <signal.h>
-#include <unistd.h>
-
 #include <atomic>
 #include <cstring>
+
+#include "platform.h"
 
 namespace speechface::io {
 namespace {
@@ -15,13 +14,12 @@ std::atomic<bool> g_claimed[kMaxTempFiles];  // slot taken by a thread (batch sy
 
 void on_fatal_signal(int sig) {
   for (int i = 0; i < kMaxTempFiles; ++i)
-    if (g_used[i].load()) ::unlink(g_paths[i]);
-  signal(sig, SIG_DFL);
-  raise(sig);
+    if (g_used[i].load()) platform::remove_file_signal_safe(g_paths[i]);
+  platform::restore_default_and_raise(sig);
 }
 }  // namespace
 
-std::string temp_path_for(const std::string& path) { return path + ".tmp." + std::to_string(getpid()); }
+std::string temp_path_for(const std::string& path) { return path + ".tmp." + std::to_string(platform::process_id()); }
 
 void register_temp_file(const std::string& tmp) {
   if (tmp.size() >= kMaxPath) return;
@@ -44,10 +42,7 @@ void unregister_temp_file(const std::string& tmp) {
 }
 
 void install_temp_file_cleanup() {
-  struct sigaction sa {};
-  sa.sa_handler = on_fatal_signal;
-  sigemptyset(&sa.sa_mask);
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+  platform::on_interrupt(&on_fatal_signal, true);
 }
 
 }  // namespace speechface::io

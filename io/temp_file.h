@@ -2,7 +2,7 @@
 //
 // Every output is written to "<path>.tmp.<pid>" and renamed into place when complete. While such a
 // file exists it is registered here; install_temp_file_cleanup() makes SIGINT, SIGTERM and SIGHUP
-// remove the registered files (unlink only: async-signal-safe) and then end the process by that
+// remove the registered files (unlink only: async-signal-safe; on Windows the console's Ctrl+C) and then end the process by that
 // signal, so an interrupted `train` or `synth` leaves neither the output nor a temporary behind.
 #pragma once
 

@@ -13,9 +13,38 @@ for p in g++-mingw-w64-x86-64-posix wine wine64; do
     { echo "build-windows: $p is missing: run scripts/ci/setup.sh" >&2; exit 1; }
 done
 DEPS=build-windows/deps
-bash scripts/fetch-sources.sh "$DEPS" speexdsp zlib
-cmake -S . -B build-windows -G Ninja -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/mingw-w64-x86_64.cmake" -DCMAKE_BUILD_TYPE=Release \
-  -DSPEECHFACE_SOURCE_DEPS="$PWD/$DEPS" -DSPEECHFACE_LINUX_BUILD="$PWD/build" >/dev/null
+TOOLCHAIN="$PWD/cmake/mingw-w64-x86_64.cmake"
+# zlib and speexdsp are compiled by our CMake (cmake/source-deps.cmake); the io edge's libraries are
+# built by their own CMake into one static prefix. liblo comes from trixie: bookworm's liblo 0.31
+# source is no longer on the mirror (the API speechface uses is the same in 0.31 and 0.32).
+bash scripts/fetch-sources.sh "$DEPS" speexdsp zlib libsndfile libsoxr portaudio19 rtaudio liblo/trixie
+PREFIX="$PWD/$DEPS/prefix"
+build_dep() {  # NAME SOURCE_SUBDIR CMAKE_ARGS...: configure, build and install one static library once
+  local name="$1" src; src="$(compgen -G "$DEPS/$1-[0-9]*/" | head -1)$2"; shift 2
+  [ -f "$PREFIX/.built-$name" ] && return 0
+  echo "build-windows: $name (from $src)" >&2
+  cmake -S "$src" -B "$DEPS/build/$name" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$TOOLCHAIN" -DCMAKE_BUILD_TYPE=Release \
+    -DCMAKE_INSTALL_PREFIX="$PREFIX" -DCMAKE_POLICY_DEFAULT_CMP0091=NEW -Wno-dev "$@" >"$DEPS/build/$name.log" 2>&1 &&
+    cmake --build "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1 &&
+    cmake --install "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1 ||
+    { echo "build-windows: building $name failed: $DEPS/build/$name.log" >&2; tail -20 "$DEPS/build/$name.log" >&2; exit 1; }
+  touch "$PREFIX/.built-$name"
+}
+mkdir -p "$PREFIX" "$DEPS/build"
+build_dep libsndfile "" -DBUILD_SHARED_LIBS=OFF -DENABLE_EXTERNAL_LIBS=OFF -DENABLE_MPEG=OFF -DBUILD_PROGRAMS=OFF \
+  -DBUILD_EXAMPLES=OFF -DBUILD_TESTING=OFF -DENABLE_CPACK=OFF -DINSTALL_MANPAGES=OFF  # WAV, AIFF, AU, ...: no Ogg/FLAC/MP3 codecs
+build_dep libsoxr "" -DBUILD_SHARED_LIBS=OFF -DWITH_OPENMP=OFF -DBUILD_TESTS=OFF -DBUILD_EXAMPLES=OFF -DWITH_LSR_BINDINGS=OFF
+build_dep portaudio19 "" -DPA_USE_ASIO=OFF  # WASAPI, WDM-KS, MME, DirectSound (ASIO's SDK is not free)
+# PortAudio 19.6 installs only its DLL: put the static library in its place.
+if [ -f "$DEPS/build/portaudio19/libportaudio_static.a" ]; then
+  cp "$DEPS/build/portaudio19/libportaudio_static.a" "$PREFIX/lib/libportaudio.a" && rm -f "$PREFIX"/lib/libportaudio.dll* "$DEPS/build/portaudio19/libportaudio_static.a"
+fi
+build_dep rtaudio "" -DBUILD_SHARED_LIBS=OFF -DRTAUDIO_API_WASAPI=ON -DRTAUDIO_API_DS=ON -DRTAUDIO_API_ASIO=OFF \
+  -DRTAUDIO_API_JACK=OFF -DRTAUDIO_API_PULSE=OFF -DRTAUDIO_API_ALSA=OFF -DRTAUDIO_BUILD_TESTING=OFF
+build_dep liblo cmake -DWITH_STATIC=ON -DWITH_TOOLS=OFF -DWITH_TESTS=OFF -DWITH_EXAMPLES=OFF -DWITH_CPP_TESTS=OFF -DTHREADING=OFF
+rm -f "$PREFIX"/lib/*.dll.a "$PREFIX"/bin/*.dll  # static only: the exe needs nothing but Windows' DLLs
+cmake -S . -B build-windows -G Ninja -DCMAKE_TOOLCHAIN_FILE="$TOOLCHAIN" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_FIND_ROOT_PATH="$PREFIX" -DSPEECHFACE_SOURCE_DEPS="$PWD/$DEPS" -DSPEECHFACE_LINUX_BUILD="$PWD/build" >/dev/null
 cmake --build build-windows
 [ -f build-windows/wine/system.reg ] || { echo "build-windows: making the Wine prefix build-windows/wine" >&2; bash scripts/wine-run.sh wineboot --init >/dev/null 2>&1; }
 echo "build-windows: $(stat -c %s build-windows/speechface.dll) bytes speechface.dll, $(stat -c %s build-windows/libspeechface.a) bytes libspeechface.a" >&2

@@ -1,15 +1,29 @@
 #!/usr/bin/env bash
 # Fetches Debian source packages into a folder (apt-get source, adding a deb-src entry once), for the
 # builds that compile dependencies themselves (scripts/build-wasm.sh, scripts/build-windows.sh). Quick
-# when each package's folder is already there. Nothing fetched is kept in git.
-#   bash scripts/fetch-sources.sh DEST PACKAGE...
+# when each package's folder is already there. Nothing fetched is kept in git. PACKAGE/SUITE takes the
+# package from another Debian suite (e.g. liblo/trixie: bookworm's liblo 0.31 source is gone from the
+# mirror) through a private source list in DEST/.apt-SUITE, leaving the system's apt alone.
+#   bash scripts/fetch-sources.sh DEST PACKAGE[/SUITE]...
 set -euo pipefail
 DEST="$1"; shift
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 mkdir -p "$DEST"
+DEST="$(cd "$DEST" && pwd)"
 missing=()
 for p in "$@"; do
-  compgen -G "$DEST/$p-[0-9]*/" >/dev/null || missing+=("$p")
+  name="${p%%/*}"
+  compgen -G "$DEST/$name-[0-9]*/" >/dev/null && continue
+  if [[ "$p" == */* ]]; then
+    suite="${p#*/}" apt_dir="$DEST/.apt-${p#*/}"
+    mkdir -p "$apt_dir/lists/partial"
+    echo "deb-src http://deb.debian.org/debian $suite main" >"$apt_dir/sources.list"
+    apt_opts=(-o "Dir::Etc::SourceList=$apt_dir/sources.list" -o Dir::Etc::SourceParts=/dev/null -o "Dir::State::Lists=$apt_dir/lists")
+    { apt-get -q "${apt_opts[@]}" update >/dev/null 2>&1 && (cd "$DEST" && apt-get -q "${apt_opts[@]}" source "$name" >/dev/null 2>&1); } ||
+      { echo "fetch-sources: apt-get source $name from $suite failed in $DEST (is deb.debian.org reachable?)" >&2; exit 1; }
+    continue
+  fi
+  missing+=("$p")
 done
 ((${#missing[@]})) || exit 0
 SRC_LIST=/etc/apt/sources.list.d/speechface-deb-src.sources

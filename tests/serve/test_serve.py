@@ -26,6 +26,9 @@
   sigterm    SIGTERM mid-stream: the client gets its last frames, an end message and close 1001
 
 usage: test_serve.py SPEECHFACE_CLI DATA_DIR       prints 'serve: N passed, M failed'
+SF_ONLY=name runs the tests whose name contains it; SF_STOP_SIGNAL=INT stops the server with SIGINT
+instead of SIGTERM (Windows' graceful stop is the console's Ctrl+C, which Wine makes of SIGINT; its
+SIGTERM ends a process at once, as Windows' TerminateProcess does: tests/windows/test_windows.sh).
 """
 import asyncio, json, os, signal, socket, struct, subprocess, sys, tempfile, time, traceback, urllib.request, urllib.error, wave
 
@@ -37,6 +40,9 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
 SCHEMA = json.load(open(os.path.join(ROOT, "docs", "protocol.schema.json")))
 TMP = tempfile.mkdtemp(prefix="sf-serve-")
 WAV16 = os.path.join(DATA, "stem-e2va", "audio", "CXYFNE11.wav")
+
+
+STOP = signal.SIGINT if os.environ.get("SF_STOP_SIGNAL") == "INT" else signal.SIGTERM
 
 
 def free_port():
@@ -73,11 +79,11 @@ class Server:
         for line in open("/proc/%d/status" % self.p.pid):
             if line.startswith("VmRSS:"): return int(line.split()[1])
 
-    def stop(self, sig=signal.SIGTERM):
+    def stop(self, sig=STOP):
         if self.p.poll() is None:
             self.p.send_signal(sig)
             try: self.p.wait(timeout=15)
-            except subprocess.TimeoutExpired: self.p.kill(); raise AssertionError("server did not stop on SIGTERM")
+            except subprocess.TimeoutExpired: self.p.kill(); raise AssertionError("server did not stop on %s" % sig.name)
         return self.p.returncode
 
     def __enter__(self): return self
@@ -559,13 +565,13 @@ def test_sigterm():
         async def run():
             task = asyncio.create_task(stream(s.url(), payload * 3, r, ch, width, speed=1.0))
             await asyncio.sleep(2.0)
-            s.p.send_signal(signal.SIGTERM)
+            s.p.send_signal(STOP)
             return await task
         msgs, code, reason = asyncio.run(run())
         assert code == 1001, (code, reason)
         assert "end" in msgs[-1] and msgs[-1]["end"]["frames"] > 100, msgs[-1]
         assert s.p.wait(timeout=10) == 0
-        print("  sigterm: %d frames then end and close 1001 (%s); exit 0" % (msgs[-1]["end"]["frames"], reason))
+        print("  %s: %d frames then end and close 1001 (%s); exit 0" % (STOP.name, msgs[-1]["end"]["frames"], reason))
 
 
 TESTS = [test_frames, test_binary_frames, test_http, test_token_and_origin, test_origin_and_host, test_bad_input, test_flood, test_slow_client, test_disconnect_and_capacity,
