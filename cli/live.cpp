@@ -72,7 +72,9 @@ int run_live(const LiveOptions& opt) {
       if (opt.backend != b && opt.backend != "portaudio" && opt.backend != "rtaudio") continue;
       try {
         const auto devices = io::list_devices(io::parse_backend(b));
-        std::printf("%s: %zu devices\n", b, devices.size());
+        std::string apis;
+        for (const auto& a : io::host_apis(io::parse_backend(b))) apis += (apis.empty() ? "" : ", ") + a;
+        std::printf("%s: %zu devices; host APIs: %s\n", b, devices.size(), apis.empty() ? "none" : apis.c_str());
         for (const auto& d : devices)
           std::printf("  [%d] %s (%s) inputs %d, default %.0f Hz\n", d.index, d.name.c_str(), d.host_api.c_str(),
                       d.max_input_channels, d.default_rate_hz);

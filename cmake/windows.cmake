@@ -74,12 +74,15 @@ add_custom_command(TARGET speechface_shared POST_BUILD
 # The static library carries zlib's and speexdsp's objects too: a static link needs no other library.
 target_sources(speechface_static PRIVATE $<TARGET_OBJECTS:sf_src_zlib> $<TARGET_OBJECTS:sf_src_speexdsp>)
 
-# Install: bin/speechface.dll; lib/ the import libraries, the static library, the .def, the CMake
+# Install: bin/speechface.exe and speechface.dll; lib/ the import libraries, the static library, the .def, the CMake
 # package and pkg-config file; include/speechface; share/speechface/models. Relocatable.
 install(TARGETS speechface_shared speechface_static EXPORT speechfaceTargets
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS speechface RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${SPEECHFACE_DEF} ${CMAKE_BINARY_DIR}/speechface.lib DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/web PATTERN node_modules EXCLUDE
+  PATTERN package*.json EXCLUDE)  # the viewer serve hands out (vendor/ once scripts/web-deps.sh ran)
 install(FILES include/speechface/speechface.h include/speechface/speechface.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/speechface)
 install(FILES models/builtin/stem-pooled.sfm models/builtin/stem-pooled-20ms.sfm models/builtin/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/speechface/models)
 install(EXPORT speechfaceTargets NAMESPACE speechface:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/speechface)

@@ -36,13 +36,20 @@ bool is_number(const std::string& s) {
   return !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
 }
 
+std::string joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s.empty() ? "none" : s;
+}
+
 int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want, int default_index,
-                const std::string& backend) {
+                const std::string& backend, const std::vector<std::string>& apis) {
   if (want.empty()) {
     if (default_index >= 0) return default_index;
     for (const auto& d : devices)
       if (d.max_input_channels > 0) return d.index;
-    throw std::runtime_error(backend + ": no input device" + platform::audio_library_hint() + ": " + platform::audio_setup_hint());
+    throw std::runtime_error(backend + ": no input device on its host APIs (" + joined(apis) + ")" +
+                             platform::audio_library_hint() + ": " + platform::audio_setup_hint());
   }
   if (is_number(want)) {
     const int idx = std::stoi(want);
@@ -61,6 +68,22 @@ int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want,
 }
 
 // ---------------------------------------------------------------- PortAudio
+// Pa_Initialize'd: each host API PortAudio found, with its device count.
+std::vector<std::string> pa_host_apis() {
+  std::vector<std::string> out;
+  for (PaHostApiIndex i = 0; i < Pa_GetHostApiCount(); ++i)
+    if (const PaHostApiInfo* h = Pa_GetHostApiInfo(i)) out.push_back(std::string(h->name) + " (" + std::to_string(h->deviceCount) + " devices)");
+  return out;
+}
+std::vector<std::string> rt_host_apis() {  // the APIs this RtAudio was compiled with
+  std::vector<RtAudio::Api> apis;
+  RtAudio::getCompiledApi(apis);
+  std::vector<std::string> out;
+  for (RtAudio::Api a : apis)
+    if (a != RtAudio::RTAUDIO_DUMMY) out.push_back(RtAudio::getApiDisplayName(a));
+  return out;
+}
+
 class PortAudioSource final : public Source {
  public:
   PortAudioSource(const CaptureConfig& cfg, BlockQueue& queue) : queue_(queue) {
@@ -70,7 +93,8 @@ class PortAudioSource final : public Source {
       const PaDeviceInfo* di = Pa_GetDeviceInfo(i);
       devices.push_back({i, di->name, Pa_GetHostApiInfo(di->hostApi)->name, di->maxInputChannels, di->defaultSampleRate});
     }
-    const int idx = pick_device(devices, cfg.device, Pa_GetDefaultInputDevice() >= 0 && cfg.device.empty() ? Pa_GetDefaultInputDevice() : -1, "portaudio");
+    const int idx = pick_device(devices, cfg.device, Pa_GetDefaultInputDevice() >= 0 && cfg.device.empty() ? Pa_GetDefaultInputDevice() : -1, "portaudio",
+                                pa_host_apis());
     const PaDeviceInfo* di = Pa_GetDeviceInfo(idx);
     name_ = std::string(di->name) + " (" + Pa_GetHostApiInfo(di->hostApi)->name + ")";
     rate_ = cfg.rate_hz > 0 ? cfg.rate_hz : di->defaultSampleRate;
@@ -221,7 +245,8 @@ class RtAudioSource final : public Source {
                            static_cast<int>(di.inputChannels), static_cast<double>(di.preferredSampleRate)});
       }
       const unsigned def = n ? rt_->getDefaultInputDevice() : 0;
-      const int idx = pick_device(devices, cfg.device, cfg.device.empty() && def < n && rt_->getDeviceInfo(def).inputChannels ? static_cast<int>(def) : -1, "rtaudio");
+      const int idx = pick_device(devices, cfg.device, cfg.device.empty() && def < n && rt_->getDeviceInfo(def).inputChannels ? static_cast<int>(def) : -1,
+                                  "rtaudio", rt_host_apis());
       const auto di = rt_->getDeviceInfo(static_cast<unsigned>(idx));
       name_ = di.name + " (" + RtAudio::getApiName(rt_->getCurrentApi()) + ")";
       rate_ = cfg.rate_hz > 0 ? cfg.rate_hz : (di.preferredSampleRate ? di.preferredSampleRate : 16000);
@@ -324,6 +349,13 @@ std::vector<DeviceInfo> list_devices(Backend backend) {
     }
   }
   return out;
+}
+
+std::vector<std::string> host_apis(Backend backend) {
+  if (backend == Backend::kRtAudio) return rt_host_apis();
+  PaSession s;
+  if (s.err != paNoError) throw std::runtime_error(std::string("portaudio: ") + Pa_GetErrorText(s.err));
+  return pa_host_apis();
 }
 
 std::unique_ptr<Source> open_capture(const CaptureConfig& config, BlockQueue& queue) {

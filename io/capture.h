@@ -29,6 +29,8 @@ struct DeviceInfo {
   double default_rate_hz = 0;
 };
 std::vector<DeviceInfo> list_devices(Backend backend);
+// The host APIs the backend was built with and found ("Windows WASAPI (2 devices)", "ALSA", ...).
+std::vector<std::string> host_apis(Backend backend);
 
 struct CaptureConfig {
   Backend backend = Backend::kPortAudio;

@@ -25,8 +25,11 @@ build_dep() {  # NAME SOURCE_SUBDIR CMAKE_ARGS...: configure, build and install 
   echo "build-windows: $name (from $src)" >&2
   cmake -S "$src" -B "$DEPS/build/$name" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$TOOLCHAIN" -DCMAKE_BUILD_TYPE=Release \
     -DCMAKE_INSTALL_PREFIX="$PREFIX" -DCMAKE_POLICY_DEFAULT_CMP0091=NEW -Wno-dev "$@" >"$DEPS/build/$name.log" 2>&1 &&
-    cmake --build "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1 &&
-    cmake --install "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1 ||
+    if [ -n "${DEP_TARGET:-}" ]; then  # one target, copied by the caller (a build whose install needs more)
+      cmake --build "$DEPS/build/$name" --target "$DEP_TARGET" >>"$DEPS/build/$name.log" 2>&1
+    else
+      cmake --build "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1 && cmake --install "$DEPS/build/$name" >>"$DEPS/build/$name.log" 2>&1
+    fi ||
     { echo "build-windows: building $name failed: $DEPS/build/$name.log" >&2; tail -20 "$DEPS/build/$name.log" >&2; exit 1; }
   touch "$PREFIX/.built-$name"
 }
@@ -34,10 +37,15 @@ mkdir -p "$PREFIX" "$DEPS/build"
 build_dep libsndfile "" -DBUILD_SHARED_LIBS=OFF -DENABLE_EXTERNAL_LIBS=OFF -DENABLE_MPEG=OFF -DBUILD_PROGRAMS=OFF \
   -DBUILD_EXAMPLES=OFF -DBUILD_TESTING=OFF -DENABLE_CPACK=OFF -DINSTALL_MANPAGES=OFF  # WAV, AIFF, AU, ...: no Ogg/FLAC/MP3 codecs
 build_dep libsoxr "" -DBUILD_SHARED_LIBS=OFF -DWITH_OPENMP=OFF -DBUILD_TESTS=OFF -DBUILD_EXAMPLES=OFF -DWITH_LSR_BINDINGS=OFF
-build_dep portaudio19 "" -DPA_USE_ASIO=OFF  # WASAPI, WDM-KS, MME, DirectSound (ASIO's SDK is not free)
-# PortAudio 19.6 installs only its DLL: put the static library in its place.
-if [ -f "$DEPS/build/portaudio19/libportaudio_static.a" ]; then
-  cp "$DEPS/build/portaudio19/libportaudio_static.a" "$PREFIX/lib/libportaudio.a" && rm -f "$PREFIX"/lib/libportaudio.dll* "$DEPS/build/portaudio19/libportaudio_static.a"
+# PortAudio 19.6's CMake: MME, WDM-KS and DirectSound (mingw's own dsound.h; it loads dsound.dll itself);
+# its WASAPI does not build with mingw (RtAudio's does); ASIO's SDK is not free. It installs only a DLL,
+# so the static library and the headers are copied.
+if [ ! -f "$PREFIX/.built-portaudio19" ]; then
+  DEP_TARGET=portaudio_static build_dep portaudio19 "" -DPA_USE_ASIO=OFF -DPA_USE_DS=ON \
+    -DDXSDK_INCLUDE_DIR=/usr/x86_64-w64-mingw32/include -DCMAKE_C_FLAGS=-DCOBJMACROS  # (C COM calls as macros)
+  mkdir -p "$PREFIX/lib" "$PREFIX/include"
+  cp "$DEPS/build/portaudio19/libportaudio_static.a" "$PREFIX/lib/libportaudio.a"
+  cp "$(compgen -G "$DEPS/portaudio19-[0-9]*/" | head -1)"include/*.h "$PREFIX/include/"
 fi
 build_dep rtaudio "" -DBUILD_SHARED_LIBS=OFF -DRTAUDIO_API_WASAPI=ON -DRTAUDIO_API_DS=ON -DRTAUDIO_API_ASIO=OFF \
   -DRTAUDIO_API_JACK=OFF -DRTAUDIO_API_PULSE=OFF -DRTAUDIO_API_ALSA=OFF -DRTAUDIO_BUILD_TESTING=OFF

@@ -30,8 +30,14 @@ target_link_libraries(capi_frames PRIVATE speechface_shared)
 set(_t ${CMAKE_CURRENT_SOURCE_DIR}/test_windows.sh)
 set(_env "SPEECHFACE_WINDOWS_BUILD=${CMAKE_BINARY_DIR}" "SPEECHFACE_LINUX_BUILD=${SPEECHFACE_LINUX_BUILD}"
          "SPEECHFACE_DATA=${SPEECHFACE_DATA_DIR}" "SPEECHFACE_SOURCE=${PROJECT_SOURCE_DIR}")
-foreach(what frames imports example)
+# speechface.exe as the Linux tests call a CLI: one program taking the arguments (test_serve.py, test_viewer.py).
+file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/speechface-wine
+  CONTENT "#!/bin/sh\n# speechface.exe under Wine (scripts/wine-run.sh), for the tests that run a CLI by one path\nexec '${PROJECT_SOURCE_DIR}/scripts/wine-run.sh' '$<TARGET_FILE:speechface>' \"$@\"\n"
+  FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+foreach(what frames imports example exe vmc devices serve viewer zip)
   add_test(NAME Windows.${what} COMMAND bash ${_t} ${what})
   set_tests_properties(Windows.${what} PROPERTIES ENVIRONMENT "${_env}" TIMEOUT 600)
 endforeach()
 set_tests_properties(Windows.frames PROPERTIES DEPENDS Windows.imports)
+# Chromium and the real-time VMC runs time what they see: alone.
+set_tests_properties(Windows.viewer Windows.vmc Windows.serve PROPERTIES RUN_SERIAL TRUE)
