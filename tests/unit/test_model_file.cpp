@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <cstring>
 #include <thread>
-#include <sys/stat.h>
 #include <fstream>
 #include <iterator>
 
@@ -269,6 +268,7 @@ TEST(ModelFile, WrongVersionAndWrongFileAreNamed) {
 
 // A model read from a pipe (a shell's <(...)) is the file's model; a directory is named as one.
 TEST(ModelFile, PipeLoadsTheSameModelAndADirectoryIsNamed) {
+#ifndef _WIN32  // a POSIX FIFO: Windows' named pipes are not files in a folder
   const std::string fifo = ::testing::TempDir() + "/model.fifo";
   const std::string serialized = serialize_model(speechface::models::builtin_model());
   const std::vector<char> bytes(serialized.begin(), serialized.end());
@@ -280,6 +280,7 @@ TEST(ModelFile, PipeLoadsTheSameModelAndADirectoryIsNamed) {
   writer.join();
   std::remove(fifo.c_str());
   EXPECT_EQ(serialize_model(from_pipe), serialized);
+#endif
   EXPECT_NE(error_of(::testing::TempDir()).find("is a directory"), std::string::npos) << error_of(::testing::TempDir());
 }
 

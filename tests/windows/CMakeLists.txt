@@ -10,13 +10,24 @@ set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
 set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
 add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
 
-# The core's unit tests that need no io edge (controls, smoothers, trainer, trajectories), each a ctest
-# test, listed under Wine when ctest runs.
+# The Linux suites' files that run on Windows unchanged (tests/windows/README.md lists the others and
+# why), each test a ctest test, listed under Wine when ctest runs: the unit tests but SPTK's, the C API's
+# tests, and the functional tests on the real recordings that call the library (not the CLI).
 include(GoogleTest)
-add_executable(core_unit_tests ../unit/test_controls.cpp ../unit/test_smoother.cpp ../unit/test_trainer.cpp ../unit/test_trajectory.cpp)
-target_link_libraries(core_unit_tests PRIVATE sf_engine sf_models GTest::gtest_main)
-target_compile_definitions(core_unit_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(core_unit_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 TEST_PREFIX "Windows.")
+set(_defs SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
+add_executable(unit_tests ../unit/test_smoother.cpp ../unit/test_weighter.cpp ../unit/test_model_file.cpp
+  ../unit/test_trajectory.cpp ../unit/test_trainer.cpp ../unit/test_controls.cpp ../unit/test_format.cpp
+  ../unit/test_audio_io.cpp ../unit/test_request_policy.cpp)
+target_link_libraries(unit_tests PRIVATE sf_io sf_engine GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE)
+add_executable(capi_tests ../engine/test_capi.cpp)
+target_link_libraries(capi_tests PRIVATE sf_io sf_engine GTest::gtest_main)
+add_executable(functional_tests ../functional/test_stem.cpp ../functional/test_fixtures.cpp)
+target_link_libraries(functional_tests PRIVATE sf_io sf_engine GTest::gtest_main)
+foreach(t unit_tests capi_tests functional_tests)
+  target_compile_definitions(${t} PRIVATE ${_defs})
+  gtest_discover_tests(${t} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 TEST_PREFIX "Windows." PROPERTIES TIMEOUT 600
+    ENVIRONMENT "CI=$ENV{CI}")
+endforeach()
 
 # The lock-free audio block queue under randomised timing, on Windows' threads.
 add_executable(queue_tests ../engine/test_queue.cpp)
