@@ -102,7 +102,7 @@ Subcommand add_live(CLI::App& app) {
   auto* live = app.add_subcommand("live", "the live engine: microphone (or file) -> 60 Hz face frames");
   live->add_option("--model", f->lo.model, "model file (default: the built-in model)");
   live->add_option("--backend", f->lo.backend, "portaudio | rtaudio")->capture_default_str();
-  live->add_option("--device", f->lo.device, "input device name (substring) or index; default input if empty");
+  live->add_option("--device", f->lo.device, "input device as --list-devices shows it (\"name (host API)\"), its name or a part, or its index; default input if empty");
   live->add_option("--rate", f->lo.rate_hz, "device rate in Hz (0 = device default)")->capture_default_str();
   live->add_option("--block", f->lo.block_frames, "device buffer in frames")->capture_default_str()->check(CLI::Range(16, 8192));
   live->add_option("--sink", f->lo.sink, "csv | jsonl | udp://host:port | osc://host:port | vmc://host[:port] (VMC protocol, port 39539)")->capture_default_str();

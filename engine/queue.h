@@ -35,6 +35,11 @@ struct AudioBlock {
 };
 
 double steady_now_s() noexcept;  // CLOCK_MONOTONIC seconds (vDSO, no syscall on Linux x86-64)
+// Sleeps at least `seconds` (<= 0: yields), to within tens of microseconds where the OS can: Linux's
+// nanosleep (hrtimers); on Windows a high-resolution waitable timer (Windows 10 1803 and later),
+// else Sleep rounded up to whole milliseconds. Never a sleep of 0 for a wait asked for: mingw's
+// nanosleep truncates below 1 ms to Sleep(0), which made every idle thread spin.
+void sleep_s(double seconds) noexcept;
 
 // Test hook: when set, called with true on entry to and false on exit from every real-time section
 // (BlockQueue::push, the live per-frame analysis), on the thread running it. Null in production.

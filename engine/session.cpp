@@ -6,17 +6,13 @@
 
 namespace speechface::engine {
 namespace {
-constexpr auto kIdleSleep = std::chrono::microseconds(500);
 constexpr double kIdleSleepS = 0.0005;
 constexpr double kMaxIdleSleepS = 0.02;  // bounds how late end of input is noticed
 
 // Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
 void idle_until(double wake_s) {
   const double wait_s = wake_s - steady_now_s();
-  if (wait_s > kIdleSleepS)
-    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(wait_s, kMaxIdleSleepS)));
-  else
-    std::this_thread::sleep_for(kIdleSleep);
+  sleep_s(wait_s > kIdleSleepS ? std::min(wait_s, kMaxIdleSleepS) : kIdleSleepS);
 }
 }  // namespace
 
@@ -52,7 +48,7 @@ void LiveSession::analysis_loop() {
   while (!stream_->done()) {
     if (const FaceFrame* f = stream_->next()) {
       if (config_.lossless) {
-        while (!frames_.try_enqueue(*frame_token_, *f)) std::this_thread::sleep_for(kIdleSleep);  // the sink makes room
+        while (!frames_.try_enqueue(*frame_token_, *f)) sleep_s(kIdleSleepS);  // the sink makes room
       } else if (!frames_.try_enqueue(*frame_token_, *f)) {
         frames_dropped_.fetch_add(1, std::memory_order_relaxed);
         continue;

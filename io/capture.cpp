@@ -60,10 +60,15 @@ int pick_device(const std::vector<DeviceInfo>& devices, const std::string& want,
       }
     throw std::runtime_error(backend + ": no device with index " + want + " (use --list-devices)");
   }
+  // As --list-devices shows them, "name (host API)", then the name alone, then a part of either: Windows
+  // lists one microphone once per host API ("In: default (MME)", "In: default (Windows DirectSound)").
+  const auto shown = [](const DeviceInfo& d) { return d.name + " (" + d.host_api + ")"; };
+  for (const auto& d : devices)
+    if (shown(d) == want && d.max_input_channels > 0) return d.index;
   for (const auto& d : devices)
     if (d.name == want && d.max_input_channels > 0) return d.index;
   for (const auto& d : devices)
-    if (d.name.find(want) != std::string::npos && d.max_input_channels > 0) return d.index;
+    if (shown(d).find(want) != std::string::npos && d.max_input_channels > 0) return d.index;
   throw std::runtime_error(backend + ": no input device named '" + want + "' (use --list-devices)");
 }
 
@@ -221,8 +226,19 @@ constexpr size_t kMaxAbandoned = 8;
 std::mutex g_abandoned_mu;
 // Never destroyed (their destructors would hang at exit too); reachable through this pointer.
 std::vector<RtAudio*>* const g_abandoned_rtaudio = new std::vector<RtAudio*>();
-void rtaudio_error_callback(RtAudioError::Type type, const std::string&) {
-  if (type != RtAudioError::WARNING && type != RtAudioError::DEBUG_WARNING) g_rtaudio_errors.fetch_add(1);
+std::mutex g_rtaudio_error_mu;
+std::string g_rtaudio_last_error;  // RtAudio's own words for the last error, for the stream's error()
+void rtaudio_error_callback(RtAudioError::Type type, const std::string& text) {
+  if (type == RtAudioError::WARNING || type == RtAudioError::DEBUG_WARNING) return;
+  {
+    std::lock_guard<std::mutex> l(g_rtaudio_error_mu);  // RtAudio's stream thread, not the audio callback
+    g_rtaudio_last_error = text;
+  }
+  g_rtaudio_errors.fetch_add(1);
+}
+std::string rtaudio_last_error() {
+  std::lock_guard<std::mutex> l(g_rtaudio_error_mu);
+  return g_rtaudio_last_error.empty() ? std::string() : ": " + g_rtaudio_last_error;
 }
 
 class RtAudioSource final : public Source {
@@ -296,8 +312,8 @@ class RtAudioSource final : public Source {
   double buffer_latency_s() const override { return latency_; }
   bool finished() const override { return false; }
   std::string error() const override {
-    if (g_rtaudio_errors.load() != errors_at_open_) return "rtaudio: stream on '" + name_ + "' failed (device gone?)";
-    if (running_ && !rt_->isStreamRunning()) return "rtaudio: stream on '" + name_ + "' stopped (device gone?)";
+    if (g_rtaudio_errors.load() != errors_at_open_) return "rtaudio: stream on '" + name_ + "' failed (device gone?)" + rtaudio_last_error();
+    if (running_ && !rt_->isStreamRunning()) return "rtaudio: stream on '" + name_ + "' stopped (device gone?)" + rtaudio_last_error();
     return "";
   }
   std::string description() const override { return "rtaudio: " + name_; }

@@ -34,7 +34,7 @@ std::vector<std::string> host_apis(Backend backend);
 
 struct CaptureConfig {
   Backend backend = Backend::kPortAudio;
-  std::string device;       // name (substring match) or index; "" = default input
+  std::string device;       // "name (host API)" as listed, a name, a part of either, or an index; "" = default input
   double rate_hz = 0;       // 0 = the device's default rate
   int block_frames = 256;   // device buffer
 };

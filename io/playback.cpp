@@ -44,9 +44,9 @@ class MemorySource final : public Source {
     while (running_ && pos < samples_.size()) {
       const uint32_t n = static_cast<uint32_t>(std::min<size_t>(block_, samples_.size() - pos));
       if (realtime_) {
-        std::this_thread::sleep_until(t0 + std::chrono::duration<double>((pos + n) / rate_));
+        engine::sleep_s(std::chrono::duration<double>(t0 + std::chrono::duration<double>((pos + n) / rate_) - std::chrono::steady_clock::now()).count());
       } else {
-        while (running_ && queue_.size_approx() + 2 >= queue_.capacity()) std::this_thread::sleep_for(std::chrono::microseconds(100));
+        while (running_ && queue_.size_approx() + 2 >= queue_.capacity()) engine::sleep_s(100e-6);
       }
       queue_.push(samples_.data() + pos, n, 1, steady_now_s());
       pos += n;

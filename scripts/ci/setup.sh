@@ -15,7 +15,7 @@ PACKAGES=(
   haproxy prometheus curl
   clang-14 libclang-rt-14-dev
   emscripten node-acorn dpkg-dev
-  g++-mingw-w64-x86-64-posix wine wine64 zip unzip
+  g++-mingw-w64-x86-64-posix wine wine64 zip unzip libasound2-plugins gstreamer1.0-plugins-base
 )
 
 missing=()

@@ -279,6 +279,66 @@ devices)
       { cat "$T/dev.log" >&2; fail "$backend: the no-device error does not name the host APIs and what to do"; }
     echo "test_windows devices: $backend, no device under Wine here, in $(( $(date +%s) - start )) s: $(grep 'speechface: error' "$T/dev.log")"
   done
+  # A real microphone for Wine: its ALSA driver's default PCM routed (alsa-plugins' jack PCM, through
+  # HOME's .asoundrc) to a JACK server (dummy backend, paced) where jack_player plays a real utterance.
+  # speechface.exe then captures through PortAudio's MME and DirectSound, as on a Windows PC.
+  JP="$L/tests/jack_player"; [ -x "$JP" ] || fail "no jack_player in $L/tests"
+  [ -f /usr/lib/x86_64-linux-gnu/alsa-lib/libasound_module_pcm_jack.so ] || fail "alsa-plugins' jack PCM is missing (scripts/ci/setup.sh installs libasound2-plugins)"
+  export JACK_DEFAULT_SERVER="sfwine$$" JACK_NO_AUDIO_RESERVATION=1 HOME="$T/home"
+  mkdir -p "$HOME"
+  printf 'pcm.!default { type plug slave.pcm "sfjack" }\npcm.sfjack { type jack capture_ports { 0 "sfwinmic:out" } playback_ports { 0 "system:playback_1" } }\n' >"$HOME/.asoundrc"
+  jackd -n "$JACK_DEFAULT_SERVER" --no-realtime -d dummy -r 48000 -p 256 >"$T/jackd.log" 2>&1 & JACKD=$!
+  trap 'kill $(jobs -p | grep -vx $JACKD) 2>/dev/null || true; sleep 0.5; kill $JACKD 2>/dev/null || true; rm -rf "$T"' EXIT
+  for _ in $(seq 1 100); do jack_lsp >/dev/null 2>&1 && break; sleep 0.1; done
+  jack_lsp >/dev/null 2>&1 || { cat "$T/jackd.log" >&2; fail "jackd (dummy backend) did not start"; }
+  timeout 120 "$RUN" "$EXE" live --list-devices >"$T/list2.txt" 2>/dev/null || fail "live --list-devices with Wine's ALSA routed to JACK"
+  cat "$T/list2.txt"
+  grep -q "(MME) inputs [1-9]" "$T/list2.txt" && grep -q "(Windows DirectSound) inputs [1-9]" "$T/list2.txt" ||
+    fail "PortAudio lists no MME or DirectSound input with Wine's ALSA routed to JACK"
+  wav="$DATA/stem-e2va/audio/CXYFNE11.wav"
+  "$LCLI" synth --model "$MODEL" --audio "$wav" --smoother causal-triangular --energy-ref live --out "$T/off.csv" 2>/dev/null
+  sox "$wav" -r 48000 -b 16 "$T/mic48.wav" 2>/dev/null
+  for dev in "" "In: default (Windows DirectSound)"; do
+    "$JP" "$T/mic48.wav" sfwinmic 1.0 >"$T/player.log" 2>&1 & player=$!
+    for _ in $(seq 1 50); do jack_lsp 2>/dev/null | grep -q "sfwinmic:out" && break; sleep 0.1; done
+    timeout 60 "$RUN" "$EXE" live ${dev:+--device "$dev"} --duration 6 --out "$T/cap.csv" 2>"$T/cap.log" ||
+      { grep -v "^ALSA lib" "$T/cap.log" >&2; fail "live from ${dev:-the default device} (Wine -> ALSA -> JACK)"; }
+    wait $player || true
+    python3 - "$T/off.csv" "$T/cap.csv" "$T/cap.log" "${dev:-the default device (MME)}" <<'PY' || fail "capture from ${dev:-the default device} under Wine"
+import csv, re, sys
+def aperture(path):
+    rows = list(csv.reader(open(path))); h = rows[0]; u, l = h.index("UL_z"), h.index("LL_z")
+    return [float(r[u]) - float(r[l]) for r in rows[1:]]
+off, cap = aperture(sys.argv[1]), aperture(sys.argv[2]); log = open(sys.argv[3]).read(); what = sys.argv[4]
+def pearson(a, b):
+    n = len(a); ma, mb = sum(a) / n, sum(b) / n
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b)); saa = sum((x - ma) ** 2 for x in a); sbb = sum((y - mb) ** 2 for y in b)
+    return sab / (saa * sbb) ** 0.5 if saa > 0 and sbb > 0 else 0.0
+# the utterance starts about 1 s in (the player's lead) plus the device's start: the best lag up to 3 s
+best = max((pearson(off, cap[k:k + len(off)]), k) for k in range(0, len(cap) - len(off) + 1))
+m = re.search(r"summary: (\d+) frames emitted.*idle wake-ups analysis (\d+), sink (\d+)", log)
+assert m, log[-500:]
+frames, wa, ws = int(m.group(1)), int(m.group(2)), int(m.group(3))
+print("test_windows devices: %s, Wine -> ALSA -> JACK: %d frames in 6 s, aperture r %.3f with offline synthesis at lag %d frames; idle wake-ups analysis %d, sink %d" % (what, frames, best[0], best[1], wa, ws))
+assert frames >= 330, "%d frames in 6 s" % frames
+assert best[0] >= 0.9, "aperture r %.3f" % best[0]
+# idle threads sleep (mingw's nanosleep made 0.5 ms sleeps Sleep(0): a million wake-ups in 7 s)
+assert wa < 700 * 6 and ws < 150 * 6, (wa, ws)
+PY
+  done
+  # RtAudio's WASAPI capture under Wine 8 stops at start (its resampler, Media Foundation's, through
+  # winegstreamer): whatever it does, it ends by itself, with frames or with an error naming the stream.
+  "$JP" "$T/mic48.wav" sfwinmic 1.0 >"$T/player.log" 2>&1 & player=$!
+  rc=0; timeout 60 "$RUN" "$EXE" live --backend rtaudio --duration 4 --out "$T/rt.csv" 2>"$T/rt.log" || rc=$?
+  kill $player 2>/dev/null; wait $player 2>/dev/null || true
+  if [ $rc = 0 ]; then
+    [ "$(wc -l <"$T/rt.csv")" -gt 200 ] || fail "rtaudio: fewer than 200 frames in 4 s"
+    echo "test_windows devices: rtaudio (WASAPI) under Wine: $(($(wc -l <"$T/rt.csv") - 1)) frames"
+  else
+    [ $rc = 1 ] && grep -q "speechface: error: rtaudio: stream on 'In: default (wasapi)'" "$T/rt.log" ||
+      { grep -v "^ALSA lib" "$T/rt.log" >&2; fail "rtaudio under Wine: exit $rc without the error naming the stream"; }
+    echo "test_windows devices: rtaudio (WASAPI) under Wine: $(grep 'speechface: error' "$T/rt.log")"
+  fi
   ;;
 serve)
   SF_STOP_SIGNAL=INT /usr/bin/python3 "$SRC/tests/serve/test_serve.py" "$W/speechface-wine" "$DATA" || fail "test_serve.py against wine speechface.exe serve"
