@@ -16,9 +16,10 @@ for p in "$@"; do
   compgen -G "$DEST/$name-[0-9]*/" >/dev/null && continue
   if [[ "$p" == */* ]]; then
     suite="${p#*/}" apt_dir="$DEST/.apt-${p#*/}"
-    mkdir -p "$apt_dir/lists/partial"
-    echo "deb-src http://deb.debian.org/debian $suite main" >"$apt_dir/sources.list"
-    apt_opts=(-o "Dir::Etc::SourceList=$apt_dir/sources.list" -o Dir::Etc::SourceParts=/dev/null -o "Dir::State::Lists=$apt_dir/lists")
+    mkdir -p "$apt_dir/lists/partial" "$apt_dir/cache/archives/partial"
+    echo "deb-src [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] http://deb.debian.org/debian $suite main" >"$apt_dir/sources.list"
+    apt_opts=(-o "Dir::Etc::SourceList=$apt_dir/sources.list" -o Dir::Etc::SourceParts=/dev/null -o "Dir::State::Lists=$apt_dir/lists"
+              -o "Dir::Cache=$apt_dir/cache" -o "Dir::State::status=/var/lib/dpkg/status")
     { apt-get -q "${apt_opts[@]}" update >/dev/null 2>&1 && (cd "$DEST" && apt-get -q "${apt_opts[@]}" source "$name" >/dev/null 2>&1); } ||
       { echo "fetch-sources: apt-get source $name from $suite failed in $DEST (is deb.debian.org reachable?)" >&2; exit 1; }
     continue
