@@ -1,6 +1,7 @@
 // speechface: the command-line tool. One file per subcommand (commands.h); this only dispatches.
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -17,7 +18,14 @@ int main(int argc, char** argv) {
                                       cli::add_analyze(app), cli::add_similarity(app), cli::add_live(app),
                                       cli::add_demo(app),  cli::add_serve(app),
 #ifndef _WIN32
-                                      cli::add_latency(app)  // through a JACK loopback, which Windows lacks
+                                      cli::add_latency(app)
+#else  // a JACK loopback, which Windows lacks: the subcommand says so
+                                      {app.add_subcommand("latency", "(Linux only) the latency measured through a JACK loopback")->allow_extras(),
+                                       []() -> int {
+                                         throw std::runtime_error(
+                                             "latency measures through a JACK loopback, which the Windows build does not have: run it "
+                                             "on Linux (docs/LATENCY.md)");
+                                       }}
 #endif
   };
   // UTF-8 arguments (file names), also on Windows, whose argv is the ANSI code page's.
