@@ -54,6 +54,11 @@ if(NOT SPEECHFACE_ASAN AND NOT SPEECHFACE_TSAN)  # an instrumented library canno
 add_test(NAME Install.RelocatedPrefixExamplesAndFrames
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
 set_tests_properties(Install.RelocatedPrefixExamplesAndFrames PROPERTIES TIMEOUT 300)
+# The Python package (python/, ctypes over the C API) installed into a venv with pip, its wheel built,
+# and pytest (python/tests) against the installed copy: frames equal the C API's to the float.
+add_test(NAME Python.PackageInVenvEqualsCApi
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/run.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
+set_tests_properties(Python.PackageInVenvEqualsCApi PROPERTIES TIMEOUT 300)
 endif()
 
 # tests/wasm: the browser build (js/dist/speechface.wasm, from scripts/build-wasm.sh) in Node against
