@@ -59,6 +59,11 @@ set_tests_properties(Install.RelocatedPrefixExamplesAndFrames PROPERTIES TIMEOUT
 add_test(NAME Python.PackageInVenvEqualsCApi
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/run.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
 set_tests_properties(Python.PackageInVenvEqualsCApi PROPERTIES TIMEOUT 300)
+# The Blender add-on (blender/, scripts/blender-addon.sh) installed from its zip into Debian's Blender,
+# headless: bakes at 24, 30 and 60 fps equal to the package's at_fps, a glTF round trip, bad input.
+add_test(NAME Blender.AddonBakesShapeKeys
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/blender/run.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${SPEECHFACE_DATA_DIR})
+set_tests_properties(Blender.AddonBakesShapeKeys PROPERTIES TIMEOUT 300)
 endif()
 
 # tests/wasm: the browser build (js/dist/speechface.wasm, from scripts/build-wasm.sh) in Node against

@@ -12,7 +12,7 @@ PACKAGES=(
   libboost-dev
   jackd2 espeak-ng python3 sox liblo-tools
   chromium chromium-driver python3-selenium python3-pil python3-websockets python3-jsonschema
-  python3-numpy python3-setuptools python3-wheel python3-venv python3-build python3-pytest
+  python3-numpy python3-setuptools python3-wheel python3-venv python3-build python3-pytest blender
   haproxy prometheus curl
   clang-14 libclang-rt-14-dev
   emscripten node-acorn dpkg-dev
