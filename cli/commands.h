@@ -14,6 +14,7 @@ Subcommand add_similarity(CLI::App& app);  // analyze.cpp
 Subcommand add_live(CLI::App& app);        // live.cpp
 Subcommand add_demo(CLI::App& app);        // demo.cpp
 Subcommand add_serve(CLI::App& app);       // serve.cpp
+Subcommand add_cues(CLI::App& app);        // cues.cpp
 Subcommand add_latency(CLI::App& app);     // latency.cpp
 
 }  // namespace speechface::cli

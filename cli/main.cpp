@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "speechface " SPEECHFACE_VERSION);
   const cli::Subcommand commands[] = {cli::add_train(app), cli::add_synth(app),   cli::add_eval(app),
                                       cli::add_analyze(app), cli::add_similarity(app), cli::add_live(app),
-                                      cli::add_demo(app),  cli::add_serve(app),
+                                      cli::add_demo(app),  cli::add_serve(app),   cli::add_cues(app),
 #ifndef _WIN32
                                       cli::add_latency(app)
 #else  // a JACK loopback, which Windows lacks: the subcommand says so

@@ -4,7 +4,7 @@
 # engine's Source and FrameSink interfaces.
 # What differs between Linux and Windows is in one file each: platform_linux.cpp (ALSA's messages, JACK's
 # period, POSIX signals) and platform_windows.cpp; the JACK loopback is Linux's only.
-add_library(sf_io frame_text.cpp frame_binary.cpp files.cpp temp_file.cpp corpus.cpp capture.cpp playback.cpp sinks.cpp plot.cpp stream_protocol.cpp request_policy.cpp server.cpp ws_session.cpp)
+add_library(sf_io frame_text.cpp frame_binary.cpp cue_text.cpp files.cpp temp_file.cpp corpus.cpp capture.cpp playback.cpp sinks.cpp plot.cpp stream_protocol.cpp request_policy.cpp server.cpp ws_session.cpp)
 if(WIN32)  # the libraries are cmake/windows.cmake's imported targets
   target_sources(sf_io PRIVATE platform_windows.cpp)
 else()

@@ -73,6 +73,43 @@ def mapping(settings, key_names, control_names):
     return out
 
 
+CUE_SHAPES = "XABCDEFGH"  # the integer a cue bake keys: 0 rest, 1 A closed, ... (Rhubarb's letters)
+CUE_PROPERTY = "speechface_mouth"
+
+
+def bake_cues(context, obj, settings):
+    """Keys the object's integer property `speechface_mouth` (0 X, 1 A, ... 8 H) at each cue's first frame,
+    held (constant interpolation), for 2-D rigs whose drawings a driver switches. Returns the cue count."""
+    sf = _engine()
+    scene = context.scene
+    path, start = _sound(scene, settings)
+    samples, rate = sf.read_audio(path)
+    cues = sf.analyze(samples, rate).cues(min(_fps(scene), 100.0))
+    obj[CUE_PROPERTY] = 0
+    if obj.animation_data is None:
+        obj.animation_data_create()
+    if obj.animation_data.action is None:
+        obj.animation_data.action = bpy.data.actions.new(ACTION_PREFIX + obj.name)
+    act = obj.animation_data.action
+    old = act.fcurves.find('["%s"]' % CUE_PROPERTY)
+    if old is not None:
+        act.fcurves.remove(old)
+    fc = act.fcurves.new('["%s"]' % CUE_PROPERTY, action_group="speechface")
+    fps = _fps(scene)
+    keys = []
+    for s, _, shape in cues:
+        frame = start + int(round(s * fps))
+        if keys and keys[-1][0] == frame:
+            continue  # two cues on one frame: the first holds (as Rhubarb's .dat)
+        keys.append((frame, CUE_SHAPES.index(shape)))
+    fc.keyframe_points.add(len(keys))
+    fc.keyframe_points.foreach_set("co", [c for k in keys for c in k])
+    for kp in fc.keyframe_points:
+        kp.interpolation = "CONSTANT"
+    fc.update()
+    return len(keys)
+
+
 def bake(context, obj, settings):
     """Bakes and returns (number of frames, {control: shape key}). Raises ValueError with what to fix."""
     sf = _engine()
@@ -134,6 +171,9 @@ def bake(context, obj, settings):
 
 
 class SpeechfaceSettings(bpy.types.PropertyGroup):
+    mode: EnumProperty(name="Bake", default="SHAPES", items=[
+        ("SHAPES", "Shape keys", "one F-curve a shape key"),
+        ("CUES", "Cues", "mouth cues (Rhubarb's A-F, X) as the integer property speechface_mouth, for switched 2-D drawings")])
     source: EnumProperty(name="Sound", items=[("FILE", "File", "a sound file"), ("STRIP", "Sound strip", "the scene's first sound strip")], default="FILE")
     filepath: StringProperty(name="File", subtype="FILE_PATH", description="WAV (16/24/32-bit or float)")
     names: EnumProperty(name="Names", default="AUTO", items=[
@@ -154,10 +194,14 @@ class SPEECHFACE_OT_bake(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.object
-        return o is not None and o.type == "MESH" and o.data.shape_keys is not None
+        return o is not None and (o.speechface.mode == "CUES" or (o.type == "MESH" and o.data.shape_keys is not None))
 
     def execute(self, context):
         try:
+            if context.object.speechface.mode == "CUES":
+                n = bake_cues(context, context.object, context.object.speechface)
+                self.report({"INFO"}, "baked %d mouth cues on %s" % (n, CUE_PROPERTY))
+                return {"FINISHED"}
             n, pairs = bake(context, context.object, context.object.speechface)
         except (ValueError, OSError) as e:
             self.report({"ERROR"}, str(e))
@@ -176,16 +220,18 @@ def draw(self, context):
     s = o.speechface
     box = self.layout.box()
     box.label(text="speechface", icon="SPEAKER")
+    box.prop(s, "mode", expand=True)
     box.prop(s, "source", expand=True)
     if s.source == "FILE":
         box.prop(s, "filepath")
-    box.prop(s, "names")
-    box.prop(s, "mapping")
-    row = box.row()
-    row.prop(s, "jaw_armature")
-    row.prop(s, "jaw_bone")
-    if s.jaw_armature:
-        box.prop(s, "jaw_degrees")
+    if s.mode == "SHAPES":
+        box.prop(s, "names")
+        box.prop(s, "mapping")
+        row = box.row()
+        row.prop(s, "jaw_armature")
+        row.prop(s, "jaw_bone")
+        if s.jaw_armature:
+            box.prop(s, "jaw_degrees")
     box.operator(SPEECHFACE_OT_bake.bl_idname, icon="REC")
 
 

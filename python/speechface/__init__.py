@@ -305,4 +305,6 @@ def analyze(samples: "np.typing.ArrayLike", rate: float, model: Optional[Model] 
             out.extend(s)
         s.finish()
         out.extend(s)
-        return Frames.from_records(out, s.model)
+        frames = Frames.from_records(out, s.model)
+        frames.duration_s = a.size / float(rate)  # the audio's length (Frames.cues ends there)
+        return frames

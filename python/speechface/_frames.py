@@ -81,6 +81,7 @@ class Frames:
         self.controls = None if controls is None else np.asarray(controls, dtype=np.float32).reshape(len(self.index), _capi.NUM_CONTROLS)
         self.coord_names = list(coord_names)
         self.fps = float(fps)
+        self.duration_s = None  # the audio's length, when analyze made these frames
         layout = _point_layout(self.coord_names)
         if layout:
             self.point_names, self.axes = layout
@@ -170,6 +171,22 @@ class Frames:
         controls = None if self.controls is None else mean(self.controls).astype(np.float32)
         return Frames(np.arange(n_out), np.arange(n_out) / fps, mean(self.coords), mean(self.aperture_mm), mean(self.energy_db),
                       mean(self.speech.astype(np.float64)) > 0.5, mean(self.pcs), controls, self.coord_names, fps)
+
+    def cues(self, fps: float = 24, duration_s: float = None) -> list:
+        """Mouth cues in Rhubarb Lip Sync's shapes (A-F, X): a list of (start_s, end_s, shape), contiguous
+        from 0 to the audio's end, each held at least one frame at `fps`; the rule and the hold of the
+        `speechface cues` command (docs/CLI.md). Frames at 60 Hz only (not after `at_fps`).
+
+        duration_s: the audio's length (default: `duration_s` as `analyze` set it, else the last pose's time).
+        """
+        from ._cues import mouth_cues, mouth_shape
+        if self.fps != FRAME_RATE_HZ or self.controls is None:
+            raise ValueError("cues need the 60 Hz frames with controls (not at_fps's, not controls=False)")
+        d = duration_s if duration_s is not None else getattr(self, "duration_s", None)
+        if d is None:
+            d = float(self.pose_time[-1]) + 1 / FRAME_RATE_HZ if len(self) else 0.0
+        shapes = [mouth_shape(self.controls[i], bool(self.speech[i])) for i in range(len(self))]
+        return mouth_cues(shapes, FRAME_RATE_HZ, d, fps)
 
     def __repr__(self):
         return "speechface.Frames(%d frames at %g fps, %d coordinates)" % (len(self), self.fps, len(self.coord_names))

@@ -230,3 +230,58 @@ def test_latency_budget_and_low_latency_preset():
     assert b.latency_budget_ms == pytest.approx(c.latency_budget_ms, abs=0.05)  # the compute part is measured
     assert speechface.version() == "0.4.0"
     assert ctypes.sizeof(speechface._capi.Frame) > 1000
+
+
+CLI = os.environ.get("SPEECHFACE_CLI", "")
+
+
+def test_cues_equal_the_cli_and_every_format_parses(tmp_path):
+    """Frames.cues equals `speechface cues` (the same rule and hold over the same C API frames), and
+    each of its files reads back by a strict reader of the format Rhubarb documents."""
+    import json
+    import re
+    import xml.etree.ElementTree as ET
+    need(CLI, "the speechface CLI (SPEECHFACE_CLI)")
+    wav = os.path.join(DATA, "fixtures", "hprc", "audio", "F01_B01_S01_R01_N.wav")
+    need(wav, "the English fixtures")
+    samples, rate = speechface.read_audio(wav)
+    frames = speechface.analyze(samples, rate)
+    out = {}
+    for fmt in ("tsv", "json", "xml", "dat"):
+        p = tmp_path / ("cues." + fmt)
+        subprocess.run([CLI, "cues", "--audio", wav, "--format", fmt, "--fps", "24", "--out", str(p)], check=True, stderr=subprocess.DEVNULL)
+        out[fmt] = p.read_text()
+    duration = float(out["tsv"].splitlines()[-1].split("\t")[0])
+    assert abs(duration - len(samples) / rate) <= 0.005 + 1e-9
+    # TSV: "start<TAB>shape" lines, then the end with X
+    rows = out["tsv"].splitlines()
+    assert all(re.fullmatch(r"\d+\.\d\d\t[ABCDEFGHX]", r) for r in rows), rows
+    tsv = [(float(r.split("\t")[0]), r.split("\t")[1]) for r in rows]
+    assert tsv[-1] == (duration, "X")
+    cues = [(tsv[i][0], tsv[i + 1][0], tsv[i][1]) for i in range(len(tsv) - 1)]
+    for fps in (24,):
+        mine = frames.cues(fps)
+        assert mine == cues, (mine[:5], cues[:5])
+    # contiguous, monotone, covering the audio, each at least a 24 fps frame (less the 10 ms grid)
+    assert cues[0][0] == 0.0 and cues[-1][1] == duration
+    assert all(a[1] == b[0] and a[2] != b[2] for a, b in zip(cues, cues[1:]))
+    assert all(e - s >= 1 / 24 - 0.01 - 1e-9 for s, e, _ in cues)
+    assert {c[2] for c in cues} <= set("ABCDEFX") and len({c[2] for c in cues}) >= 3
+    # JSON: metadata {soundFile, duration}, mouthCues [{start, end, value}]
+    j = json.loads(out["json"])
+    assert set(j) == {"metadata", "mouthCues"} and set(j["metadata"]) == {"soundFile", "duration"}
+    assert j["metadata"]["soundFile"] == os.path.abspath(wav) and j["metadata"]["duration"] == duration
+    assert all(set(c) == {"start", "end", "value"} for c in j["mouthCues"])
+    assert [(c["start"], c["end"], c["value"]) for c in j["mouthCues"]] == cues
+    # XML: rhubarbResult > metadata(soundFile, duration), mouthCues > mouthCue[start, end] shape
+    root = ET.fromstring(out["xml"])
+    assert root.tag == "rhubarbResult" and [e.tag for e in root] == ["metadata", "mouthCues"]
+    assert [e.tag for e in root[0]] == ["soundFile", "duration"] and float(root[0][1].text) == duration
+    assert all(e.tag == "mouthCue" and set(e.attrib) == {"start", "end"} for e in root[1])
+    assert [(float(e.get("start")), float(e.get("end")), e.text) for e in root[1]] == cues
+    # .dat: MohoSwitch1, then "frame shape" with frames from 1, increasing; the end with X
+    lines = out["dat"].splitlines()
+    assert lines[0] == "MohoSwitch1" and all(re.fullmatch(r"\d+ [ABCDEFGHX]", l) for l in lines[1:])
+    dat = [(int(l.split()[0]), l.split()[1]) for l in lines[1:]]
+    assert dat[0][0] == 1 and all(a[0] < b[0] for a, b in zip(dat, dat[1:])) and dat[-1][1] == "X"
+    assert dat[:-1] == [(1 + int(24 * s), v) for s, _, v in cues][:len(dat) - 1]

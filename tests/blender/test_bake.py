@@ -195,6 +195,16 @@ m = mesh_with_keys("Mapped", ["MouthOpen", "Smile"])
 m.speechface.filepath, m.speechface.mapping = WAV, "jawOpen=MouthOpen, mouthSmileLeft=Smile"
 check(bake(m) == {"FINISHED"} and curve(m, "MouthOpen") is not None and curve(m, "Smile") is not None, "a mapping: jawOpen=MouthOpen, mouthSmileLeft=Smile")
 
+# cues for a 2-D rig: the integer property speechface_mouth keyed at each cue, held
+m.speechface.mode = "CUES"
+check(bake(m) == {"FINISHED"}, "bake cues")
+fc = m.animation_data.action.fcurves.find('["speechface_mouth"]')
+want = [(1 + int(round(s * 24)), "XABCDEFGH".index(v)) for s, _, v in frames60.cues(24)]
+got_keys = [(int(k.co[0]), int(k.co[1])) for k in fc.keyframe_points] if fc else []
+check(got_keys == want and all(k.interpolation == "CONSTANT" for k in fc.keyframe_points),
+      "cues: %d keys on speechface_mouth, one a cue of Frames.cues(24), constant" % len(got_keys))
+m.speechface.mode = "SHAPES"
+
 # the baked curves, drawn (docs/BLENDER.md)
 w, h, pad = 900, 300, 40
 aa_vals = [b for _, b in curve(v, "aa")]  # as baked on the VRM mesh

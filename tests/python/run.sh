@@ -22,5 +22,5 @@ echo "python: $(basename "$whl") $(stat -c %s "$whl") bytes"
 unset SPEECHFACE_LIBRARY  # the installed package must find its own library
 where="$(cd "$T" && "$T/venv/bin/python" -c 'import speechface, os; print(os.path.dirname(speechface.__file__))')"
 case "$where" in "$T/venv/"*) ;; *) fail "speechface imported from $where, not the venv";; esac
-cd "$T" && SPEECHFACE_DATA="$DATA" SPEECHFACE_CAPI_FRAMES="$BUILD/tests/capi_frames" SPEECHFACE_MODEL_FILE="$SRC/models/builtin/stem-pooled.sfm" \
+cd "$T" && SPEECHFACE_DATA="$DATA" SPEECHFACE_CAPI_FRAMES="$BUILD/tests/capi_frames" SPEECHFACE_CLI="$BUILD/cli/speechface" SPEECHFACE_MODEL_FILE="$SRC/models/builtin/stem-pooled.sfm" \
   "$T/venv/bin/python" -m pytest -q -p no:cacheprovider "$SRC/python/tests"

@@ -17,7 +17,7 @@ include(GoogleTest)
 set(_defs SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 add_executable(unit_tests ../unit/test_smoother.cpp ../unit/test_weighter.cpp ../unit/test_model_file.cpp
   ../unit/test_trajectory.cpp ../unit/test_trainer.cpp ../unit/test_controls.cpp ../unit/test_format.cpp
-  ../unit/test_audio_io.cpp ../unit/test_request_policy.cpp)
+  ../unit/test_audio_io.cpp ../unit/test_request_policy.cpp ../unit/test_cues.cpp)
 target_link_libraries(unit_tests PRIVATE sf_io sf_engine GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE)
 add_executable(capi_tests ../engine/test_capi.cpp)
 target_link_libraries(capi_tests PRIVATE sf_io sf_engine GTest::gtest_main)
