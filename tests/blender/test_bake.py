@@ -191,6 +191,31 @@ check(sorted(f.data_path for f in acts) == sorted('key_blocks["%s"].value' % k f
 aa = curve(v, "aa")
 ref24 = frames60.at_fps(24)
 check(aa is not None and max(abs(a[1] - b) for a, b in zip(aa, ref24.control("aa").tolist())) < 1e-6, "VRM 1.0: aa equals analyze().at_fps(24)")
+# the scene's sound strip instead of a file: the keys start at the strip's frame
+if not scene.sequence_editor:
+    scene.sequence_editor_create()
+scene.sequence_editor.sequences.new_sound("speech", WAV, 3, 10)
+v.speechface.source = "STRIP"
+check(bake(v) == {"FINISHED"}, "bake from the scene's sound strip")
+aa = curve(v, "aa")
+check(aa is not None and aa[0][0] == 10 and len(aa) == len(ref24), "the strip's bake starts at its frame 10 (%s)" % (aa and aa[0][0]))
+v.speechface.source = "FILE"
+bake(v)
+# a VRM-named GLB keeps its animation too
+glb2 = os.path.join(OUT, "vrm.glb")
+bpy.ops.object.select_all(action="DESELECT")
+v.select_set(True)
+bpy.ops.export_scene.gltf(filepath=glb2, export_format="GLB", use_selection=True, export_animations=True, export_morph=True)
+before_names = set(bpy.data.objects.keys())
+bpy.ops.import_scene.gltf(filepath=glb2)
+new = [bpy.data.objects[n] for n in set(bpy.data.objects.keys()) - before_names if bpy.data.objects[n].type == "MESH"]
+ok = False
+if new and new[0].data.shape_keys and new[0].data.shape_keys.animation_data:
+    ad = new[0].data.shape_keys.animation_data
+    act = ad.action or (ad.nla_tracks[0].strips[0].action if ad.nla_tracks and ad.nla_tracks[0].strips else None)
+    fc = act.fcurves.find('key_blocks["aa"].value') if act else None
+    ok = fc is not None and abs(len(fc.keyframe_points) - len(ref24)) <= 1
+check(ok, "the VRM-named mesh's GLB round trip keeps its aa animation")
 m = mesh_with_keys("Mapped", ["MouthOpen", "Smile"])
 m.speechface.filepath, m.speechface.mapping = WAV, "jawOpen=MouthOpen, mouthSmileLeft=Smile"
 check(bake(m) == {"FINISHED"} and curve(m, "MouthOpen") is not None and curve(m, "Smile") is not None, "a mapping: jawOpen=MouthOpen, mouthSmileLeft=Smile")
