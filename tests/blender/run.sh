@@ -10,8 +10,9 @@ command -v blender >/dev/null || { echo "blender: Debian's blender is missing (s
 SPEECHFACE_LIBRARY="$BUILD/libspeechface.so.0" bash "$SRC/scripts/blender-addon.sh" "$T/zip"
 export BLENDER_USER_SCRIPTS="$T/user/scripts" BLENDER_USER_CONFIG="$T/user/config" HOME="$T/home"
 mkdir -p "$BLENDER_USER_SCRIPTS" "$BLENDER_USER_CONFIG" "$HOME"
+rc=0
 blender -b --factory-startup --python-exit-code 1 --python "$SRC/tests/blender/test_bake.py" -- \
-  "$(ls "$T"/zip/speechface_bake-*.zip)" "$DATA/stem-e2va/audio/CXYFNE11.wav" "$OUT" 2>&1 |
-  grep -v -e "^Read prefs" -e "^Blender quit" -e "^$" -e "^Warning: Nonstandard" -e "^ALSA lib" -e "^AL lib" || true
-# the exit status is Blender's (PIPESTATUS: grep's would hide it)
-exit "${PIPESTATUS[0]}"
+  "$(ls "$T"/zip/speechface_bake-*.zip)" "$DATA/stem-e2va/audio/CXYFNE11.wav" "$OUT" >"$T/blender.log" 2>&1 || rc=$?
+grep -v -e "^Read prefs" -e "^Blender quit" -e "^$" -e "^Warning: Nonstandard" -e "^ALSA lib" -e "^AL lib" "$T/blender.log" || true
+[ "$rc" = 0 ] || echo "blender: exit $rc" >&2
+exit "$rc"

@@ -16,8 +16,9 @@ export SPEECHFACE_LIBRARY="$BUILD/libspeechface.so.0"
 (cd "$T/src" && /usr/bin/python3 -m build --no-isolation --wheel --outdir "$T/dist" >"$T/build.log" 2>&1) || { cat "$T/build.log" >&2; fail "python3 -m build --wheel"; }
 whl="$(ls "$T"/dist/speechface-*.whl)"
 case "$(basename "$whl")" in speechface-*-py3-none-linux_x86_64.whl) ;; *) fail "the wheel's tag: $(basename "$whl") (wanted py3-none-linux_x86_64)";; esac
-/usr/bin/python3 -m zipfile -l "$whl" | grep -q "speechface/_lib/libspeechface.so.0" || fail "the wheel lacks speechface/_lib/libspeechface.so.0"
-/usr/bin/python3 -m zipfile -l "$whl" | grep -q "speechface/py.typed" || fail "the wheel lacks py.typed"
+/usr/bin/python3 -m zipfile -l "$whl" >"$T/wheel.txt"  # to a file: grep -q on a pipe ends the lister early (SIGPIPE)
+grep -q "speechface/_lib/libspeechface.so.0" "$T/wheel.txt" || fail "the wheel lacks speechface/_lib/libspeechface.so.0"
+grep -q "speechface/py.typed" "$T/wheel.txt" || fail "the wheel lacks py.typed"
 echo "python: $(basename "$whl") $(stat -c %s "$whl") bytes"
 unset SPEECHFACE_LIBRARY  # the installed package must find its own library
 where="$(cd "$T" && "$T/venv/bin/python" -c 'import speechface, os; print(os.path.dirname(speechface.__file__))')"

@@ -300,7 +300,7 @@ devices)
   sox "$wav" -r 48000 -b 16 "$T/mic48.wav" 2>/dev/null
   for dev in "" "In: default (Windows DirectSound)"; do
     "$JP" "$T/mic48.wav" sfwinmic 1.0 >"$T/player.log" 2>&1 & player=$!
-    for _ in $(seq 1 50); do jack_lsp 2>/dev/null | grep -q "sfwinmic:out" && break; sleep 0.1; done
+    for _ in $(seq 1 50); do jack_lsp 2>/dev/null | grep "sfwinmic:out" >/dev/null && break; sleep 0.1; done
     timeout 60 "$RUN" "$EXE" live ${dev:+--device "$dev"} --duration 6 --out "$T/cap.csv" 2>"$T/cap.log" ||
       { grep -v "^ALSA lib" "$T/cap.log" >&2; fail "live from ${dev:-the default device} (Wine -> ALSA -> JACK)"; }
     wait $player || true
@@ -375,7 +375,7 @@ zip)
   (cd "$top" && exec "$RUN" bin/speechface.exe serve --listen "127.0.0.1:$port" 2>"$T/zserve.log") & pid=$!
   ok=""; for _ in $(seq 1 100); do curl -sf "http://127.0.0.1:$port/healthz" >/dev/null 2>&1 && { ok=1; break; }; sleep 0.2; done
   [ -n "$ok" ] || { kill $pid 2>/dev/null; cat "$T/zserve.log" >&2; fail "serve from the unpacked zip did not answer /healthz"; }
-  curl -sf "http://127.0.0.1:$port/" | grep -q "<title>" || { kill $pid; fail "serve from the zip: no viewer page at /"; }
+  curl -sf "http://127.0.0.1:$port/" | grep "<title>" >/dev/null || { kill $pid; fail "serve from the zip: no viewer page at /"; }
   curl -sf "http://127.0.0.1:$port/vendor/three.module.js" >/dev/null || { kill $pid; fail "serve from the zip: no three.js at /vendor/"; }
   sleep 2; kill -INT $pid; wait $pid || fail "serve from the zip: exit $? on Ctrl+C (SIGINT)"
   grep -q "viewer files from .*unpacked here.*share.speechface.web" "$T/zserve.log" || { cat "$T/zserve.log" >&2; fail "serve did not take the zip's share/speechface/web"; }
