@@ -28,8 +28,11 @@ took "stage 1/5"
 echo "test: 2/5 AddressSanitizer + UBSan suite" >&2
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE_ASAN=ON -DSPEECHFACE_BENCH=OFF >/dev/null
 cmake --build build-asan
+# ALSA's external plugins (alsa-plugins, installed for the Windows capture test) leak inside
+# themselves when PortAudio probes their PCMs (pulse, jack) and are then dlclosed, so LSan cannot name
+# them for tests/lsan.supp: this stage keeps ALSA from loading them (ALSA_PLUGIN_DIR).
 (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions="$PWD/../tests/lsan.supp" \
-  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 SPEECHFACE_SOAK_S=600 ctest -j2 --output-on-failure --timeout 1800 --output-junit junit.xml)
+  ALSA_PLUGIN_DIR=/nonexistent UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 SPEECHFACE_SOAK_S=600 ctest -j2 --output-on-failure --timeout 1800 --output-junit junit.xml)
 /usr/bin/python3 scripts/ci/skips.py asan build-asan/junit.xml
 took "stage 2/5 (incl. build)"
 
