@@ -1,13 +1,13 @@
 // Live-engine scale, CPU and memory, measured in one process.
 //
 //   bench_live scale --streams N [--threads 2] [--seconds 10] [--candidates 256]
-//     N engine::Streams sharing one model read-only, on a StreamPool of --threads workers.
-//     A feeder thread plays real speech into every stream in real time (one 256-sample block per
-//     16 ms per stream, as N microphones or network streams would deliver it). Prints drops,
+//     N streams sharing one model read-only, each an engine::QueuedStream (the C API's: a block
+//     queue in front of a Stream), run by --threads worker threads (stream i on worker i mod T, each
+//     worker's streams on one weigher scratch): what a game server or a call service builds on the C
+//     API. A feeder thread plays real speech into every stream in real time (16 ms blocks per
+//     stream, as N microphones or network streams would deliver them). Prints drops,
 //     newest-sample-to-emit latency (block fill + compute + queues) and service latency (arrival
 //     of the completing block -> emit: compute + queues) p50/p99/max over all streams, CPU, RSS.
-//     --batch B: frames of full-pass streams (K > 64, or --full-search) weighed per shared codebook
-//     pass (default engine::kPoolBatchFrames; 1 = each alone: at 64 < K <= 256 the bounded search).
 //     --full-search: every Eq. 5 distance (WeighterConfig::bounded_search off).
 //     --phases P: streams fall into P groups whose blocks arrive P-th of a block period apart.
 //     1 (default) = every stream's block in the same instant, the worst case; 16 = independent
@@ -15,7 +15,7 @@
 //     --rate R: the streams' input rate (default 16000, the model's; 48000: the resampler path, as
 //     serve's 48 kHz clients): 16 ms of it a block.
 //   bench_live rss --streams N
-//     RSS after N idle streams are made and added to the pool (the memory one stream costs).
+//     RSS after N idle streams are made (the memory one stream costs).
 // Output: one line of key=value pairs, for bench/run.sh.
 #include <sys/resource.h>
 
@@ -29,7 +29,9 @@
 #include <thread>
 #include <vector>
 
-#include "engine/stream_pool.h"
+#include <atomic>
+
+#include "engine/queued_stream.h"
 #include "io/files.h"
 #include "models/model.h"
 
@@ -43,7 +45,7 @@ class alignas(64) NullSink final : public engine::FrameSink {  // a cache line e
     ++written;
     return true;
   }
-  uint64_t written = 0;  // the pool worker's only
+  uint64_t written = 0;  // the worker's only
   bool finish() override { return true; }
   std::string error() const override { return ""; }
   std::string description() const override { return "null"; }
@@ -78,7 +80,7 @@ bool has_flag(int argc, char** argv, const std::string& name) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--phases P] [--candidates K] [--batch B] [--full-search] [--model M] [--audio WAV] [--rate R]\n");
+    std::fprintf(stderr, "usage: bench_live scale|rss --streams N [--threads T] [--seconds S] [--phases P] [--candidates K] [--full-search] [--model M] [--audio WAV] [--rate R]\n");
     return 2;
   }
   const std::string mode = argv[1];
@@ -98,18 +100,21 @@ int main(int argc, char** argv) {
   engine::StreamConfig cfg;
   cfg.weighter.max_candidates = std::stoi(arg(argc, argv, "--candidates", "256"));
   cfg.weighter.bounded_search = !has_flag(argc, argv, "--full-search");
-  cfg.audio_queue_blocks = 64 * ((rate_hz + 15999) / 16000);  // 1 s of 16 ms blocks
+  engine::QueuedStreamConfig qc;
+  qc.queue_blocks = 64 * ((rate_hz + 15999) / 16000);  // 1 s of 16 ms blocks
   const auto calibration = models::calibrate_controls(model);  // one per model, shared by every stream
   cfg.calibration = &calibration;
-  std::vector<std::unique_ptr<engine::Stream>> streams;
+  std::vector<std::unique_ptr<engine::QueuedStream>> streams;
   std::vector<NullSink> sinks(static_cast<size_t>(n_streams));
-  std::vector<int> slots;
-  const int batch = std::stoi(arg(argc, argv, "--batch", std::to_string(engine::kPoolBatchFrames)));
-  engine::StreamPool pool(n_threads, static_cast<size_t>(n_streams), &model, cfg.weighter, batch);
+  std::vector<std::unique_ptr<models::WeighterScratch>> scratch;
+  for (int t = 0; t < n_threads; ++t) {
+    scratch.push_back(std::make_unique<models::WeighterScratch>());
+    scratch.back()->fit(model.codebook, cfg.weighter);
+  }
   for (int s = 0; s < n_streams; ++s) {
-    streams.push_back(std::make_unique<engine::Stream>(model, cfg, rate_hz));
-    sinks[static_cast<size_t>(s)].begin(streams.back()->layout());
-    slots.push_back(pool.add(streams.back().get(), &sinks[static_cast<size_t>(s)]));
+    streams.push_back(std::make_unique<engine::QueuedStream>(model, cfg, rate_hz, qc));
+    streams.back()->direct().share_scratch(scratch[static_cast<size_t>(s % n_threads)].get());
+    sinks[static_cast<size_t>(s)].begin(streams.back()->stream().layout());
   }
   const double rss_streams = rss_mb();
   if (mode == "rss") {
@@ -119,6 +124,25 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  // The workers: each runs its streams in turn, then sleeps until the soonest can complete a frame.
+  std::atomic<bool> stopping{false};
+  std::vector<std::thread> workers;
+  for (int t = 0; t < n_threads; ++t)
+    workers.emplace_back([&, t] {
+      for (;;) {
+        const bool last = stopping.load(std::memory_order_acquire);
+        double wake_s = engine::steady_now_s() + 0.02;
+        bool all_done = true;
+        for (size_t i = static_cast<size_t>(t); i < streams.size(); i += static_cast<size_t>(n_threads)) {
+          while (const engine::FaceFrame* f = streams[i]->next()) sinks[i].write(*f);
+          wake_s = std::min(wake_s, streams[i]->input_expected_s());
+          all_done &= streams[i]->done();
+        }
+        if (last && all_done) return;
+        const double wait_s = wake_s - engine::steady_now_s();
+        engine::sleep_s(wait_s > 0.0005 ? wait_s : 0.0005);
+      }
+    });
   const uint32_t kBlock = static_cast<uint32_t>(256 * rate_hz / 16000);  // 16 ms
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = cpu_s();
@@ -138,12 +162,9 @@ int main(int argc, char** argv) {
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = cpu_s() - cpu0;
   const double rss_run = rss_mb();
-  for (int slot : slots) pool.close(slot);
-  for (int slot : slots) {
-    while (!pool.closed(slot)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    pool.release(slot);
-  }
-  pool.stop();
+  for (auto& st : streams) st->end_input();
+  stopping = true;
+  for (auto& w : workers) w.join();
   uint64_t audio_drops = 0, frame_drops = 0, frames = 0;
   double p50 = 0, p99_max = 0, max_ms = 0, p99_sum = 0, s_p50 = 0, s_p99_max = 0, s_max = 0;
   std::vector<const engine::LatencyHistogram*> all;
@@ -162,11 +183,11 @@ int main(int argc, char** argv) {
     all.push_back(&streams[i]->service_histogram());
   }
   const auto service_all = engine::LatencyHistogram::merged(all);
-  std::printf("mode=scale candidates=%d search=%s batch=%d batched_frames=%lld phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
+  std::printf("mode=scale rate=%d candidates=%d search=%s phases=%d streams=%d threads=%d seconds=%.1f frames=%llu audio_drops=%llu frame_drops=%llu "
               "latency_p50_ms=%.2f latency_p99_mean_ms=%.2f latency_p99_worst_ms=%.2f latency_max_ms=%.2f "
               "service_p50_ms=%.2f service_p99_all_ms=%.2f service_p99_worst_ms=%.2f service_max_ms=%.2f "
               "cpu_cores=%.3f cpu_per_stream_pct=%.3f rss_mb=%.1f\n",
-              cfg.weighter.max_candidates, cfg.weighter.bounded_search ? "bounded" : "full", batch, static_cast<long long>(pool.batched_frames()), n_phases, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
+              rate_hz, cfg.weighter.max_candidates, cfg.weighter.bounded_search ? "bounded" : "full", n_phases, n_streams, n_threads, wall, static_cast<unsigned long long>(frames), static_cast<unsigned long long>(audio_drops),
               static_cast<unsigned long long>(frame_drops), p50, p99_sum, p99_max, max_ms, s_p50, service_all.p99_ms, s_p99_max, s_max, cpu / wall,
               100.0 * cpu / wall / n_streams, rss_run);
   return 0;

@@ -149,21 +149,23 @@ md.append("")
 
 # ---- live scale
 live_all = kv_lines(os.path.join(out, "live.txt"))
-live = [r for r in live_all if "ab" not in r and "batch_ab" not in r]  # the sweep; ab= / batch_ab= lines: sections 4b, 4c
+live = [r for r in live_all if "ab" not in r and "batch_ab" not in r]  # the sweep; ab= lines: section 4b
 md += ["## 4. Live scale (one process, 2 worker threads, one model shared read-only)", "",
-       "A feeder thread plays real speech into every stream in real time (a 256-sample block per 16 ms per stream). Service",
+       "Each stream an `engine::QueuedStream` (the C API's: a block queue before a Stream), stream i on worker i mod 2.",
+       "A feeder thread plays real speech into every stream in real time (16 ms blocks per stream). Service",
        "latency: arrival of the block that completed a frame -> the sink took it (compute + queueing): p99 over every frame of",
        "every stream, and the worst single stream's p99 (the p99.9-and-beyond tail of the whole).",
        "Arrivals: 'in step' = every stream's block in the same instant (the worst case); '16 phases' = 16 groups a",
        "sixteenth of a block apart (independent microphones or calls).",
-       "", "| softmax K | arrivals | streams | frames | audio drops | frame drops | service p50 ms | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores | CPU per stream % | RSS MB |",
-       "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+       "", "| input Hz | softmax K | arrivals | streams | frames | audio drops | frame drops | service p50 ms | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores | CPU per stream % | RSS MB |",
+       "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 def arrivals(r):
-    return "in step" if r.get("phases", "1") == "1" else f"{r['phases']} phases"
+    a = "in step" if r.get("phases", "1") == "1" else f"{r['phases']} phases"
+    return a if r.get("rate", "16000") == "16000" else f"{a}, {int(r['rate']) / 1000:g} kHz"
 scale = {}
 for r in live:
     if r.get("mode") == "scale":
-        md.append(f"| {r['candidates']} | {arrivals(r)} | {r['streams']} | {r['frames']} | {r['audio_drops']} | {r['frame_drops']} | {r['service_p50_ms']} | "
+        md.append(f"| {r.get('rate', '16000')} | {r['candidates']} | {arrivals(r).split(', ')[0]} | {r['streams']} | {r['frames']} | {r['audio_drops']} | {r['frame_drops']} | {r['service_p50_ms']} | "
                   f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} | {r['cpu_per_stream_pct']} | {r['rss_mb']} |")
         scale.setdefault(f"K={r['candidates']}" + ("" if arrivals(r) == "in step" else ", " + arrivals(r)), []).append((int(r["streams"]), max(0.01, float(r.get("service_p99_all_ms", r["service_p99_worst_ms"])))))
 svg_plot(os.path.join(dest, "live-scale.svg"), "Live streams on 2 cores: p99 service latency (all frames)", "streams", "p99 ms",
@@ -228,20 +230,6 @@ if os.path.exists(lab_runs) and os.path.exists(lab_meta):
         md.append(f"| {k} | {n} | {mean('current', 'cpu_cores') / mean('baseline', 'cpu_cores'):.3f} | "
                   f"{mean('current', 'service_p99_all_ms') / mean('baseline', 'service_p99_all_ms'):.3f} | {drops('current')}, {drops('baseline')} |")
     md.append("")
-bab = [r for r in live_all if "batch_ab" in r]
-if bab:
-    md += ["### 4c. The bounded search and shared passes in the pool at K = 256, side by side in this run", "",
-           "bench_live at K = 256 three ways, run by run interleaved: each frame alone by the bounded search (the default), and",
-           "with every distance (`--full-search`) either in each worker's shared passes, up to 8 frames a pass (`--batch 8`,",
-           "the pool's default), or each frame alone (`--batch 1`). 'shared': frames weighed in a shared pass.", "",
-           "| streams | search | frames per pass | shared | audio drops | frame drops | service p99 ms (all frames) | service p99 ms (worst stream) | CPU cores |",
-           "|---|---|---|---|---|---|---|---|---|"]
-    for r in bab:
-        search = r.get('search', '-')
-        md.append(f"| {r['streams']} | {search} | {r['batch_ab']} | {r.get('batched_frames', '-')} | {r['audio_drops']} | {r['frame_drops']} | "
-                  f"{r.get('service_p99_all_ms', '-')} | {r['service_p99_worst_ms']} | {r['cpu_cores']} |")
-    md.append("")
-
 # ---- latency through JACK
 jack = [l for l in open(os.path.join(out, "jack.txt"))] if os.path.exists(os.path.join(out, "jack.txt")) else []
 md += ["## 5. Capture-to-emit through JACK (dummy backend, 16 kHz, PortAudio, 20 s of speech)", "",

@@ -49,13 +49,10 @@ for k in 20 256; do
 done
 if [ "$SMOKE" = 1 ]; then PSWEEP="10"; else PSWEEP="300 400 500"; fi  # independent sources, near the edge
 for n in $PSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 20 --phases 16 >> "$OUT/live.txt"; done
-# K = 256 three ways, run by run interleaved (lines batch_ab=B; report.py section 4c): each frame
-# alone by the bounded search (the default), and with every distance (--full-search) either in each
-# worker's shared passes (--batch 8, the pool's default) or each frame alone (--batch 1).
-if [ "$SMOKE" = 1 ]; then BSWEEP="10"; else BSWEEP="300 400 500 600"; fi
-for n in $BSWEEP; do
-  $B/bench_live scale --streams $n --seconds $SECS --candidates 256 | sed "s/^/batch_ab=8 /" >> "$OUT/live.txt"
-  for b in 8 1; do $B/bench_live scale --streams $n --seconds $SECS --candidates 256 --batch $b --full-search | sed "s/^/batch_ab=$b /" >> "$OUT/live.txt"; done
+# The rates real microphones and calls use (44.1 and 48 kHz: the resampler path), at the default K.
+if [ "$SMOKE" = 1 ]; then RSWEEP="10"; else RSWEEP="100 200 400 800"; fi
+for rate in 44100 48000; do
+  for n in $RSWEEP; do $B/bench_live scale --streams $n --seconds $SECS --candidates 20 --rate $rate >> "$OUT/live.txt"; done
 done
 # SYNTH_BASELINE_REV=<rev>: that revision's bench_live beside this one near the edge, run by run interleaved
 # (lines ab=baseline / ab=current; report.py section 4b), each with its own tree's built-in model (the

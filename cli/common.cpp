@@ -34,16 +34,22 @@ void install_signals() {
 
 void offline_memory() { io::platform::offline_memory(); }
 
-const models::Model& load_model_or_builtin(const std::string& path, bool low_latency) {
-  if (path.empty()) return models::builtin_model(low_latency);
+const models::Model& load_model_or_builtin(const std::string& path) {
+  if (path.empty()) return models::builtin_model();
   static std::vector<std::unique_ptr<models::Model>> loaded;  // kept for the process (CLI: one or two)
   loaded.push_back(std::make_unique<models::Model>(models::load_model(path)));
   if (const auto n = models::model_note(*loaded.back(), path); !n.empty()) std::cerr << "speechface: note: " << n << "\n";
-  if (low_latency && loaded.back()->analysis.window_ms > 20.0 + 1e-9)
-    std::cerr << "speechface: note: --low-latency keeps " << path << "'s " << loaded.back()->analysis.window_ms
-              << " ms analysis window (a model trained with --window-ms 20 answers "
-              << (loaded.back()->analysis.window_ms - 20.0) / 2 << " ms sooner; docs/ACCURACY.md section 6)\n";
   return *loaded.back();
+}
+
+engine::StreamPreset cli_preset(const models::Model& model, const engine::StreamConfig& config, bool low_latency,
+                                const std::string& model_path) {
+  const auto p = engine::resolve_preset(model, config, low_latency);
+  if (low_latency && p.model == &model && model.analysis.window_ms > 20.0 + 1e-9)
+    std::cerr << "speechface: note: --low-latency keeps " << (model_path.empty() ? "the model" : model_path) << "'s "
+              << model.analysis.window_ms << " ms analysis window (a model trained with --window-ms 20 answers "
+              << (model.analysis.window_ms - 20.0) / 2 << " ms sooner; docs/ACCURACY.md section 6)\n";
+  return p;
 }
 
 models::ControlsConfig controls_config(const std::string& path, bool disabled) {

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "dsp/analysis.h"
+#include "engine/stream.h"
 #include "models/fit.h"
 #include "models/controls.h"
 #include "models/model.h"
@@ -31,9 +32,11 @@ void install_signals();
 // Offline commands' large buffers from a heap that grows in big steps (io/platform_linux.cpp).
 void offline_memory();
 // The model file at path, or the built-in model (embedded in the library) when path is empty.
-// low_latency (the --low-latency preset, engine::apply_low_latency): the built-in's 20 ms twin; a
-// file keeps its window, with a note when it is longer.
-const models::Model& load_model_or_builtin(const std::string& path, bool low_latency = false);
+const models::Model& load_model_or_builtin(const std::string& path);
+// engine::resolve_preset for the command line: with low_latency, a note when the model runs without
+// a 20 ms twin and its window is longer.
+engine::StreamPreset cli_preset(const models::Model& model, const engine::StreamConfig& config, bool low_latency,
+                                const std::string& model_path);
 // --controls-config (may be empty) and --no-controls -> the controls settings.
 models::ControlsConfig controls_config(const std::string& path, bool disabled);
 

@@ -29,21 +29,16 @@ int cmd_cues(const CuesFlags& f) {
   if (samples.empty()) throw std::runtime_error(f.audio + ": no samples");
   const double rate = info.source_rate_hz, duration_s = static_cast<double>(samples.size()) / rate;
   const Model model = f.model.empty() ? Model::builtin() : Model::load(f.model);
-  speechface_options o;
-  o.struct_size = sizeof o;
-  speechface_options_default(&o);
-  o.low_latency = f.low_latency ? 1 : 0;
-  Stream stream(model, rate, &o);
-  std::vector<char> shapes;
-  const auto take = [&] {
-    while (auto fr = stream.pop()) shapes.push_back(models::mouth_shape(fr->controls, fr->speech != 0));
-  };
-  for (size_t i = 0; i < samples.size(); i += 4096) {  // as the Python package's analyze
-    stream.push(samples.data() + i, std::min<size_t>(4096, samples.size() - i));
-    take();
-  }
+  Options o;
+  o.low_latency = f.low_latency;
+  Stream stream(model, rate, o);
+  std::vector<speechface_frame> frames;
+  for (size_t i = 0; i < samples.size(); i += 4096)  // one thread: no queue (speechface_stream_process)
+    stream.process(samples.data() + i, std::min<size_t>(4096, samples.size() - i), frames);
   stream.finish();
-  take();
+  stream.process(nullptr, 0, frames);
+  std::vector<char> shapes;
+  for (const auto& fr : frames) shapes.push_back(models::mouth_shape(fr.controls, fr.speech != 0));
   const auto cues = models::mouth_cues(shapes, 60.0, duration_s, f.fps);
   std::error_code ec;
   const auto abs = std::filesystem::absolute(io::platform::native_path(f.audio), ec).u8string();

@@ -69,15 +69,17 @@ int run_latency(const LatencyOptions& o) {
   }
   io::JackBurstPlayer player(client, io::make_burst_train(rate, o.bursts, o.seed), speaker);
 
-  const auto& model = load_model_or_builtin(o.model, o.low_latency);
+  const auto& model_loaded = load_model_or_builtin(o.model);
   LiveOptions lo;
   lo.backend = o.backend;
   lo.device = o.device.empty() ? client : o.device;
   lo.rate_hz = rate;
   if (o.block_frames) lo.block_frames = o.block_frames;
   if (o.low_latency) apply_low_latency(lo, o.block_frames != 0);
+  const auto preset = cli_preset(model_loaded, lo.stream, lo.low_latency, o.model);
+  const models::Model& model = *preset.model;
   engine::SessionConfig sc;
-  sc.stream = lo.stream;
+  sc.stream = preset.config;
   sc.device = true;
   const double train_s = static_cast<double>(player.train().samples.size()) / rate;
   ProbeSink sink(static_cast<size_t>((train_s + 30) * 60));

@@ -21,16 +21,20 @@ std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::Block
   return io::open_capture(cc, q);
 }
 
-int run_pipeline(const LiveOptions& opt, const models::Model& model,
+int run_pipeline(const LiveOptions& opt, const models::Model& model_loaded,
                  std::unique_ptr<engine::Source> (*make_source)(const LiveOptions&, engine::BlockQueue&), engine::FrameSink& sink) {
   install_signals();
   engine::SessionConfig sc;
   sc.stream = opt.stream;
   sc.stream.controls = controls_config(opt.controls_config, opt.no_controls);
+  const auto preset = cli_preset(model_loaded, sc.stream, opt.low_latency, opt.model);
+  const models::Model& model = *preset.model;
+  sc.stream = preset.config;
+  if (opt.model.empty() && !opt.quiet) std::cerr << (preset.model != &model_loaded ? "live: built-in low-latency model (20 ms window)\n" : "live: built-in model\n");
   sc.device = opt.input.empty() && opt.backend != "memory";
   sc.lossless = !opt.input.empty() && !opt.realtime;  // a file as fast as possible: nothing dropped
   sc.duration_s = opt.duration_s;
-  if (!opt.record.empty()) sc.stream.record_max_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
+  if (!opt.record.empty()) sc.queue.record_max_s = opt.duration_s > 0 ? opt.duration_s + 5 : 600;
   engine::LiveSession session(model, sc, [&](engine::BlockQueue& q) { return make_source(opt, q); }, sink);
   if (!opt.quiet) {
     if (sc.stream.controls.enabled) std::cerr << "live: controls: " << models::describe_support(session.calibration()) << "\n";
@@ -62,7 +66,6 @@ int run_pipeline(const LiveOptions& opt, const models::Model& model,
 
 void apply_low_latency(LiveOptions& lo, bool block_given) {
   if (!block_given) lo.block_frames = engine::kLowLatencyBlockFrames;
-  engine::apply_low_latency(lo.stream);
   lo.low_latency = true;
 }
 
@@ -84,8 +87,7 @@ int run_live(const LiveOptions& opt) {
     }
     return 0;
   }
-  const auto& model = load_model_or_builtin(opt.model, opt.low_latency);
-  if (opt.model.empty() && !opt.quiet) std::cerr << (opt.low_latency ? "live: built-in low-latency model (20 ms window)\n" : "live: built-in model\n");
+  const auto& model = load_model_or_builtin(opt.model);
   auto sink = io::make_sink(opt.sink, opt.out, opt.sink_options);
   return run_pipeline(opt, model, &source_for, *sink);
 }

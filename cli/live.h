@@ -21,16 +21,17 @@ struct LiveOptions {
   bool realtime = false;     // file input paced in real time
   bool list_devices = false;
   bool quiet = false;        // no budget/summary on stderr
-  bool low_latency = false;  // the preset (apply_low_latency): its model too
+  bool low_latency = false;  // the preset (engine::resolve_preset): the held triangle, the model's twin
   engine::StreamConfig stream;
 };
 
-// --low-latency (live and latency alike): engine::apply_low_latency's preset (the held triangle, the
-// built-in's 20 ms twin) and a kLowLatencyBlockFrames device buffer unless --block is given.
+// --low-latency (live and latency alike): the engine's preset (engine::resolve_preset, applied in
+// run_pipeline) and a kLowLatencyBlockFrames device buffer unless --block is given.
 void apply_low_latency(LiveOptions& lo, bool block_given);
 // The device (or --input file) a LiveOptions names.
 std::unique_ptr<engine::Source> source_for(const LiveOptions& opt, engine::BlockQueue& q);
 // Flags -> engine::LiveSession on make_source's source into sink; prints the budget and the summary.
+// model: as loaded (opt.low_latency resolves it to its twin here).
 int run_pipeline(const LiveOptions& opt, const models::Model& model,
                  std::unique_ptr<engine::Source> (*make_source)(const LiveOptions&, engine::BlockQueue&), engine::FrameSink& sink);
 

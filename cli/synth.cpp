@@ -40,7 +40,7 @@ void synth_one(const models::Model& model, const std::string& model_name, const 
   models::Labels labels;
   if (!labels_path.empty()) {
     if (!model.has_labels())
-      throw std::runtime_error("--labels: model " + model_name + " was trained without labels (text-free only)");
+      throw std::runtime_error("--labels: " + model_name + " was trained without labels (text-free only)");
     labels = io::load_labels_checked(labels_path, features.n_frames / model.analysis.frame_rate_hz);
   }
   const auto r = models::synthesize(model, features, labels_path.empty() ? nullptr : &labels, cfg);
@@ -77,15 +77,15 @@ void synth_one(const models::Model& model, const std::string& model_name, const 
 int cmd_synth(const std::string& model_path, const std::string& audio, const std::string& labels_path,
               SynthFlags& sfl, const std::string& out, const std::string& controls_out, const std::string& controls_cfg) {
   auto cfg = sfl.resolve();
-  const auto model = models::load_model(model_path);
-  if (const auto n = models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
+  const auto& model = load_model_or_builtin(model_path);
+  const std::string model_name = model_path.empty() ? "the built-in model" : "model " + model_path;
   const auto cc = controls_config(controls_cfg, false);
   models::ControlCalibration cal;
   if (!controls_out.empty()) {
     cal = models::calibrate_controls(model);
     note("synth: controls: " + models::describe_support(cal));
   }
-  synth_one(model, model_path, audio, labels_path, cfg, out, controls_out, cc, &cal, note);
+  synth_one(model, model_name, audio, labels_path, cfg, out, controls_out, cc, &cal, note);
   return 0;
 }
 
@@ -110,9 +110,9 @@ int cmd_synth_batch(const std::string& model_path, const std::vector<std::string
     if (!std::filesystem::is_directory(io::platform::native_path(out_dir)))
       throw std::runtime_error(out_dir + ": cannot create the output directory" + (ec ? ": " + ec.message() : std::string()));
   }
-  const auto model = models::load_model(model_path);
-  if (const auto n = models::model_note(model, model_path); !n.empty()) note("speechface: note: " + n);
-  if (text && !model.has_labels()) throw std::runtime_error("--text: model " + model_path + " was trained without labels");
+  const auto& model = load_model_or_builtin(model_path);
+  const std::string model_name = model_path.empty() ? "the built-in model" : "model " + model_path;
+  if (text && !model.has_labels()) throw std::runtime_error("--text: " + model_name + " was trained without labels");
   std::vector<io::ManifestRow> rows;
   for (const auto& m : manifests) {
     auto r = io::read_manifest(m, /*need_trajectory=*/false);
@@ -142,7 +142,7 @@ int cmd_synth_batch(const std::string& model_path, const std::vector<std::string
       const auto& row = rows[mine[k]];
       const std::string out = out_dir + "/" + row.utt + ".csv";
       try {
-        synth_one(model, model_path, row.audio, text ? row.labels : std::string(), cfg, out,
+        synth_one(model, model_name, row.audio, text ? row.labels : std::string(), cfg, out,
                   controls ? out_dir + "/" + row.utt + ".controls.csv" : std::string(), cc, &cal, {});
         std::lock_guard<std::mutex> l(mu);
         ++done;
@@ -169,7 +169,7 @@ int cmd_synth_batch(const std::string& model_path, const std::vector<std::string
 Subcommand add_synth(CLI::App& app) {
   auto f = std::make_shared<SynthCmdFlags>();
   auto* synth = app.add_subcommand("synth", "synthesize PCs and face points for a speech file");
-  synth->add_option("--model", f->model, "model file")->required();
+  synth->add_option("--model", f->model, "model file (default: the built-in model, as live, serve and demo)");
   synth->add_option("--audio", f->audio, "speech file (any rate/format libsndfile reads)");
   synth->add_option("--labels", f->labels, "phone labels 'start_s end_s label' (text-assisted)");
   synth->add_option("--out", f->out, "CSV to write");

@@ -48,7 +48,7 @@ struct FrameLayout {
 };
 
 // Implemented at the edge (io: CSV, JSONL, UDP, OSC, VMC; the server). Called from one thread: a
-// LiveSession's sink thread, or the pool worker servicing the stream (then write() must not block).
+// LiveSession's sink thread, or a thread running many streams in turn (then write() must not block).
 class FrameSink {
  public:
   virtual ~FrameSink() = default;

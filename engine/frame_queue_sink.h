@@ -1,5 +1,5 @@
 // speechface engine: a FrameSink that hands frames to another thread (a server's network thread)
-// through a bounded lock-free queue. write() runs on the pool worker: it copies the frame, never
+// through a bounded lock-free queue. write() runs on the session's sink thread: it copies the frame, never
 // blocks, never allocates, and counts what it drops when the consumer (a slow client) falls behind.
 #pragma once
 

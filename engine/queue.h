@@ -1,4 +1,4 @@
-// speechface engine: the lock-free hand-off from an audio callback to the analysis thread, and the clock.
+// speechface engine: the lock-free hand-off from an audio callback to the analysis thread.
 //
 // Contract: BlockQueue::push() is called from exactly one producer (the audio callback or a file
 // source thread), pop() from exactly one consumer (the analysis thread). push() is real-time safe:
@@ -12,9 +12,9 @@
 #include <cstdint>
 #include <cstring>
 
-namespace speechface::engine {
+#include "realtime.h"
 
-inline constexpr int kMaxBlockFrames = 512;
+namespace speechface::engine {
 
 struct AudioBlock {
   double capture_time_s = 0;   // steady-clock time at which frame `clock_frame` arrived
@@ -34,26 +34,9 @@ struct AudioBlock {
   }
 };
 
-double steady_now_s() noexcept;  // CLOCK_MONOTONIC seconds (vDSO, no syscall on Linux x86-64)
-// Sleeps at least `seconds` (<= 0: yields), to within tens of microseconds where the OS can: Linux's
-// nanosleep (hrtimers); on Windows a high-resolution waitable timer (Windows 10 1803 and later),
-// else Sleep rounded up to whole milliseconds. Never a sleep of 0 for a wait asked for: mingw's
-// nanosleep truncates below 1 ms to Sleep(0), which made every idle thread spin.
-void sleep_s(double seconds) noexcept;
-
-// Test hook: when set, called with true on entry to and false on exit from every real-time section
-// (BlockQueue::push, the live per-frame analysis), on the thread running it. Null in production.
-using RtProbe = void (*)(bool entering);
-extern std::atomic<RtProbe> g_rt_probe;
-struct RtSection {
-  RtSection() noexcept : probe(g_rt_probe.load(std::memory_order_relaxed)) { if (probe) probe(true); }
-  ~RtSection() { if (probe) probe(false); }
-  RtProbe probe;
-};
-
 class BlockQueue {
  public:
-  explicit BlockQueue(size_t capacity_blocks);
+  explicit BlockQueue(size_t capacity_blocks, RtProbe probe = nullptr);
   BlockQueue(const BlockQueue&) = delete;
   BlockQueue& operator=(const BlockQueue&) = delete;
 
@@ -85,6 +68,7 @@ class BlockQueue {
   moodycamel::ConcurrentQueue<AudioBlock> queue_;
   moodycamel::ProducerToken token_;
   AudioBlock scratch_;  // producer-only scratch (sized here, reused)
+  RtProbe probe_;
 };
 
 }  // namespace speechface::engine

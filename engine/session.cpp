@@ -8,6 +8,7 @@ namespace speechface::engine {
 namespace {
 constexpr double kIdleSleepS = 0.0005;
 constexpr double kMaxIdleSleepS = 0.02;  // bounds how late end of input is noticed
+constexpr size_t kFrameQueueFrames = 512;  // analysis -> sink: ~8.5 s of 60 Hz frames
 
 // Sleeps until wake_s (steady time), at most kMaxIdleSleepS; a 0.5 ms poll when wake_s has passed.
 void idle_until(double wake_s) {
@@ -18,13 +19,13 @@ void idle_until(double wake_s) {
 
 LiveSession::LiveSession(const models::Model& model, const SessionConfig& config, const SourceFactory& make_source,
                          FrameSink& sink)
-    : config_(config), sink_(sink), rate_hz_(model.analysis.sample_rate_hz), frames_(config.frame_queue_frames, 1, 0) {
+    : config_(config), sink_(sink), rate_hz_(model.analysis.sample_rate_hz), frames_(kFrameQueueFrames, 1, 0) {
   frame_token_ = std::make_unique<moodycamel::ProducerToken>(frames_);
   // The device is opened before its rate is known, so the queue it pushes into is the session's.
-  input_ = std::make_unique<BlockQueue>(config_.stream.audio_queue_blocks);
+  input_ = std::make_unique<BlockQueue>(config_.queue.queue_blocks, config_.stream.rt_probe);
   source_ = make_source(*input_);
-  stream_ = std::make_unique<Stream>(model, config_.stream, source_->rate_hz(), input_.get());
-  budget_ = stream_->latency_budget(source_->buffer_latency_s());
+  stream_ = std::make_unique<QueuedStream>(model, config_.stream, source_->rate_hz(), config_.queue, input_.get());
+  budget_ = stream_->stream().latency_budget(source_->buffer_latency_s());
 }
 
 LiveSession::~LiveSession() {
@@ -122,7 +123,7 @@ void LiveSession::sink_loop() {
 
 SessionOutcome LiveSession::run(const std::atomic<int>* stop_flag) {
   SessionOutcome out;
-  sink_.begin(stream_->layout());
+  sink_.begin(stream_->stream().layout());
   analysis_thread_ = std::thread([this] { analysis_loop(); });
   sink_thread_ = std::thread([this] { sink_loop(); });
   source_->start();
@@ -165,7 +166,7 @@ SessionOutcome LiveSession::run(const std::atomic<int>* stop_flag) {
 }
 
 LiveStats LiveSession::stats() const {
-  const StreamStats st = stream_->stats();
+  const QueuedStreamStats st = stream_->stats();
   LiveStats s;
   s.frames_emitted = frames_emitted_.load();
   s.frames_dropped = frames_dropped_.load();

@@ -2,20 +2,20 @@
 // Stream that every user of a device or a file played live needs (the CLI's `live`, `demo` and
 // `latency`, the server's microphone feed).
 //
-//   source (audio callback | file thread) --BlockQueue (lock-free)--> analysis thread (Stream::next)
+//   source (audio callback | file thread) --BlockQueue (lock-free)--> analysis thread (QueuedStream::next)
 //   --frame queue (lock-free)--> sink thread -> FrameSink
 //
 //   - the sink may block without stalling analysis: frames it cannot take are dropped and counted
 //     (lossless: a file as fast as possible, analysis waits for room instead);
 //   - idle threads do not spin: the analysis thread sleeps until the callback that completes the next
-//     frame is due (Stream::input_expected_s; 0.5 ms polls after that, and always for a source
+//     frame is due (QueuedStream::input_expected_s; 0.5 ms polls after that, and always for a source
 //     faster than real time), the sink thread waits on a semaphore the analysis thread posts per
 //     frame; the audio callback itself never signals anyone;
 //   - the latency budget (Stream::latency_budget with the device's buffer);
 //   - a device watchdog (no callbacks for watchdog_s: the device is gone or stalled);
 //   - the stop order: a device error abandons the source (a dead server can hang its teardown), the
 //     source stops before the stream's input ends; a stop request discards queued audio
-//     (Stream::stop), end of input and --duration analyse everything.
+//     (QueuedStream::stop), end of input and --duration analyse everything.
 // The source comes from a factory (the edge: io's devices and file playback) and the sink is the
 // caller's; both must outlive run().
 #pragma once
@@ -31,15 +31,15 @@
 
 #include "latency.h"
 #include "source.h"
-#include "stream.h"
+#include "queued_stream.h"
 
 namespace speechface::engine {
 
 struct SessionConfig {
   StreamConfig stream;
+  QueuedStreamConfig queue;          // the audio queue, and --record
   bool device = true;                // a capture device (watchdog, --duration by wall clock); false: a file
   bool lossless = false;             // a file as fast as possible: analysis waits for the sink instead of dropping
-  size_t frame_queue_frames = 512;   // analysis -> sink: ~8.5 s of 60 Hz frames
   double sink_drain_timeout_s = 1.0; // at the end a lagging sink gets this long; then drops (not lossless)
   double duration_s = 0;             // devices: stop after this long (0 = until stopped); files cut by their source
   double watchdog_s = 2.0;           // devices: no callbacks for this long ends the run with an error
@@ -78,8 +78,8 @@ class LiveSession {
   const LatencyBudget& budget() const { return budget_; }
   std::string describe() const;  // "<source> at <rate> Hz -> <sink>"
   std::string capture_stamps() const { return source_->capture_stamps(); }  // "adc" | "callback" (Source)
-  const models::ControlCalibration& calibration() const { return stream_->calibration(); }
-  const FrameLayout& layout() const { return stream_->layout(); }  // fixed from construction: any thread
+  const models::ControlCalibration& calibration() const { return stream_->stream().calibration(); }
+  const FrameLayout& layout() const { return stream_->stream().layout(); }  // fixed from construction: any thread
   // Runs until end of input, --duration, *stop_flag != 0, a sink failure or a device error; once.
   SessionOutcome run(const std::atomic<int>* stop_flag);
   LiveStats stats() const;  // any thread, while it runs too
@@ -98,7 +98,7 @@ class LiveSession {
   double rate_hz_ = 0;
   std::unique_ptr<BlockQueue> input_;
   std::unique_ptr<Source> source_;
-  std::unique_ptr<Stream> stream_;
+  std::unique_ptr<QueuedStream> stream_;
   LatencyBudget budget_;
   moodycamel::ConcurrentQueue<FaceFrame> frames_;
   std::unique_ptr<moodycamel::ProducerToken> frame_token_;

@@ -5,18 +5,15 @@
 #include <limits>
 #include <stdexcept>
 
-#include "stream_pool.h"
 
 namespace speechface::engine {
 namespace {
 constexpr int64_t kMinRingSamples = 1 << 12;  // the ring's least size (0.26 s at 16 kHz)
 constexpr size_t kClockEntries = 64;
-constexpr double kArrivalMarginPeriods = 0.25;  // wake this much of a callback period early (jitter),
-constexpr double kMaxArrivalMarginS = 0.001;    // at most 1 ms
 }  // namespace
 
-Stream::Stream(const models::Model& model, const StreamConfig& config, double input_rate_hz, BlockQueue* input)
-    : input_(input), model_(model), config_(config), ac_(model.analysis), input_rate_hz_(input_rate_hz) {
+Stream::Stream(const models::Model& model, const StreamConfig& config, double input_rate_hz)
+    : model_(model), config_(config), ac_(model.analysis), input_rate_hz_(input_rate_hz) {
   if (!(input_rate_hz > 0) || !std::isfinite(input_rate_hz))
     throw std::invalid_argument("stream: input rate " + std::to_string(input_rate_hz) + " Hz must be positive");
   if (model.pca.n_components > kMaxFramePcs || model.pca.n_dims > kMaxFrameDims)
@@ -26,10 +23,6 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   if (config.smoother != dsp::SmootherKind::kCausalTriangular && config.smoother != dsp::SmootherKind::kHeldTriangular)
     throw std::invalid_argument(std::string("stream: smoother ") + dsp::smoother_name(config.smoother) +
                                 " is offline only; a stream takes causal-triangular or held-triangular");
-  if (!input_) {
-    own_input_ = std::make_unique<BlockQueue>(config.audio_queue_blocks);
-    input_ = own_input_.get();
-  }
   ratio_ = ac_.sample_rate_hz / input_rate_hz;
   if (input_rate_hz != ac_.sample_rate_hz)
     resampler_ = std::make_unique<StreamResampler>(input_rate_hz, ac_.sample_rate_hz, kMaxBlockFrames);
@@ -47,19 +40,17 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   clock_sample_.assign(kClockEntries, -1);
   // The ring holds what a frame's window reads: the window, one frame hop, and one block's samples
   // (a block's frames are analysed before the next block is taken), twice over and a power of two.
-  // Small, so that hundreds of pooled streams' rings stay in cache.
+  // Small, so that hundreds of streams' rings stay in cache.
   const double need = ac_.window_samples() + 2.0 + ac_.sample_rate_hz / ac_.frame_rate_hz + std::ceil(kMaxBlockFrames * ratio_) + 64.0;
   int64_t ring = kMinRingSamples;
   while (ring < 2.0 * need) ring *= 2;
   ring_.assign(static_cast<size_t>(ring), 0.0f);
   ring_mask_ = ring - 1;
-  const auto calibration = config.calibration ? *config.calibration
-                                               : models::calibrate_controls(model, config.lower_lip, config.upper_lip);
+  const auto calibration = config.calibration ? *config.calibration : models::calibrate_controls(model);
   mapper_.prepare(calibration, config.controls, ac_.frame_rate_hz, config.speech_threshold_db);
   c_ll_ = calibration.points.ll_v;
   c_ul_ = calibration.points.ul_v;
   layout_ = make_frame_layout(model.point_columns, model.pca.n_components, calibration, config.controls);
-  if (config.record_max_s > 0) record_.reserve(static_cast<size_t>(config.record_max_s * ac_.sample_rate_hz));
   frame_.n_pcs = model.pca.n_components;
   frame_.n_dims = model.pca.n_dims;
   compute_s_ = config.known_compute_s >= 0 ? config.known_compute_s : measure_compute_s();
@@ -67,12 +58,13 @@ Stream::Stream(const models::Model& model, const StreamConfig& config, double in
   advance_frame();
 }
 
-const models::Model& low_latency_model(const models::Model& model) {
-#ifdef __EMSCRIPTEN__
-  return model;  // no embedded models there: the page fetches the twin itself
-#else
-  return &model == &models::builtin_model() ? models::builtin_model(true) : model;
-#endif
+StreamPreset resolve_preset(const models::Model& model, StreamConfig config, bool low_latency,
+                            const models::ControlCalibration* twin_calibration) {
+  if (!low_latency) return {&model, config};
+  config.smoother = dsp::SmootherKind::kHeldTriangular;
+  if (!model.low_latency_twin) return {&model, config};
+  config.calibration = twin_calibration;  // the caller's for the twin, else computed by the stream
+  return {model.low_latency_twin, config};
 }
 
 void Stream::advance_frame() {
@@ -111,21 +103,21 @@ LatencyBudget Stream::latency_budget(double device_buffer_s) const {
   return b;
 }
 
-bool Stream::push(const float* samples, size_t n, double capture_time_s) noexcept {
-  bool ok = true;
-  while (n > 0) {  // BlockQueue::push takes 32-bit counts
-    const uint32_t k = static_cast<uint32_t>(std::min<size_t>(n, 1u << 20));
-    ok &= input_->push(samples, k, 1, capture_time_s);
-    samples += k;
-    n -= k;
-  }
-  return ok;
+bool Stream::push(const float* samples, size_t n, double capture_time_s, int64_t clock_frame) noexcept {
+  if (in_n_ > 0 || input_done_ || (!samples && n)) return false;
+  in_ = samples;
+  in_n_ = n;
+  in_capture_time_s_ = capture_time_s;
+  in_clock_ = clock_frame >= 0 ? clock_frame : n_input_ + static_cast<int64_t>(n) - 1;
+  n_input_ += static_cast<int64_t>(n);
+  return true;
 }
 
-void Stream::use_pool(models::WeighterScratch* scratch, PoolBatch* batch, int tag) {
-  weighter_.share_scratch(scratch);  // or keeps its own, when it does not fit
-  batch_ = batch && weighter_.full_pass() ? batch : nullptr;  // batched only when it runs the full pass
-  pool_tag_ = batch || scratch ? tag : -1;
+size_t Stream::copy_input_16k(int64_t from, float* out, size_t max) const {
+  from = std::max(from, n_samples_ - static_cast<int64_t>(ring_.size()));
+  size_t k = 0;
+  for (int64_t i = std::max<int64_t>(from, 0); i < n_samples_ && k < max; ++i) out[k++] = ring_[static_cast<size_t>(i & ring_mask_)];
+  return k;
 }
 
 double Stream::capture_time_of(int64_t sample) const {
@@ -142,10 +134,7 @@ void Stream::append_samples(const float* x, size_t n, double capture_time_s, int
   const size_t first = std::min(keep, ring - at);
   std::copy(x + (n - keep), x + (n - keep) + first, ring_.data() + at);
   std::copy(x + (n - keep) + first, x + n, ring_.data());
-  if (config_.record_max_s > 0)
-    for (size_t i = 0; i < n && record_.size() < record_.capacity(); ++i) record_.push_back(x[i]);
   n_samples_ += static_cast<int64_t>(n);
-  samples_published_.store(n_samples_, std::memory_order_relaxed);
   clock_time_[clock_pos_] = capture_time_s;
   clock_sample_[clock_pos_] = clock_sample;
   clock_pos_ = (clock_pos_ + 1) % kClockEntries;
@@ -197,42 +186,17 @@ double Stream::begin_frame(int64_t m) {
 // After the weighter (PCs in pcs_): the smoother, the pose it completes, the frame's counters.
 void Stream::end_frame(int64_t m, double compute_s) {
   if (smoother_.push(pcs_.data(), smoothed_.data())) emit_pose(smoothed_.data(), m - smoother_.delay());
-  if (compute_s > compute_max_s_.load(std::memory_order_relaxed)) compute_max_s_.store(compute_s, std::memory_order_relaxed);
-  compute_sum_s_.store(compute_sum_s_.load(std::memory_order_relaxed) + compute_s, std::memory_order_relaxed);
-  frames_analysed_.fetch_add(1, std::memory_order_relaxed);
+  compute_max_s_ = std::max(compute_max_s_, compute_s);
+  compute_sum_s_ += compute_s;
+  ++frames_analysed_;
 }
 
 void Stream::analyse_frame(int64_t m) {
-  const RtSection rt;
+  const RtSection rt(config_.rt_probe);
   const double t0 = steady_now_s();
   const double e = begin_frame(m);
   weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // Eq. 5-8 over all 5L
   end_frame(m, steady_now_s() - t0);
-  advance_frame();
-}
-
-// A pool's batched weighing: the frame up to the weighter now, queued in the worker's batch; the pool
-// runs the batch and calls complete_staged().
-void Stream::stage_frame(int64_t m) {
-  const RtSection rt;
-  const double t0 = steady_now_s();
-  const double e = begin_frame(m);
-  if (!batch_->batch.add(&weighter_, lsf_.data(), e, pcs_.data()) || batch_->n_staged == batch_->staged.size()) {
-    weighter_.process(lsf_.data(), e, nullptr, 0, pcs_.data());  // no room (the pool keeps some): alone
-    end_frame(m, steady_now_s() - t0);
-    advance_frame();
-    return;
-  }
-  batch_->staged[batch_->n_staged++] = this;
-  staged_ = true;
-  staged_compute_s_ = steady_now_s() - t0;
-}
-
-void Stream::complete_staged(double batch_share_s) {
-  const RtSection rt;
-  const double t0 = steady_now_s();
-  staged_ = false;
-  end_frame(next_frame_, staged_compute_s_ + batch_share_s + (steady_now_s() - t0));
   advance_frame();
 }
 
@@ -241,26 +205,19 @@ bool Stream::frame_ready() const {
   return next_end_ <= n_samples_;                                            // its look-ahead is here
 }
 
-// Real-time: resampling and re-blocking use fixed buffers only.
-void Stream::handle_block(const AudioBlock& b) {
-  const RtSection rt;
-  if (b.clock_frame != last_clock_frame_) {  // the first block of a new callback
-    if (last_clock_frame_ >= 0) {
-      const int64_t callback_frames = b.clock_frame - last_clock_frame_;
-      callback_16k_ = static_cast<double>(callback_frames) * ratio_;
-      callback_period_s_ = static_cast<double>(callback_frames) / input_rate_hz_;
-      paced_ = b.capture_time_s - last_arrival_s_ >= 0.9 * callback_period_s_;
-      arrival_margin_s_ = std::min(kArrivalMarginPeriods * callback_period_s_, kMaxArrivalMarginS);
-    }
-    last_clock_frame_ = b.clock_frame;
-    last_arrival_s_ = b.capture_time_s;
-  }
+// Real-time: the next block of the push (at most what the resampler takes at once) resampled and
+// re-blocked into the ring, with fixed buffers only.
+void Stream::take_block() {
+  const RtSection rt(config_.rt_probe);
+  const size_t n = std::min<size_t>(in_n_, kMaxBlockFrames);
   if (resampler_) {
-    const size_t n = resampler_->process(b.samples, b.n);
-    append_samples(resampler_->out(), n, b.capture_time_s, static_cast<int64_t>(std::llround(b.clock_frame * ratio_)));
+    const size_t k = resampler_->process(in_, n);
+    append_samples(resampler_->out(), k, in_capture_time_s_, static_cast<int64_t>(std::llround(static_cast<double>(in_clock_) * ratio_)));
   } else {
-    append_samples(b.samples, b.n, b.capture_time_s, b.clock_frame);
+    append_samples(in_, n, in_capture_time_s_, in_clock_);
   }
+  in_ += n;
+  in_n_ -= n;
 }
 
 // End of input: the resampler's tail; then the last frames (zero padding as offline) and the
@@ -276,12 +233,7 @@ void Stream::begin_final() {
 const FaceFrame* Stream::hand_out() {
   pending_ = false;
   frame_.emit_time_s = steady_now_s();
-  frames_out_.store(frames_out_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);  // one writer
-  if (frame_.capture_time_s > 0) {
-    newest_hist_.record(1000.0 * (frame_.emit_time_s - frame_.capture_time_s));
-    service_hist_.record(1000.0 * (frame_.emit_time_s - frame_.ready_time_s));
-    latency_hist_.record(1000.0 * (frame_.emit_time_s - frame_.pose_capture_time_s));
-  }
+  ++frames_out_;
   return &frame_;
 }
 
@@ -310,23 +262,12 @@ bool Stream::next(FaceFrame* out) {
 const FaceFrame* Stream::next_slow() {
   for (;;) {
     if (pending_) return hand_out();
-    if (staged_) return nullptr;  // its frame waits in the pool's batch
     switch (phase_) {
       case Phase::kRunning:
-        if (stop_requested_.load(std::memory_order_acquire)) {  // stop now: what is queued is not analysed
-          while (input_->pop(block_)) blocks_discarded_.fetch_add(1, std::memory_order_relaxed);
-          begin_final();
-        } else if (frame_ready()) {
-          if (batch_) stage_frame(next_frame_);
-          else analyse_frame(next_frame_);
-        } else if (input_->pop(block_)) {
-          handle_block(block_);
-        } else if (input_done_.load(std::memory_order_acquire)) {
-          if (input_->pop(block_)) handle_block(block_);  // pushed just before the end was set
-          else begin_final();
-        } else {
-          return nullptr;  // the look-ahead is not here yet
-        }
+        if (frame_ready()) analyse_frame(next_frame_);
+        else if (in_n_ > 0) take_block();
+        else if (input_done_) begin_final();
+        else return nullptr;  // the look-ahead is not here yet
         break;
       case Phase::kFinalFrames:
         if (frame_ready()) {
@@ -348,17 +289,11 @@ const FaceFrame* Stream::next_slow() {
 
 StreamStats Stream::stats() const {
   StreamStats s;
-  s.frames_out = frames_out_.load(std::memory_order_relaxed);
-  s.audio_blocks_dropped = input_->n_dropped_blocks.load();
-  s.xruns = input_->n_xruns.load();
-  s.audio_blocks_discarded = blocks_discarded_.load();
-  s.samples_in = samples_published_.load(std::memory_order_relaxed);
-  s.frames_analysed = frames_analysed_.load();
-  s.compute_max_ms = 1000.0 * compute_max_s_.load();
-  s.compute_mean_ms = s.frames_analysed ? 1000.0 * compute_sum_s_.load() / static_cast<double>(s.frames_analysed) : 0.0;
-  s.latency = latency_hist_.stats();
-  s.newest_latency = newest_hist_.stats();
-  s.service_latency = service_hist_.stats();
+  s.frames_out = frames_out_;
+  s.samples_in = n_samples_;
+  s.frames_analysed = frames_analysed_;
+  s.compute_max_ms = 1000.0 * compute_max_s_;
+  s.compute_mean_ms = frames_analysed_ ? 1000.0 * compute_sum_s_ / static_cast<double>(frames_analysed_) : 0.0;
   return s;
 }
 

@@ -173,7 +173,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 }  // namespace
 
 Server::Impl::Impl(const models::Model& m, const ServeConfig& c)
-    : model(m), cfg(c), low_latency_model(engine::low_latency_model(m)), loops([&] {
+    : model(m), cfg(c), loops([&] {
         std::vector<std::unique_ptr<Loop>> v;
         for (int i = 0; i < std::max(1, c.threads); ++i) v.push_back(std::make_unique<Loop>());
         return v;
@@ -264,7 +264,7 @@ std::string Server::Impl::metrics_text() const {
 Server::Server(const models::Model& model, const ServeConfig& config) : impl_(std::make_unique<Impl>(model, config)) {
   auto& d = *impl_;
   d.calibration = models::calibrate_controls(model);
-  d.low_latency_calibration = &d.low_latency_model == &model ? d.calibration : models::calibrate_controls(d.low_latency_model);
+  if (model.low_latency_twin) d.twin_calibration = models::calibrate_controls(*model.low_latency_twin);
   d.web_dir = find_web_dir(config.web_dir);
   {
     std::random_device rd;
@@ -292,7 +292,7 @@ Server::Server(const models::Model& model, const ServeConfig& config) : impl_(st
     throw std::runtime_error("serve: the viewer's files are not at '" + d.web_dir + "' (index.html missing; see --web-dir)");
   for (auto& l : d.loops) {  // the scratch every stream of the loop shares, fitted to both models
     l->scratch.fit(d.model.codebook, config.stream.weighter);
-    l->scratch.fit(d.low_latency_model.codebook, config.stream.weighter);
+    if (d.model.low_latency_twin) l->scratch.fit(d.model.low_latency_twin->codebook, config.stream.weighter);
   }
   beast::error_code bec;
   const auto addr = net::ip::make_address(config.host, bec);

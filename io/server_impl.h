@@ -35,8 +35,6 @@ using Json = nlohmann::json;
 
 constexpr auto kPumpPeriod = std::chrono::milliseconds(2);    // loops[0] with --mic: its frames out
 constexpr auto kSweepPeriod = std::chrono::milliseconds(20);  // every loop: closed sessions out, the drain
-constexpr size_t kStreamQueueBlocks = 64;    // per stream: a message is pushed at most kPushBlocks at a time
-constexpr size_t kPushBlocks = 16;           // then its frames taken, so the queue never fills
 constexpr size_t kStreamFrameQueue = 128;    // the mic: ~2 s of frames, its session thread -> loops[0]
 constexpr double kBurstS = 1.0;              // audio allowed ahead of real time before throttling
 constexpr int kSendBufferBytes = 64 * 1024;  // per WebSocket: about 1 s of frames in the kernel
@@ -97,9 +95,8 @@ struct Server::Impl {
   const models::Model& model;
   ServeConfig cfg;
   models::ControlCalibration calibration;
-  // A hello's "low_latency": engine::low_latency_model (the built-in's 20 ms twin, else model).
-  const models::Model& low_latency_model;
-  models::ControlCalibration low_latency_calibration;
+  // A hello's "low_latency" runs engine::resolve_preset's model: the twin's calibration (if it has one).
+  models::ControlCalibration twin_calibration;
   std::string web_dir;
   std::map<std::string, std::string> files;  // name -> content (loaded at start)
   std::vector<std::unique_ptr<Loop>> loops;  // cfg.threads; loops[0] also runs the acceptor and the control tick

@@ -15,7 +15,7 @@ struct StreamHello {
   enum class Format { kF32le, kS16le } format = Format::kF32le;
   int channels = 1;                 // 1 .. 8, interleaved
   std::string controls = "arkit";   // "arkit" (blendshapes + visemes) | "vrm1" | "vrm0" (visemes) | "none"
-  bool low_latency = false;         // the low-latency preset (engine::apply_low_latency)
+  bool low_latency = false;         // the low-latency preset (engine::resolve_preset)
   bool binary_frames = false;       // "frames": "json" (default, a text message a frame) | "binary" (frame_binary.h)
 };
 inline constexpr double kMinStreamRateHz = 8000, kMaxStreamRateHz = 192000;

@@ -5,6 +5,7 @@
 
 #include "frame_binary.h"
 #include "frame_text.h"
+#include "engine/queue.h"
 #include "stream_protocol.h"
 
 namespace speechface::io {
@@ -132,12 +133,12 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
       return fail(websocket::close_code::try_again_later,
                   "server full: " + std::to_string(srv_.cfg.max_streams) + " streams open (--max-streams)");
     reserved_ = hello_done_ = building_ = true;
-    engine::StreamConfig sc = srv_.cfg.stream;
-    sc.audio_queue_blocks = kStreamQueueBlocks;
-    sc.calibration = hello_.low_latency ? &srv_.low_latency_calibration : &srv_.calibration;
-    sc.controls.enabled = hello_.controls != "none";
-    if (hello_.low_latency) engine::apply_low_latency(sc);
-    const models::Model* model = hello_.low_latency ? &srv_.low_latency_model : &srv_.model;
+    engine::StreamConfig config = srv_.cfg.stream;
+    config.calibration = &srv_.calibration;
+    config.controls.enabled = hello_.controls != "none";
+    const auto preset = engine::resolve_preset(srv_.model, config, hello_.low_latency, &srv_.twin_calibration);
+    const models::Model* model = preset.model;
+    engine::StreamConfig sc = preset.config;
     const double rate_hz = hello_.sample_rate_hz;
     net::post(srv_.builder, [self = shared_from_this(), model, sc, rate_hz, low_latency = hello_.low_latency]() mutable {
       auto built = std::make_shared<std::unique_ptr<engine::Stream>>();
@@ -159,8 +160,8 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
     if (gone_) return drop_stream();  // the client left while it was built
     if (!error.empty()) return fail(websocket::close_code::policy_error, error);
     stream_ = std::move(stream);
-    stream_->use_pool(&loop_.scratch, nullptr, 0);  // the loop's weigher scratch (its own where it does not fit)
-    const models::Model& model = low_latency ? srv_.low_latency_model : srv_.model;
+    stream_->share_scratch(&loop_.scratch);  // the loop's weigher scratch (its own where it does not fit)
+    const models::Model& model = low_latency && srv_.model.low_latency_twin ? *srv_.model.low_latency_twin : srv_.model;
     srv_.metrics.streams_total++;
     start_s_ = engine::steady_now_s();
     layout_ = stream_->layout();
@@ -194,7 +195,7 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
   }
 
   const models::ControlCalibration& calibration(bool low_latency) const {
-    return low_latency ? srv_.low_latency_calibration : srv_.calibration;
+    return low_latency && srv_.model.low_latency_twin ? srv_.twin_calibration : srv_.calibration;
   }
 
   void on_audio(const uint8_t* bytes, size_t n) {
@@ -210,14 +211,10 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
       return;
     }
     samples_in_ += frames;
-    // A few blocks at a time, each followed by the frames they complete: the stream's queue never fills.
-    constexpr size_t kChunk = kPushBlocks * engine::kMaxBlockFrames;
-    const auto channels = static_cast<size_t>(hello_.channels);
-    for (size_t off = 0; off < frames; off += kChunk) {
-      const size_t k = std::min(kChunk, frames - off);
-      stream_->input().push(scratch_.data() + off * channels, static_cast<uint32_t>(k), hello_.channels, now_s);
-      take_frames();
-    }
+    // The message's audio, mixed to mono in place, lent to the stream; then every frame it completes.
+    engine::mix_to_mono(scratch_.data(), frames, hello_.channels, scratch_.data());
+    stream_->push(scratch_.data(), frames, now_s);
+    take_frames();
   }
 
   // Every frame the pushed audio completed, then one write: binary frames made together go out in
@@ -236,10 +233,8 @@ class StreamSession final : public WsSession, public std::enable_shared_from_thi
     if (!stream_) return;
     stream_->end_input();
     take_frames();
-    const auto st = stream_->stats();
-    srv_.metrics.audio_blocks_dropped += st.audio_blocks_dropped;
     Json end = {{"end", {{"frames", frames_sent_}, {"frames_dropped", send_dropped_},
-                         {"audio_blocks_dropped", st.audio_blocks_dropped + throttled_blocks_}}}};
+                         {"audio_blocks_dropped", throttled_blocks_}}}};
     drop_stream();
     queue_text(end.dump());
     close_after_writes(close_code_, close_reason_);

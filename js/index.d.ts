@@ -1,8 +1,16 @@
 // speechface for JavaScript: the types of src/index.js (browser) and src/core.js (any environment).
 
+/** The C API's speechface_error, the code of every SpeechfaceError. */
+export const enum ErrorCode {
+  Argument = 1,   // a bad argument: a NULL, a value out of range, a bad rate, a missing file
+  ModelFile = 2,  // a model file missing, unreadable, truncated or corrupt
+  NoMemory = 3,
+  State = 4,      // not now: a suspended AudioContext, a push after finish, the twin not loaded
+  Internal = 5,   // a bug: please report it with the message
+}
+
 export class SpeechfaceError extends Error {
-  /** The C API's speechface_error: 1 bad argument, 2 bad model file, 3 out of memory, 4 wrong state, 5 internal. */
-  code: number;
+  code: ErrorCode;
 }
 
 export interface StreamOptions {
@@ -18,9 +26,36 @@ export interface StreamOptions {
   queueBlocks?: number;
   /** Viseme names: "vrm1" (aa ih ou ee oh, default) or "vrm0" (A I U E O). */
   visemeNames?: "vrm1" | "vrm0";
-  /** The low-latency preset: the held triangle, one frame (16.7 ms) sooner; with the 20 ms model
-   *  (stem-pooled-20ms.sfm, Speechface.create({ lowLatency: true })) 5 ms more. Default false. */
+  /** The low-latency preset: the held triangle, one frame (16.7 ms) sooner; with the model's 20 ms twin
+   *  (stem-pooled-20ms.sfm for the default model: Speechface.loadLowLatencyTwin) 5 ms more. Default false. */
   lowLatency?: boolean;
+  /** createNode only: keep the first seconds of what the node received (node.recorded()). */
+  recordSeconds?: number;
+}
+
+/** The C API's speechface_stats (Stream.stats(); a node's stats.engine). */
+export interface EngineStats {
+  framesOut: number;
+  /** Pushed while the input queue was full (push/pop only; process() drops nothing). */
+  audioBlocksDropped: number;
+  samplesAnalysed: number;
+  computeMeanMs: number;
+  computeMaxMs: number;
+  /** Push of a pose's own audio -> its pop (push/pop only; 0 with process()). */
+  latencyP50Ms: number;
+  latencyP99Ms: number;
+}
+
+/** What a node posts every 60 frames (node.stats, node.onstats). */
+export interface NodeStats {
+  type: "stats";
+  frames: number;
+  /** process() calls: 128-sample render quanta. */
+  quanta: number;
+  /** The worklet's time in the engine, summed, ms. */
+  computeMs: number;
+  computeMsPerFrame: number;
+  engine: EngineStats;
 }
 
 export interface Frame {
@@ -28,6 +63,10 @@ export interface Frame {
   index: number;
   /** n / 60 s: the stream time of the pose (delay-compensated). */
   poseTime: number;
+  /** The engine's clock (performance.now or Date.now, s) when the pose's own audio was given to it. */
+  captureTime: number;
+  /** The engine's clock (s) when the frame came out. */
+  emitTime: number;
   speech: boolean;
   energy_db: number;
   /** Upper minus lower lip, vertical, mm. */
@@ -45,24 +84,35 @@ export interface Frame {
   /** In-page frames only: the pose's instant and the end of the quantum that made it, AudioContext seconds. */
   contextTime?: number;
   emitContextTime?: number;
+  /** In-page frames only: "frame". */
+  type?: "frame";
 }
 
 export interface SpeechfaceNode extends AudioWorkletNode {
   onframe: ((frame: Frame) => void) | null;
-  onstats: ((stats: { frames: number; computeMsPerFrame: number }) => void) | null;
+  onstats: ((stats: NodeStats) => void) | null;
+  /** The last stats the worklet posted, or null before the first. */
+  stats: NodeStats | null;
+  /** The engine's clock in the worklet: "performance.now" or "Date.now". */
+  workletClock: string;
+  /** With options.recordSeconds: the first seconds the node received, at the context's rate. */
+  recorded(): Promise<Float32Array>;
   /** The engine's own budget: resampler + half a window + smoother delay + compute, ms. */
   latencyBudgetMs: number;
   budgetMs: { engine: number; quantum: number; baseLatency: number };
 }
 
 export class Speechface {
-  /** model, wasm: a URL or the bytes (defaults: dist/stem-pooled.sfm, or dist/stem-pooled-20ms.sfm with lowLatency,
-   *  and dist/speechface.wasm of this package). lowLatency: the preset for every stream (a stream's options win). */
+  /** model, wasm: a URL (in Node also a path or file: URL) or the bytes (defaults: dist/stem-pooled.sfm and
+   *  dist/speechface.wasm of this package). lowLatency: the preset for every stream (a stream's options win); the
+   *  default model's 20 ms twin (dist/stem-pooled-20ms.sfm) is fetched then, else by the first createNode asking for it. */
   static create(options?: { model?: string | URL | ArrayBuffer | ArrayBufferView; wasm?: string | URL | ArrayBuffer | ArrayBufferView;
                             lowLatency?: boolean }): Promise<Speechface>;
   readonly lowLatency: boolean;
   readonly version: string;
   readonly coordNames: string[];
+  /** The 20 ms twin the preset runs (default: the default model's); analyze with lowLatency needs it loaded. */
+  loadLowLatencyTwin(src?: string | URL | ArrayBuffer | ArrayBufferView): Promise<void>;
   /** Every frame of a whole recording (mono samples at sampleRate, 8000 .. 192000 Hz). */
   analyze(samples: Float32Array, sampleRate: number, options?: StreamOptions): Frame[];
   /** An AudioWorkletNode running the engine at the context's rate; rejects if the context is suspended. */
@@ -80,6 +130,8 @@ export class Core {
 }
 export class Model {
   readonly coordNames: string[];
+  /** The model lowLatency streams run instead (same points); owned by this model afterwards. */
+  setLowLatencyTwin(twin: Model): void;
   free(): void;
 }
 export class Stream {
@@ -88,8 +140,11 @@ export class Stream {
   /** false if some samples were dropped (the queue was full; counted in stats). */
   push(samples: Float32Array): boolean;
   pop(): Frame | null;
+  /** One thread, no queue: the samples analysed now, onFrame called for each frame they complete (after finish(),
+   *  process(null, onFrame) gives the last ones); returns the count. A stream takes push/pop or process, not both. */
+  process(samples: Float32Array | null, onFrame: (frame: Frame) => void): number;
   finish(): void;
-  stats(): { framesOut: number; audioBlocksDropped: number; samplesAnalysed: number; computeMeanMs: number; computeMaxMs: number; latencyP50Ms: number; latencyP99Ms: number };
+  stats(): EngineStats;
   destroy(): void;
 }
 export function analyze(model: Model, samples: Float32Array, inputRateHz: number, options?: StreamOptions): Frame[];

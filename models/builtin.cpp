@@ -50,9 +50,12 @@ const Model& builtin_model(bool low_latency) {
                                           "built-in low-latency model (stem-pooled-20ms.sfm)");
     return twin;
   }
-  static const Model model = parse_model(speechface_builtin_sfm_begin,
-                                         static_cast<size_t>(speechface_builtin_sfm_end - speechface_builtin_sfm_begin),
-                                         "built-in model (stem-pooled.sfm)");
+  static const Model model = [] {
+    Model m = parse_model(speechface_builtin_sfm_begin, static_cast<size_t>(speechface_builtin_sfm_end - speechface_builtin_sfm_begin),
+                          "built-in model (stem-pooled.sfm)");
+    m.low_latency_twin = &builtin_model(true);  // the built-in knows its twin
+    return m;
+  }();
   return model;
 }
 #endif

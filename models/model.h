@@ -123,6 +123,9 @@ struct Model {
   TrainInfo info;
   // Live E_ref floor P: the mean over training utterances of their loudest frame's LPC energy (dB).
   double energy_ref_db = 0.0;
+  // Not stored: the model the low-latency preset runs instead (engine::resolve_preset), analysed
+  // with a 20 ms window; the built-in's twin, or one a caller attached. It must outlive this model.
+  const Model* low_latency_twin = nullptr;
   bool has_labels() const { return !phones.empty(); }
 };
 

@@ -1,5 +1,5 @@
 # tests/unit: kernels against independent references (SPTK, closed forms, hand-worked cases, RFCs).
-# tests/engine: the engine's streams as their users drive them (the C API, LiveSession, StreamPool,
+# tests/engine: the engine's streams as their users drive them (Stream itself, the C API, LiveSession,
 #   the block queue), threads included: run under TSan too (scripts/test.sh stage 3).
 # tests/functional: the real recordings in ../shared/data, the command line, the outside latency rule
 #   (skipped with a message when the data are absent; a failure under CI=true).
@@ -19,7 +19,7 @@ target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
 pkg_check_modules(LIBLO_T REQUIRED IMPORTED_TARGET liblo)
-add_executable(live_tests engine/test_live.cpp engine/test_capi.cpp)
+add_executable(live_tests engine/test_live.cpp engine/test_capi.cpp engine/test_stream.cpp)
 target_link_libraries(live_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
 target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

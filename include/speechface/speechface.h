@@ -20,8 +20,9 @@
  *   thread, or the same one). speechface_stream_finish is called by the pusher after its last push,
  *   or by any thread once the pusher has stopped (it sets an atomic flag; a push after it returns
  *   -1). speechface_stream_stats may be called from any thread. Streams are independent: many may
- *   run at once on many threads. Models are immutable once made and may be shared by any number of
- *   streams and threads.
+ *   run at once on many threads. Models are immutable once made (speechface_model_set_low_latency_twin
+ *   before any stream) and may be shared by any number of streams and threads. One thread that
+ *   both feeds and takes frames may use speechface_stream_process instead: no queue at all.
  * Lifetimes: a model must outlive every stream made from it. A frame is a plain struct the caller
  *   owns. Strings returned by the library live as long as their model (names) or the process
  *   (speechface_version, speechface_control_name, speechface_strerror); speechface_last_error's
@@ -113,6 +114,8 @@ typedef struct speechface_options {
                                   * analysed with a 20 ms window (5 ms sooner). Since 0.4.0. */
 } speechface_options;
 
+/* The defaults (those of speechface_options_default): speechface_options o = SPEECHFACE_OPTIONS_INIT; */
+#define SPEECHFACE_OPTIONS_INIT {(uint32_t)sizeof(speechface_options), 20, 100.0, 1, -45.0, 512, 0}
 typedef struct speechface_stats {
   uint32_t struct_size;          /* sizeof(speechface_stats) */
   uint64_t frames_out;           /* frames popped */
@@ -135,8 +138,14 @@ SPEECHFACE_API speechface_model* speechface_model_load_memory(const void* bytes,
 SPEECHFACE_API void speechface_model_free(speechface_model* model);        /* NULL is fine */
 SPEECHFACE_API int speechface_model_n_coords(const speechface_model* model);
 SPEECHFACE_API const char* speechface_model_coord_name(const speechface_model* model, int i);  /* "UL_z" ...; NULL out of range */
-/* 1 if the model's points support control c (e.g. no lip corners: no width-based controls), else 0. */
+/* 1 if the model's points support control c (e.g. no lip corners: no width-based controls), else 0;
+ * -1 for a NULL model or a control out of range. */
 SPEECHFACE_API int speechface_model_supports_control(const speechface_model* model, int control);
+/* The model that options.low_latency runs instead of this one: its twin analysed with a 20 ms window
+ * (stem-pooled-20ms.sfm beside stem-pooled.sfm). speechface_model_builtin() has its own; a loaded
+ * model may be given one (same points). The model takes ownership of twin (freed with it: do not
+ * free it yourself), before any stream is made from the model. Since 0.5.0. */
+SPEECHFACE_API int speechface_model_set_low_latency_twin(speechface_model* model, speechface_model* twin);
 SPEECHFACE_API const char* speechface_control_name(int control, int name_set);  /* "jawOpen", "aa", "A"; "" if none */
 
 /* Fills the fields that fit in options->struct_size with the defaults (set struct_size first). */
@@ -151,6 +160,17 @@ SPEECHFACE_API int speechface_stream_push(speechface_stream* stream, const float
 /* Runs just enough of the analysis of what was pushed for the next frame; 1: a frame was written to
  * *out, 0: none ready yet (or, after finish, none left), -1: error. */
 SPEECHFACE_API int speechface_stream_pop(speechface_stream* stream, speechface_frame* out);
+/* One thread, no queue (a batch job, an audio thread that takes the frames itself, the browser
+ * build): the n samples are analysed now and the frames they complete written to frames[0 .. the
+ * count returned); -1 on error. frames[0].struct_size gives the struct's size (the array's stride).
+ * max_frames must be at least speechface_stream_max_frames(stream, n) (else -1, nothing read).
+ * After speechface_stream_finish, process(stream, NULL, 0, frames, max) returns the last frames.
+ * A stream takes push/pop or process for life (the other then fails with SPEECHFACE_ERROR_STATE);
+ * with process, speechface_stream_stats is called on that thread too. Real-time safe. Since 0.5.0. */
+SPEECHFACE_API int speechface_stream_process(speechface_stream* stream, const float* samples, size_t n,
+                                             speechface_frame* frames, size_t max_frames);
+/* The most frames process() can return for n samples (n = 0: after finish, the last ones); -1 for a NULL stream. */
+SPEECHFACE_API int speechface_stream_max_frames(const speechface_stream* stream, size_t n);
 /* End of input: the rest is analysed (zero padding, as offline) and the smoother flushed; the
  * remaining frames then come out of speechface_stream_pop. No push after it (see Threads). */
 SPEECHFACE_API int speechface_stream_finish(speechface_stream* stream);

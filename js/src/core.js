@@ -145,16 +145,26 @@ export class Model {
     this.supported = [];
     for (let c = 0; c < core.layout.num_controls; c++) this.supported.push(x.speechface_model_supports_control(ptr, c) === 1);
   }
+  // The model lowLatency streams run instead (its 20 ms twin, stem-pooled-20ms.sfm beside
+  // stem-pooled.sfm): the engine resolves the preset through it. The twin is freed with this model.
+  setLowLatencyTwin(twin) {
+    if (this.core.x.speechface_model_set_low_latency_twin(this.ptr, twin.ptr) < 0) throw this.core.error("speechface twin");
+    twin.ptr = 0;  // owned by this model now
+    this.hasTwin = true;
+  }
   free() {
     if (this.ptr) this.core.x.speechface_model_free(this.ptr);
     this.ptr = 0;
   }
 }
 
-// One stream: push audio at its rate, pop 60 Hz frames (one caller, one thread; no threads inside).
+// One stream: audio at its rate in, 60 Hz frames out, on one thread (no threads inside): process()
+// (speechface_stream_process: no queue; what the worklet and analyze use), or push() and pop() (the
+// C API's queued pair). A stream takes one pair or the other for life.
 export class Stream {
   // options: { maxCandidates, smootherMs, controls (bool), speechThresholdDb, queueBlocks, visemeNames,
-  // lowLatency (the preset: the held triangle; load stem-pooled-20ms.sfm for its 20 ms window too) }
+  // lowLatency (the preset: the held triangle, and the model's 20 ms twin if it has one:
+  // Model.setLowLatencyTwin) }
   constructor(model, inputRateHz, options = {}) {
     const core = model.core, x = core.x, L = core.layout;
     if (!model.ptr) throw new SpeechfaceError("the model was freed", 1);
@@ -179,6 +189,8 @@ export class Stream {
     new DataView(core.memory.buffer).setUint32(this.frame, L.frame_size, true);
     this.capacity = 0;
     this.samples = 0;
+    this.framesCapacity = 0;
+    this.framesBuf = 0;
     const names = options.visemeNames || "vrm1";
     this.blendshapeNames = [];
     for (let c = 0; c < N_BLENDSHAPES; c++) this.blendshapeNames.push(core.controlName(c, "arkit"));
@@ -207,6 +219,32 @@ export class Stream {
     const r = this.core.x.speechface_stream_pop(this.ptr, this.frame);
     if (r < 0) throw this.core.error("speechface pop");
     return r === 1 ? this.readFrame() : null;
+  }
+
+  // Mono float samples at the stream's rate, analysed now: calls onFrame(frame) for each frame they
+  // complete (after finish(), process() with no samples gives the last ones); returns the count.
+  // The wasm buffers grow only when a larger block than any before comes.
+  process(samples, onFrame) {
+    const x = this.core.x, L = this.core.layout;
+    if (!this.ptr) throw new SpeechfaceError("the stream was destroyed", 4);
+    const n = samples ? samples.length : 0;
+    if (n > this.capacity) {
+      if (this.samples) x.free(this.samples);
+      this.capacity = Math.max(n, 1024);
+      this.samples = this.core.scratch(this.capacity * 4);
+    }
+    const need = x.speechface_stream_max_frames(this.ptr, Math.max(n, 1024));
+    if (need > this.framesCapacity) {
+      if (this.framesBuf) x.free(this.framesBuf);
+      this.framesCapacity = need;
+      this.framesBuf = this.core.scratch(need * L.frame_size);
+    }
+    new DataView(this.core.memory.buffer).setUint32(this.framesBuf, L.frame_size, true);
+    if (n) new Float32Array(this.core.memory.buffer, this.samples, n).set(samples);
+    const k = x.speechface_stream_process(this.ptr, this.samples, n, this.framesBuf, this.framesCapacity);
+    if (k < 0) throw this.core.error("speechface process");
+    for (let i = 0; i < k; i++) onFrame(this.readFrame(this.framesBuf + i * L.frame_size));
+    return k;
   }
 
   finish() {
@@ -240,11 +278,12 @@ export class Stream {
     if (this.ptr) x.speechface_stream_destroy(this.ptr);
     if (this.frame) x.free(this.frame);
     if (this.samples) x.free(this.samples);
-    this.ptr = this.frame = this.samples = 0;
+    if (this.framesBuf) x.free(this.framesBuf);
+    this.ptr = this.frame = this.samples = this.framesBuf = 0;
   }
 
-  readFrame() {
-    const L = this.core.layout, buf = this.core.memory.buffer, p = this.frame;
+  readFrame(p = this.frame) {
+    const L = this.core.layout, buf = this.core.memory.buffer;
     const v = new DataView(buf);
     const nPcs = v.getInt32(p + L.f_n_pcs, true), nCoords = v.getInt32(p + L.f_n_coords, true);
     const f = {
@@ -273,20 +312,16 @@ export class Stream {
   }
 }
 
-// Every frame of a whole recording (a file, TTS output): pushed a block at a time and popped in
-// between, so no queue can overflow however long the audio is.
+// Every frame of a whole recording (a file, TTS output), processed a block at a time on this thread.
 export function analyze(model, samples, inputRateHz, options = {}) {
   const s = new Stream(model, inputRateHz, options);
   const frames = [];
+  const take = (f) => frames.push(f);
   try {
     const block = 4096;
-    for (let i = 0; i < samples.length; i += block) {
-      if (!s.push(samples.subarray(i, Math.min(i + block, samples.length))))
-        throw new SpeechfaceError("speechface analyze: the stream dropped audio (a bug: please report it)", 5);
-      for (let f; (f = s.pop()); ) frames.push(f);
-    }
+    for (let i = 0; i < samples.length; i += block) s.process(samples.subarray(i, Math.min(i + block, samples.length)), take);
     s.finish();
-    for (let f; (f = s.pop()); ) frames.push(f);
+    s.process(null, take);
   } finally {
     s.destroy();
   }

@@ -15,9 +15,20 @@ export { decodeFrames } from "./frames.js";
 
 const MIN_RATE_HZ = 8000, MAX_RATE_HZ = 192000;
 
+const isNode = typeof globalThis.process === "object" && !!globalThis.process.versions?.node;
+
 async function bytesOf(src, what) {
   if (src instanceof ArrayBuffer || ArrayBuffer.isView(src)) return src;
   const url = src instanceof URL ? src.href : String(src);
+  if (isNode && (url.startsWith("file:") || !/^[a-z][a-z0-9+.-]*:/i.test(url))) {  // Node: a file: URL or a path
+    const { readFile } = await import(/* webpackIgnore: true */ "node:fs/promises");
+    try {
+      const b = await readFile(url.startsWith("file:") ? new URL(url) : url);
+      return b.buffer.slice(b.byteOffset, b.byteOffset + b.byteLength);
+    } catch (e) {
+      throw new SpeechfaceError(`${what}: cannot read ${url}: ${e.message}`, 1);
+    }
+  }
   let response;
   try {
     response = await fetch(url);
@@ -29,24 +40,43 @@ async function bytesOf(src, what) {
 }
 
 export class Speechface {
-  // model: a URL or the bytes of a .sfm (default: stem-pooled.sfm beside speechface.wasm, or its
-  // 20 ms twin stem-pooled-20ms.sfm with lowLatency); wasm: a URL or the bytes of speechface.wasm
-  // (default: dist/ of this package). lowLatency: the low-latency preset for every stream (the held
-  // triangle and the 20 ms model: about 22 ms sooner; a stream's own options.lowLatency wins).
+  // model: a URL (a path or file: URL in Node) or the bytes of a .sfm (default: stem-pooled.sfm
+  // beside speechface.wasm, whose 20 ms twin stem-pooled-20ms.sfm the low-latency preset runs);
+  // wasm: the same for speechface.wasm (default: dist/ of this package). lowLatency: the preset for
+  // every stream (the held triangle and the twin: about 22 ms sooner; a stream's own
+  // options.lowLatency wins). The twin is fetched here with lowLatency, else by the first
+  // createNode that asks for the preset (or loadLowLatencyTwin()).
   static async create({ model, wasm, lowLatency = false } = {}) {
     const wasmBytes = await bytesOf(wasm ?? new URL("../dist/speechface.wasm", import.meta.url), "speechface.wasm");
-    const modelSrc = model ?? new URL(lowLatency ? "../dist/stem-pooled-20ms.sfm" : "../dist/stem-pooled.sfm", import.meta.url);
+    const modelSrc = model ?? new URL("../dist/stem-pooled.sfm", import.meta.url);
     const modelName = typeof modelSrc === "string" || modelSrc instanceof URL ? String(modelSrc).split("/").pop() : "model bytes";
     const modelBytes = await bytesOf(modelSrc, "speechface model");
     const module = await WebAssembly.compile(wasmBytes);
     const core = Core.createSync(module);
     const sf = new Speechface(module, core, core.loadModel(modelBytes, modelName), modelBytes, modelName);
+    sf.twinSrc = model ? null : new URL("../dist/stem-pooled-20ms.sfm", import.meta.url);  // the default model's twin
     sf.lowLatency = lowLatency;
+    if (lowLatency) await sf.loadLowLatencyTwin();
     return sf;
+  }
+
+  // The default model's 20 ms twin, attached to it (Model.setLowLatencyTwin); a model of your own may
+  // be given one: loadLowLatencyTwin(urlOrBytes).
+  async loadLowLatencyTwin(src = this.twinSrc) {
+    if (this.twinBytes) return;
+    if (!src) throw new SpeechfaceError("lowLatency: this model has no known 20 ms twin: pass loadLowLatencyTwin(url or bytes)", 1);
+    const bytes = await bytesOf(src, "speechface twin model");
+    const name = typeof src === "string" || src instanceof URL ? String(src).split("/").pop() : "twin bytes";
+    this.model.setLowLatencyTwin(this.core.loadModel(bytes, name));
+    this.twinBytes = bytes;
+    this.twinName = name;
   }
 
   constructor(module, core, model, modelBytes, modelName) {
     this.lowLatency = false;
+    this.twinSrc = null;
+    this.twinBytes = null;
+    this.twinName = null;
     this.module = module;
     this.core = core;
     this.model = model;
@@ -59,7 +89,11 @@ export class Speechface {
   // Every frame of a whole recording (mono Float32Array at sampleRate).
   analyze(samples, sampleRate, options = {}) {
     checkRate(sampleRate);
-    return analyze(this.model, samples, sampleRate, { lowLatency: this.lowLatency, ...options });
+    options = { lowLatency: this.lowLatency, ...options };
+    if (options.lowLatency && this.twinSrc && !this.twinBytes)
+      throw new SpeechfaceError("analyze with lowLatency: the 20 ms twin is not loaded: await sf.loadLowLatencyTwin() first " +
+                                "(or create with { lowLatency: true })", 4);
+    return analyze(this.model, samples, sampleRate, options);
   }
 
   // An AudioWorkletNode running the engine at the context's rate: connect a source to it; frames
@@ -69,6 +103,7 @@ export class Speechface {
   async createNode(audioContext, options = {}) {
     options = { lowLatency: this.lowLatency, ...options };
     checkRate(audioContext.sampleRate);
+    if (options.lowLatency && this.twinSrc) await this.loadLowLatencyTwin();
     if (audioContext.state === "suspended") {
       await Promise.race([audioContext.resume(), new Promise((r) => setTimeout(r, 1000))]);
       if (audioContext.state !== "running")
@@ -80,6 +115,7 @@ export class Speechface {
     const node = new AudioWorkletNode(audioContext, "speechface", {
       numberOfInputs: 1, numberOfOutputs: 1, outputChannelCount: [1], channelCountMode: "max",
       processorOptions: { module: this.module, modelBytes: this.modelBytes, modelName: this.modelName, options,
+                          twinBytes: options.lowLatency ? this.twinBytes : undefined, twinName: this.twinName,
                           recordSeconds: options.recordSeconds || 0 },
     });
     node.onframe = null;

@@ -14,6 +14,7 @@ class SpeechfaceProcessor extends AudioWorkletProcessor {
     try {
       this.core = Core.createSync(o.module, { nowMs: now });
       this.model = this.core.loadModel(o.modelBytes, o.modelName || "model");
+      if (o.twinBytes) this.model.setLowLatencyTwin(this.core.loadModel(o.twinBytes, o.twinName || "twin"));
       this.stream = new Stream(this.model, sampleRate, o.options || {});
     } catch (e) {
       this.failed = true;
@@ -66,9 +67,8 @@ class SpeechfaceProcessor extends AudioWorkletProcessor {
       this.recorded += k;
     }
     const t0 = now();
-    this.stream.push(mono);
     const out = [];
-    for (let f; (f = this.stream.pop()); ) out.push(f);
+    this.stream.process(mono, (f) => out.push(f));
     this.computeMs += now() - t0;
     this.quanta++;
     const emitContextTime = (currentFrame + n) / sampleRate;  // the end of this quantum, AudioContext time

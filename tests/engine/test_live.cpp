@@ -1,6 +1,7 @@
-// Live streams without a device (LiveSession on its own threads, StreamPool, the C API across two
-// threads): real-time sections allocate nothing, a stalled sink never stalls analysis (drops are
-// counted, shutdown works), network sinks deliver, pooled streams equal streams alone.
+// Live streams without a device (LiveSession on its own threads, streams one thread runs in turn as
+// serve's loops do, the C API across two threads): real-time sections allocate nothing, a stalled
+// sink never stalls analysis (drops are counted, shutdown works), network sinks deliver, streams
+// sharing a thread's weigher scratch equal streams alone.
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <lo/lo.h>
@@ -19,7 +20,6 @@
 #include <thread>
 
 #include "engine/session.h"
-#include "engine/stream_pool.h"
 #include "speechface/speechface.h"
 #include "io/capture.h"
 #include "io/playback.h"
@@ -139,12 +139,12 @@ TEST(Live, RealTimeSectionsAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto model = models::load_model(kModel);
   CountingSink sink;
-  run_session(model, {}, test_speech(3.0), 16000, false, sink, [] {
+  engine::SessionConfig sc;
+  sc.stream.rt_probe = &probe;
+  run_session(model, sc, test_speech(3.0), 16000, false, sink, [] {
     g_rt_allocs = 0;
     g_rt_sections = 0;
-    engine::g_rt_probe = &probe;
   });
-  engine::g_rt_probe = nullptr;
   EXPECT_GT(g_rt_sections.load(), 180u + 180u);  // ~188 blocks pushed + 180 frames analysed
   EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations inside the audio callback / per-frame analysis";
   EXPECT_EQ(sink.n, 180u);
@@ -158,12 +158,12 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   const auto model = models::load_model(kModel);
   for (double rate : {44100.0, 48000.0}) {
     CountingSink sink;
-    run_session(model, {}, test_speech(3.0, rate), rate, false, sink, [] {
+    engine::SessionConfig sc;
+    sc.stream.rt_probe = &probe;
+    run_session(model, sc, test_speech(3.0, rate), rate, false, sink, [] {
       g_rt_allocs = 0;
       g_rt_sections = 0;
-      engine::g_rt_probe = &probe;
     });
-    engine::g_rt_probe = nullptr;
     EXPECT_GT(g_rt_sections.load(), 500u) << rate;
     EXPECT_EQ(g_rt_allocs.load(), 0u) << rate << " Hz: allocations in the callback / analysis (resampler path)";
     EXPECT_NEAR(static_cast<double>(sink.n), 180.0, 1.0) << rate;
@@ -178,14 +178,17 @@ TEST(Live, ResamplingPathAndCApiAllocateNothing) {
   uint64_t n_frames = 0;
   g_rt_allocs = 0;
   g_rt_sections = 0;
-  engine::g_rt_probe = &probe;
   for (size_t i = 0; i < x.size(); i += 480) {
     probe(true);  // the whole push call, as an audio callback would make it
     speechface_stream_push(s, x.data() + i, std::min<size_t>(480, x.size() - i));
     probe(false);
-    while (speechface_stream_pop(s, &f) == 1) ++n_frames;
+    for (int r = 1; r == 1;) {  // and each whole pop: the analysis and the frame's copy
+      probe(true);
+      r = speechface_stream_pop(s, &f);
+      probe(false);
+      n_frames += r == 1;
+    }
   }
-  engine::g_rt_probe = nullptr;
   EXPECT_EQ(g_rt_allocs.load(), 0u) << "speechface_stream_push or the analysis inside speechface_stream_pop allocated";
   EXPECT_GT(n_frames, 110u);
   speechface_stream_destroy(s);
@@ -207,58 +210,53 @@ models::Model half_model(const models::Model& full) {
 }
 }  // namespace
 
-// The weighter settings the pool tests run, each in a pool with batches: the default K = 20 and
-// K = 256 (the bounded search, each frame alone), and K = 256 with every distance (bounded_search
-// off), whose frames the workers weigh in shared passes.
+// The weighter settings the shared-scratch tests run: the default K = 20, K = 256 (the bounded
+// search) and K = 256 with every distance (bounded_search off).
 struct SearchCase {
   int k;
   bool bounded;  // WeighterConfig::bounded_search
-  bool shared;  // frames are expected in shared passes
   const char* what;
 };
-constexpr SearchCase kSearchCases[] = {{20, true, false, "K 20"}, {256, true, false, "K 256, the bounded search"},
-                                       {256, false, true, "K 256, every distance in shared passes"}};
+constexpr SearchCase kSearchCases[] = {{20, true, "K 20"}, {256, true, "K 256, the bounded search"},
+                                       {256, false, "K 256, every distance"}};
 namespace {
-// Streams fed from memory into their own queues, then serviced by a StreamPool of two workers that
-// hands their frames to sinks: the way serve's connections run. Every stream's whole input is queued
-// before it is added (125 blocks; the queue holds 512), so a worker's streams (slot i on worker
-// i mod 2, so one model each) have frames ready together, and with every distance share passes
-// whatever the scheduling. (Fed after their add, a stream's burst could be weighed alone before the
-// next one's began: 1 run in 30.) Returns the pool's batched frames.
+// Streams of several models run in turn on this thread, as serve's loops run their connections: one
+// weigher scratch shared by all (fitted to the largest codebook), each stream's audio pushed in
+// messages of a size of its own (20 ms, 37 ms, 100 ms ...), the frames taken after each push.
+// before_run: called once everything is allocated.
 template <typename Sink>
-int64_t run_pool(const std::vector<const models::Model*>& models_of, const engine::StreamConfig& cfg, const std::vector<float>& speech,
-                 std::vector<Sink>& sinks, std::vector<std::unique_ptr<engine::Stream>>& streams, const std::function<void()>& before_add = {}) {
-  std::vector<std::unique_ptr<io::Source>> sources;
+void run_shared(const std::vector<const models::Model*>& models_of, const engine::StreamConfig& cfg, const std::vector<float>& speech,
+                std::vector<Sink>& sinks, std::vector<std::unique_ptr<engine::Stream>>& streams, const std::function<void()>& before_run = {}) {
+  models::WeighterScratch scratch;
+  for (const auto* m : models_of) scratch.fit(m->codebook, cfg.weighter);
   for (size_t s = 0; s < models_of.size(); ++s) {
     streams.push_back(std::make_unique<engine::Stream>(*models_of[s], cfg, 16000));
+    EXPECT_TRUE(streams.back()->share_scratch(&scratch));
     sinks[s].begin(streams.back()->layout());
-    sources.push_back(io::open_memory_source(speech, 16000, false, 256, streams.back()->input(), "pooled"));
-    sources.back()->start();
   }
-  for (auto& src : sources)
-    while (!src->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  engine::StreamPool pool(2, models_of.size(), models_of[0], cfg.weighter, engine::kPoolBatchFrames);
-  if (before_add) before_add();
-  std::vector<int> slots;
-  for (size_t s = 0; s < models_of.size(); ++s) {
-    slots.push_back(pool.add(streams[s].get(), &sinks[s]));
-    EXPECT_GE(slots.back(), 0);
+  if (before_run) before_run();
+  const size_t sizes[] = {320, 592, 1600, 256, 4000};
+  std::vector<size_t> pos(streams.size(), 0);
+  for (bool more = true; more;) {
+    more = false;
+    for (size_t s = 0; s < streams.size(); ++s) {
+      if (pos[s] < speech.size()) {
+        const size_t n = std::min(sizes[(s + pos[s] / 256) % 5], speech.size() - pos[s]);
+        const engine::RtSection rt(cfg.rt_probe);  // the push, as a callback makes it
+        EXPECT_TRUE(streams[s]->push(speech.data() + pos[s], n, engine::steady_now_s()));
+        pos[s] += n;
+        if (pos[s] == speech.size()) streams[s]->end_input();
+        more = true;
+      }
+      while (const engine::FaceFrame* f = streams[s]->next()) sinks[s].write(*f);
+    }
   }
-  for (int slot : slots) pool.close(slot);
-  for (int slot : slots) {
-    while (!pool.closed(slot)) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    pool.release(slot);
-  }
-  pool.stop();
-  return pool.batched_frames();
 }
 }  // namespace
 
-// A pool (two threads, streams of two models sharing each worker's weigher scratch, frames handed
-// straight to the sink): nothing allocates in the real-time sections either, at the default K = 20,
-// at K = 256 each frame alone (the bounded search, buffered) and at K = 256 with every distance in
-// the workers' shared passes (models::WeighterBatch).
-TEST(Live, PooledStreamsAllocateNothing) {
+// Streams of two models one thread runs in turn on a shared weigher scratch: nothing allocates in
+// the real-time sections (push, the per-frame analysis), at K = 20, 256 bounded and 256 in full.
+TEST(Live, StreamsSharingAScratchAllocateNothing) {
   if (!SF_COUNT_ALLOCATIONS) GTEST_SKIP() << "sanitizer build: malloc is not replaced, allocations not counted";
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
@@ -267,23 +265,20 @@ TEST(Live, PooledStreamsAllocateNothing) {
     engine::StreamConfig cfg;
     cfg.weighter.max_candidates = c.k;
     cfg.weighter.bounded_search = c.bounded;
+    cfg.rt_probe = &probe;
     constexpr int kStreams = 4;
     std::vector<CountingSink> sinks(kStreams);
     std::vector<std::unique_ptr<engine::Stream>> streams;
-    const int64_t batched = run_pool({&full, &half, &full, &half}, cfg, test_speech(2.0), sinks, streams, [] {
+    run_shared({&full, &half, &full, &half}, cfg, test_speech(2.0), sinks, streams, [] {
       g_rt_allocs = 0;
       g_rt_sections = 0;
-      engine::g_rt_probe = &probe;
     });
-    engine::g_rt_probe = nullptr;
-    EXPECT_GT(g_rt_sections.load(), kStreams * 240u);  // ~125 blocks taken + 120 frames analysed each
-    EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations in a pooled stream's analysis / delivery";
+    EXPECT_GT(g_rt_sections.load(), kStreams * 120u);
+    EXPECT_EQ(g_rt_allocs.load(), 0u) << "allocations in a stream's push or analysis";
     for (int s = 0; s < kStreams; ++s) {
       EXPECT_EQ(sinks[s].n, 120u) << "stream " << s;
       EXPECT_EQ(sinks[s].gaps, 0u) << "stream " << s;
     }
-    if (c.shared) EXPECT_GT(batched, 0) << "no frame was weighed in a shared pass";
-    else EXPECT_EQ(batched, 0) << "the bounded search: each frame alone";
   }
 }
 
@@ -301,7 +296,6 @@ TEST(Live, SelfCheckTheAllocationCounterCanFail) {
 TEST(Live, StalledSinkNeverStallsAnalysis) {
   const auto model = models::load_model(kModel);
   engine::SessionConfig sc;
-  sc.frame_queue_frames = 16;
   CountingSink sink(0.2);  // 5 frames/s against 60 produced: the sink falls behind at once
   const auto t0 = std::chrono::steady_clock::now();
   const auto st = run_session(model, sc, test_speech(3.0), 16000, true, sink).stats;
@@ -418,13 +412,11 @@ size_t run_alone(const models::Model& model, const engine::StreamConfig& cfg, co
 }
 }  // namespace
 
-// Streams that come and go (serve's StreamPool): streams of two models (the built-in one and a model
-// of half its codebook: other sizes, another k-d layout) added to a running pool of two workers,
-// closed at the end of their input, drained and released give exactly the frames each gives alone,
-// bit for bit (each stream's weighter reads only its own model): at K = 20, at K = 256 (the bounded
-// search) and at K = 256 with every distance (frames weighed in the workers' shared passes, one
-// codebook per pass, never one model's frames in another's pass).
-TEST(Live, StreamPoolEqualsSingleStreams) {
+// Streams of two models (the built-in one and a model of half its codebook: other sizes, another
+// k-d layout) run in turn on one thread's shared scratch, pushed in uneven messages, give exactly
+// the frames each gives alone in a session of its own (queued, 256-sample blocks), bit for bit:
+// each stream's weighter reads only its own model, whatever the scratch held before.
+TEST(Live, StreamsSharingAScratchEqualSingleStreams) {
   const auto full = models::load_model(kModel);
   const models::Model half = half_model(full);
   const models::Model* models_[2] = {&full, &half};
@@ -442,13 +434,11 @@ TEST(Live, StreamPoolEqualsSingleStreams) {
     std::vector<std::unique_ptr<engine::Stream>> streams;
     std::vector<const models::Model*> of;
     for (int s = 0; s < kStreams; ++s) of.push_back(models_[s % 2]);
-    const int64_t batched = run_pool(of, cfg, speech, sinks, streams);
+    run_shared(of, cfg, speech, sinks, streams);
     for (int s = 0; s < kStreams; ++s) {
       EXPECT_TRUE(streams[s]->done());
       EXPECT_EQ(sinks[s].rows, alone[s % 2].rows) << "stream " << s << " (model " << s % 2 << ")";
     }
-    if (c.shared) EXPECT_GT(batched, 0) << "no frame was weighed in a shared pass";
-    else EXPECT_EQ(batched, 0) << "the bounded search: each frame alone";
   }
 }
 

@@ -245,6 +245,22 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
 }
 
+// Every command that takes a model defaults to the built-in one, synth too: without --model it
+// gives the frames of the built-in's file, byte for byte, and says which model it used in errors.
+TEST(Cli, SynthDefaultsToTheBuiltInModel) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav"), a = tmp("builtin-default.csv"), b = tmp("builtin-file.csv");
+  auto r = run("synth --audio " + wav + " --out " + a);
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = run("synth --model " + std::string(SPEECHFACE_SOURCE_DIR) + "/models/builtin/stem-pooled.sfm --audio " + wav + " --out " + b);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GT(slurp(a).size(), 10000u);
+  EXPECT_EQ(slurp(a), slurp(b)) << "synth without --model is not the built-in model";
+  r = run("synth --audio " + wav + " --labels " + wav + " --out " + tmp("builtin-labels.csv"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("the built-in model was trained without labels"), std::string::npos) << r.err;
+}
+
 // --low-latency is one preset: the held triangle and the built-in's 20 ms twin. From a file, live
 // equals synth with that model and smoother (byte for byte), its budget is one frame (16.7 ms) and
 // 5 ms (half of the 10 ms shorter window) below the default's, and a model file keeps its window,

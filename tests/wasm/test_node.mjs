@@ -91,6 +91,36 @@ expectError(() => analyze(model, new Float32Array(100), 1000), 1, "outside 8000.
 // Silence and a long buffer in one call: every frame, nothing dropped (the C API burst bug's test).
 const long = analyze(model, new Float32Array(48000 * 30), 48000);
 check(long.length === 1800, `30 s of silence at 48 kHz gave ${long.length} frames, not 1800`);
+
+// The package's own entry in Node, as a TTS or build pipeline imports it: Speechface.create() reads
+// its dist/ files from file: URLs (no fetch), and the preset finds the default model's twin: a
+// stream made after create() with { lowLatency: true } gets the twin's frames (the engine resolves
+// it), the same as the twin run directly with the held triangle.
+{
+  const { Speechface } = await import(path.join(repo, "js", "src", "index.js"));
+  const sf = await Speechface.create();
+  const samples = new Float32Array(48000 * 3);
+  for (let i = 0; i < samples.length; i++) samples[i] = 0.3 * Math.sin(2 * Math.PI * 220 * i / 48000) * (Math.sin(2 * Math.PI * 2 * i / 48000) > 0 ? 1 : 0.05);
+  const viaEntry = sf.analyze(samples, 48000), direct = analyze(model, samples, 48000);
+  check(viaEntry.length === direct.length && viaEntry.every((f, t) => f.points.every((v, d) => v === direct[t].points[d])),
+        "Speechface.create() in Node: frames differ from core.js's");
+  expectError(() => sf.analyze(samples, 48000, { lowLatency: true }), 4, "loadLowLatencyTwin", "lowLatency before the twin is loaded");
+  await sf.loadLowLatencyTwin();
+  const ll = sf.analyze(samples, 48000, { lowLatency: true }), twinHeld = analyze(twin, samples, 48000, { lowLatency: true });
+  check(ll.length === twinHeld.length && ll.every((f, t) => f.points.every((v, d) => v === twinHeld[t].points[d])),
+        "Speechface lowLatency after create(): not the twin's frames");
+  const st = new Stream(sf.model, 48000, { lowLatency: true }), b = st.latencyBudgetMs;
+  st.destroy();
+  const stTwin = new Stream(twin, 48000, { lowLatency: true });
+  check(Math.abs(b - stTwin.latencyBudgetMs) < 0.5, `lowLatency budget through the model ${b} ms, the twin's ${stTwin.latencyBudgetMs} ms`);
+  stTwin.destroy();
+  const byPath = await Speechface.create({ model: path.join(dist, "stem-pooled.sfm") });
+  check(byPath.coordNames.length === sf.coordNames.length, "Speechface.create({ model: a path }) in Node");
+  let missing = null;
+  try { await Speechface.create({ model: path.join(tmp, "nope.sfm") }); } catch (e) { missing = e; }
+  check(missing instanceof SpeechfaceError && missing.message.includes("nope.sfm"), `a missing model file: ${missing}`);
+  console.log(`node_entry frames=${viaEntry.length} low_latency_frames=${ll.length} low_latency_budget_ms=${b.toFixed(2)}`);
+}
 fs.rmSync(tmp, { recursive: true, force: true });
 if (failures) process.exit(1);
 console.log("test_node: all checks passed");
