@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(speechface VERSION 0.4.0 LANGUAGES C CXX)
+project(speechface VERSION 0.5.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -79,6 +79,7 @@ add_subdirectory(dsp)
 add_subdirectory(models)
 add_subdirectory(engine)
 add_subdirectory(io)
+add_subdirectory(serve)
 add_subdirectory(cli)
 
 # The installable library: the core's objects (dsp, models, engine) as libspeechface.so (exporting

@@ -216,18 +216,18 @@ if os.path.exists(lab_runs) and os.path.exists(lab_meta):
         d = dict(re.findall(r"(\w+)=(\S+)", rest)); d["side"] = side; lab.append(d)
     md += [f"**bench/live_ab.sh {meta['rev']}**: {meta['current']} (current) beside {meta['rev']} (baseline), "
            f"ABBA, {meta['seconds']} s a run, after the rows above (`LIVE_AB_SECONDS={meta['seconds']} bash bench/live_ab.sh {meta['rev']} ...`):", "",
-           "| softmax K | streams | build | service p99 ms (all frames) | service p99 ms (worst stream) | capture-to-emit p99 ms (stream mean) | CPU cores |",
-           "|---|---|---|---|---|---|---|"]
+           "| input Hz | softmax K | streams | build | audio drops | service p99 ms (all frames) | service p99 ms (worst stream) | newest sample to emit p50 ms | CPU cores |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in lab:
-        md.append(f"| {r['candidates']} | {r['streams']} | {r['side']} | {r['service_p99_all_ms']} | {r['service_p99_worst_ms']} | "
-                  f"{r['latency_p99_mean_ms']} | {r['cpu_cores']} |")
-    md += ["", "| softmax K | streams | CPU cores, current / baseline | service p99 (all frames), current / baseline | audio drops (current, baseline) |",
-           "|---|---|---|---|---|"]
-    for k, n in sorted({(int(r["candidates"]), int(r["streams"])) for r in lab}):
-        sel = lambda s: [r for r in lab if r["side"] == s and int(r["candidates"]) == k and int(r["streams"]) == n]
+        md.append(f"| {r.get('rate', '16000')} | {r['candidates']} | {r['streams']} | {r['side']} | {r['audio_drops']} | {r['service_p99_all_ms']} | "
+                  f"{r['service_p99_worst_ms']} | {r['latency_p50_ms']} | {r['cpu_cores']} |")
+    md += ["", "| input Hz | softmax K | streams | CPU cores, current / baseline | service p99 (all frames), current / baseline | audio drops (current, baseline) |",
+           "|---|---|---|---|---|---|"]
+    for rate, k, n in sorted({(int(r.get("rate", 16000)), int(r["candidates"]), int(r["streams"])) for r in lab}):
+        sel = lambda s: [r for r in lab if r["side"] == s and int(r.get("rate", 16000)) == rate and int(r["candidates"]) == k and int(r["streams"]) == n]
         mean = lambda s, f: sum(float(r[f]) for r in sel(s)) / len(sel(s))
         drops = lambda s: sum(int(r["audio_drops"]) for r in sel(s))
-        md.append(f"| {k} | {n} | {mean('current', 'cpu_cores') / mean('baseline', 'cpu_cores'):.3f} | "
+        md.append(f"| {rate} | {k} | {n} | {mean('current', 'cpu_cores') / mean('baseline', 'cpu_cores'):.3f} | "
                   f"{mean('current', 'service_p99_all_ms') / mean('baseline', 'service_p99_all_ms'):.3f} | {drops('current')}, {drops('baseline')} |")
     md.append("")
 # ---- latency through JACK

@@ -5,5 +5,5 @@ if(NOT WIN32)
   target_sources(speechface PRIVATE latency.cpp)  # a JACK loopback: Linux's only
 endif()
 target_compile_definitions(speechface PRIVATE SPEECHFACE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(speechface PRIVATE sf_io sf_engine CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(speechface PRIVATE sf_serve sf_io sf_engine CLI11::CLI11 nlohmann_json::nlohmann_json)
 speechface_warnings(speechface)

@@ -3,7 +3,7 @@
 #include <iostream>
 
 #include "commands.h"
-#include "io/server.h"
+#include "serve/server.h"
 
 namespace speechface::cli {
 namespace {

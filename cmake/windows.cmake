@@ -41,6 +41,7 @@ add_subdirectory(models)
 add_subdirectory(engine)
 target_link_libraries(sf_engine PUBLIC sf_src_headers)
 add_subdirectory(io)
+add_subdirectory(serve)
 add_subdirectory(cli)
 
 # speechface.dll: the core's objects, exporting the C API's functions only (the .def, from the header's

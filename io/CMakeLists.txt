@@ -1,10 +1,11 @@
 # io: the edge. Devices (PortAudio, RtAudio; ALSA's messages routed), file playback, files
-# (libsndfile, soxr), corpora, sinks (CSV, JSONL, UDP, OSC, VMC via liblo), SVG, the latency loopback (JACK), the serve command's
-# HTTP + WebSocket server (Boost.Beast). Implements the
-# engine's Source and FrameSink interfaces.
+# (libsndfile, soxr: audio_file, corpus_file, atomic_file), corpora, sinks (CSV, JSONL, UDP, OSC, VMC via
+# liblo), the frame's text and binary forms, SVG, the latency loopback (JACK). Implements the engine's
+# Source and FrameSink interfaces. The serve command's server is serve/.
 # What differs between Linux and Windows is in one file each: platform_linux.cpp (ALSA's messages, JACK's
 # period, POSIX signals) and platform_windows.cpp; the JACK loopback is Linux's only.
-add_library(sf_io frame_text.cpp frame_binary.cpp cue_text.cpp files.cpp temp_file.cpp corpus.cpp capture.cpp playback.cpp sinks.cpp plot.cpp stream_protocol.cpp request_policy.cpp server.cpp ws_session.cpp)
+add_library(sf_io frame_text.cpp frame_binary.cpp cue_text.cpp audio_file.cpp corpus_file.cpp atomic_file.cpp temp_file.cpp corpus.cpp
+  capture.cpp playback.cpp sinks.cpp plot.cpp)
 if(WIN32)  # the libraries are cmake/windows.cmake's imported targets
   target_sources(sf_io PRIVATE platform_windows.cpp)
 else()
@@ -13,12 +14,11 @@ else()
   pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
   pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
   pkg_check_modules(JACK REQUIRED IMPORTED_TARGET jack)
-  find_package(Boost 1.74 REQUIRED)  # Beast + Asio, header-only
+  find_package(Boost 1.74 REQUIRED)  # Asio (the UDP sink), header-only
   target_sources(sf_io PRIVATE platform_linux.cpp loopback.cpp)
   target_link_libraries(sf_io PRIVATE PkgConfig::ALSA PkgConfig::JACK)
 endif()
 target_link_libraries(sf_io PUBLIC sf_engine
   PRIVATE PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::PORTAUDIO PkgConfig::RTAUDIO PkgConfig::LIBLO
   Boost::headers nlohmann_json::nlohmann_json)
-set_source_files_properties(server.cpp PROPERTIES COMPILE_DEFINITIONS "SPEECHFACE_WEB_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}/web\"")
 speechface_warnings(sf_io)

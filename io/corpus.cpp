@@ -137,21 +137,11 @@ models::TrainUtterance load_utterance(const ManifestRow& row, const std::vector<
 
 EvalReport evaluate(const models::Model& model, const std::vector<ManifestRow>& rows, const EvalConfig& config,
                     const Note& note) {
-  EvalReport rep;
-  const auto lips = models::table2_lips(model, config.table2);
-  rep.lower_column = lips.lower_name;
-  rep.upper_column = lips.upper_name;
-  const auto calibration = models::calibrate_controls(model, config.table2.lower_lip, config.table2.upper_lip);
   CorpusConfig cc;
   cc.analysis = model.analysis;
-  for (const auto& row : rows) {
-    auto u = load_utterance(row, model.point_columns, cc, note);
-    if (config.text && u.labels.empty()) throw std::runtime_error(row.manifest + ":" + std::to_string(row.line) + ": --text needs labels for " + row.utt);
-    const auto syn = models::synthesize(model, u.features, config.text ? &u.labels : nullptr, config.synth);
-    rep.utterances.push_back(models::score_utterance(model, calibration, syn, u.trajectory, u.features.energy_db, config.table2, row.utt));
-  }
-  rep.mean = models::mean_score(rep.utterances);
-  return rep;
+  return models::evaluate(
+      model, rows.size(), [&](size_t i) { return load_utterance(rows[i], model.point_columns, cc, note); },
+      [&](size_t i) { return rows[i].manifest + ":" + std::to_string(rows[i].line); }, config);
 }
 
 }  // namespace speechface::io

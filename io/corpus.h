@@ -41,18 +41,9 @@ dsp::Features analyze_audio_file(const std::string& path, const dsp::AnalysisCon
 // Labels checked against the utterance's duration (labels ending past it by > 0.5 s: error).
 models::Labels load_labels_checked(const std::string& path, double audio_duration_s);
 
-struct EvalConfig {
-  models::SynthConfig synth;
-  models::Table2Config table2;
-  bool text = false;                 // use labels (text-assisted)
-};
-
-struct EvalReport {
-  std::vector<models::UtteranceScore> utterances;
-  models::UtteranceScore mean;       // mean over utterances (NaNs skipped)
-  std::string lower_column, upper_column;
-};
-
+// models::evaluate (the scoring lives there) over a manifest's utterances, read one at a time.
+using EvalConfig = models::EvalConfig;
+using EvalReport = models::EvalReport;
 EvalReport evaluate(const models::Model& model, const std::vector<ManifestRow>& rows, const EvalConfig& config,
                     const Note& note = {});
 

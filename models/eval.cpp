@@ -127,4 +127,21 @@ UtteranceScore mean_score(const std::vector<UtteranceScore>& scores) {
   return m;
 }
 
+EvalReport evaluate(const Model& model, size_t n, const std::function<TrainUtterance(size_t)>& load,
+                    const std::function<std::string(size_t)>& where, const EvalConfig& config) {
+  EvalReport rep;
+  const auto lips = table2_lips(model, config.table2);
+  rep.lower_column = lips.lower_name;
+  rep.upper_column = lips.upper_name;
+  const auto calibration = calibrate_controls(model, config.table2.lower_lip, config.table2.upper_lip);
+  for (size_t i = 0; i < n; ++i) {
+    const auto u = load(i);
+    if (config.text && u.labels.empty()) throw std::runtime_error(where(i) + ": --text needs labels for " + u.name);
+    const auto syn = synthesize(model, u.features, config.text ? &u.labels : nullptr, config.synth);
+    rep.utterances.push_back(score_utterance(model, calibration, syn, u.trajectory, u.features.energy_db, config.table2, u.name));
+  }
+  rep.mean = mean_score(rep.utterances);
+  return rep;
+}
+
 }  // namespace speechface::models

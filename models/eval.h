@@ -4,12 +4,14 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "controls.h"
 #include "model.h"
 #include "synth.h"
+#include "trainer.h"
 #include "trajectory.h"
 
 namespace speechface::models {
@@ -50,5 +52,22 @@ UtteranceScore score_utterance(const Model& model, const ControlCalibration& cal
                                const FrameTrajectory& truth, const std::vector<double>& energy_db,
                                const Table2Config& config, const std::string& name);
 UtteranceScore mean_score(const std::vector<UtteranceScore>& scores);  // NaNs skipped; frames summed
+
+// A corpus scored as the paper's Table 2: each utterance synthesized (text-free, or with its labels)
+// and scored, then the mean. The utterances come from load(i), i < n (io::evaluate reads them from
+// manifests), one at a time, so a corpus need not fit in memory.
+struct EvalConfig {
+  SynthConfig synth;
+  Table2Config table2;
+  bool text = false;                 // use labels (text-assisted)
+};
+struct EvalReport {
+  std::vector<UtteranceScore> utterances;
+  UtteranceScore mean;               // mean over utterances (NaNs skipped)
+  std::string lower_column, upper_column;
+};
+// load(i) throws what reading utterance i throws; `where(i)` names it in errors ("manifest:line").
+EvalReport evaluate(const Model& model, size_t n, const std::function<TrainUtterance(size_t)>& load,
+                    const std::function<std::string(size_t)>& where, const EvalConfig& config);
 
 }  // namespace speechface::models

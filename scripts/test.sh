@@ -36,7 +36,7 @@ cmake --build build-asan
 /usr/bin/python3 scripts/ci/skips.py asan build-asan/junit.xml
 took "stage 2/5 (incl. build)"
 
-echo "test: 3/5 ThreadSanitizer: pipeline, pool, queues" >&2
+echo "test: 3/5 ThreadSanitizer: streams, session, C API, queues" >&2
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPEECHFACE_TSAN=ON -DSPEECHFACE_BENCH=OFF >/dev/null
 cmake --build build-tsan --target live_tests queue_tests speechface
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp"

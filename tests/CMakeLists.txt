@@ -14,7 +14,7 @@ add_executable(unit_tests
   unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp unit/test_format.cpp unit/test_audio_io.cpp
   unit/test_request_policy.cpp unit/test_cues.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
-target_link_libraries(unit_tests PRIVATE sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE m)
+target_link_libraries(unit_tests PRIVATE sf_serve sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE m)
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(unit_tests DISCOVERY_TIMEOUT 60)
 
@@ -24,12 +24,17 @@ target_link_libraries(live_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgCo
 target_compile_definitions(live_tests PRIVATE SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 gtest_discover_tests(live_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
+# tests/io: the edge's forms and sinks beside them (the binary frames, UDP and OSC sinks).
+add_executable(io_tests io/test_frame_binary.cpp io/test_sinks.cpp)
+target_link_libraries(io_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T nlohmann_json::nlohmann_json)
+gtest_discover_tests(io_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
 add_executable(queue_tests engine/test_queue.cpp)
 target_link_libraries(queue_tests PRIVATE sf_engine GTest::gtest_main)
 gtest_discover_tests(queue_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 add_executable(functional_tests functional/test_stem.cpp functional/test_fixtures.cpp functional/test_cli.cpp functional/test_faults.cpp
-  functional/test_vmc.cpp functional/test_loopback.cpp)
+  functional/test_vmc.cpp functional/test_loopback.cpp functional/test_fit.cpp)
 target_link_libraries(functional_tests PRIVATE sf_io sf_engine GTest::gtest_main PkgConfig::LIBLO_T)
 target_compile_definitions(functional_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}"
   SPEECHFACE_CLI="$<TARGET_FILE:speechface>" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

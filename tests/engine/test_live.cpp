@@ -1,13 +1,9 @@
 // Live streams without a device (LiveSession on its own threads, streams one thread runs in turn as
 // serve's loops do, the C API across two threads): real-time sections allocate nothing, a stalled
-// sink never stalls analysis (drops are counted, shutdown works), network sinks deliver, streams
-// sharing a thread's weigher scratch equal streams alone.
-#include <arpa/inet.h>
+// sink never stalls analysis (drops are counted, shutdown works), streams sharing a thread's weigher
+// scratch equal streams alone. (The network sinks' tests are beside the sinks: tests/io.)
 #include <gtest/gtest.h>
-#include <lo/lo.h>
 #include <malloc.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,7 +12,6 @@
 #include <functional>
 #include <chrono>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "engine/session.h"
@@ -322,71 +317,6 @@ TEST(Live, IdleThreadsSleepUntilTheNextCallbackIsDue) {
   EXPECT_LT(st.sink_wakeups, static_cast<uint64_t>(150 * seconds)) << "sink thread polls";
   EXPECT_GT(st.analysis_wakeups + st.sink_wakeups, 0u);
 }
-
-TEST(Live, UdpJsonSinkDeliversFrames) {
-  const int rx = socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(bind(rx, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
-  socklen_t len = sizeof addr;
-  getsockname(rx, reinterpret_cast<sockaddr*>(&addr), &len);
-  timeval tv{2, 0};
-  setsockopt(rx, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  const auto model = models::load_model(kModel);
-  auto sink = io::make_sink("udp://127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), "");
-  run_session(model, {}, test_speech(0.5), 16000, false, *sink);
-  char buf[65536];
-  int n_rx = 0;
-  int64_t last = -1;
-  for (;;) {
-    const ssize_t n = recv(rx, buf, sizeof buf, 0);
-    if (n <= 0) break;
-    const auto j = nlohmann::json::parse(std::string(buf, static_cast<size_t>(n)));
-    EXPECT_EQ(j["frame"].get<int64_t>(), last + 1);
-    last = j["frame"].get<int64_t>();
-    EXPECT_EQ(j["pcs"].size(), static_cast<size_t>(model.pca.n_components));
-    EXPECT_TRUE(j["points"].contains("UL_z"));
-    EXPECT_TRUE(j.contains("aperture_mm") && j.contains("speech") && j.contains("capture_time_s") && j.contains("emit_time_s"));
-    ++n_rx;
-    if (n_rx == 30) break;
-  }
-  close(rx);
-  EXPECT_EQ(n_rx, 30);
-}
-
-TEST(Live, OscSinkDeliversFrames) {
-  std::atomic<int> n_rx{0};
-  std::atomic<int> n_args{0};
-  lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
-  ASSERT_NE(st, nullptr);
-  std::pair<std::atomic<int>*, std::atomic<int>*> counters(&n_rx, &n_args);  // outlives the server
-  lo_server_thread_add_method(
-      st, "/speechface/frame", nullptr,
-      [](const char*, const char*, lo_arg**, int argc, lo_message, void* user) -> int {
-        auto* counters = static_cast<std::pair<std::atomic<int>*, std::atomic<int>*>*>(user);
-        counters->first->fetch_add(1);
-        counters->second->store(argc);
-        return 0;
-      },
-      &counters);
-  lo_server_thread_start(st);
-  const int port = lo_server_thread_get_port(st);
-  const auto model = models::load_model(kModel);
-  auto sink = io::make_sink("osc://127.0.0.1:" + std::to_string(port), "");
-  run_session(model, {}, test_speech(0.5), 16000, false, *sink);
-  for (int i = 0; i < 100 && n_rx.load() < 30; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  lo_server_thread_stop(st);
-  lo_server_thread_free(st);
-  EXPECT_EQ(n_rx.load(), 30);
-  EXPECT_EQ(n_args.load(), 6 + model.pca.n_components + model.pca.n_dims);
-}
-
-TEST(Live, BadSinkSpecsAreClearErrors) {
-  EXPECT_THROW(io::make_sink("tcp://x:1", ""), std::invalid_argument);
-  EXPECT_THROW(io::make_sink("udp://nohostport", ""), std::invalid_argument);
-}
-
 
 namespace {
 class RecordingSink final : public engine::FrameSink {

@@ -3,7 +3,7 @@
 # ../shared/data.
 foreach(t manifest trajectory labels audio model analysis stream request)
   add_executable(fuzz_${t} fuzz_${t}.cpp)
-  target_link_libraries(fuzz_${t} PRIVATE sf_io sf_engine)
+  target_link_libraries(fuzz_${t} PRIVATE sf_serve sf_io sf_engine)
   target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
 endforeach()

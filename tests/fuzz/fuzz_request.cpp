@@ -1,5 +1,5 @@
 // serve's request path before any stream starts: raw bytes through Beast's HTTP parser (as the
-// server reads them), then the Host / Origin / token rules (io/request_policy.h). Whatever the
+// server reads them), then the Host / Origin / token rules (serve/request_policy.h). Whatever the
 // headers, the parsers return normalised endpoints, the rules never accept a Host or Origin they
 // cannot parse (unless opted out), /healthz is never refused, and a refusal's body is one printable
 // line.
@@ -8,7 +8,7 @@
 #include <string>
 
 #include "fuzz_common.h"
-#include "io/request_policy.h"
+#include "serve/request_policy.h"
 
 namespace http = boost::beast::http;
 using speechface::io::Refusal;

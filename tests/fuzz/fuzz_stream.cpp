@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "fuzz_common.h"
-#include "io/stream_protocol.h"
+#include "serve/stream_protocol.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const uint8_t* nl = static_cast<const uint8_t*>(std::memchr(data, '\n', size));

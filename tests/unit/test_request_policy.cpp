@@ -1,8 +1,8 @@
-// serve's Origin / Host / token rules (io/request_policy.h), worked by hand from RFC 6454 (origins:
+// serve's Origin / Host / token rules (serve/request_policy.h), worked by hand from RFC 6454 (origins:
 // scheme, host, port; default ports) and RFC 9110 (Host: host[:port], IPv6 in brackets).
 #include <gtest/gtest.h>
 
-#include "io/request_policy.h"
+#include "serve/request_policy.h"
 
 using speechface::io::constant_time_equal;
 using speechface::io::Endpoint;

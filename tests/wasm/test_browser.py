@@ -182,7 +182,7 @@ def main():
           "aperture r %.4f with native at lag %.1f frames%s"
           % (vsf["engine"], vsf["status"], vsf["budget"], len(idx), vst["drawn"], vst["skipped"], lag[len(lag) // 2] if lag else float("nan"),
              vr, vlag, "; screenshot " + shot if shot else ""))
-    # The engine is ready before the microphone opens (app.js startMic), so the node hears the file from
+    # The engine is ready before the microphone opens (capture.js startMic), so the node hears the file from
     # its start on a slow machine too (a later start left < 80 % of the file to align, and a wrong lag).
     assert vr >= 0.9, "viewer aperture r %.4f < 0.9" % vr
     print("browser: 2 passed, 0 failed")

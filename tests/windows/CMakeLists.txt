@@ -12,14 +12,14 @@ add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM
 
 # The Linux suites' files that run on Windows unchanged (tests/windows/README.md lists the others and
 # why), each test a ctest test, listed under Wine when ctest runs: the unit tests but SPTK's, the C API's
-# tests, and the functional tests on the real recordings that call the library (not the CLI).
+# and the core Stream's tests, and the functional tests on the real recordings that call the library (not the CLI).
 include(GoogleTest)
 set(_defs SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}")
 add_executable(unit_tests ../unit/test_smoother.cpp ../unit/test_weighter.cpp ../unit/test_model_file.cpp
   ../unit/test_trajectory.cpp ../unit/test_trainer.cpp ../unit/test_controls.cpp ../unit/test_format.cpp
   ../unit/test_audio_io.cpp ../unit/test_request_policy.cpp ../unit/test_cues.cpp)
-target_link_libraries(unit_tests PRIVATE sf_io sf_engine GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE)
-add_executable(capi_tests ../engine/test_capi.cpp)
+target_link_libraries(unit_tests PRIVATE sf_serve sf_io sf_engine GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE)
+add_executable(capi_tests ../engine/test_capi.cpp ../engine/test_stream.cpp)
 target_link_libraries(capi_tests PRIVATE sf_io sf_engine GTest::gtest_main)
 add_executable(functional_tests ../functional/test_stem.cpp ../functional/test_fixtures.cpp)
 target_link_libraries(functional_tests PRIVATE sf_io sf_engine GTest::gtest_main)

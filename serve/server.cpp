@@ -7,9 +7,9 @@
 #include <random>
 #include <sstream>
 
-#include "capture.h"
-#include "frame_text.h"
-#include "platform.h"
+#include "io/capture.h"
+#include "io/frame_text.h"
+#include "io/platform.h"
 #include "server_impl.h"
 #include "ws_session.h"
 

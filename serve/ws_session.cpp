@@ -3,8 +3,8 @@
 #include <cmath>
 #include <deque>
 
-#include "frame_binary.h"
-#include "frame_text.h"
+#include "io/frame_binary.h"
+#include "io/frame_text.h"
 #include "engine/queue.h"
 #include "stream_protocol.h"
 
