@@ -115,9 +115,9 @@ md += ["", "![weighter vs floor](weighter-vs-floor.svg)", ""]
 batched = [(int(m.group(1)), b) for name, b in bench.items() for m in [re.match(r"BM_WeighterBatched(\d+)/16384/20$", name)] if m]
 if batched:
     one = next((ns(b) for f, b in batched if f == 1), float("nan"))
-    md += ["### 1b. Shared passes at K = 256 searched in full (a live pool worker's tick)", "",
+    md += ["### 1b. Shared passes at K = 256 searched in full (the kernel models::WeighterBatch; no live owner batches since the bounded search)", "",
            "With the bounded search off (`bounded_search = false`; the K = 256 default is the bounded search, each frame alone:",
-           "K=256 in section 1), streams (weighters sharing one scratch, as in a pool worker) weigh one frame each; with more than one frame per",
+           "K=256 in section 1), streams (weighters sharing one scratch, as one thread's streams do) weigh one frame each; with more than one frame per",
            "pass they go through `models::WeighterBatch`: one Eq. 5 pass over the codebook, tile by tile (24 KB tiles, in L1",
            "while every frame of the batch reads them), then each frame's selection and softmax as alone. 16k codewords,",
            "order 20; the same results bit for bit (tests `WeighterBatch.EqualsOneByOne`).", timing, "",

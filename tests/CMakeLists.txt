@@ -78,6 +78,10 @@ target_link_libraries(capi_frames PRIVATE sf_engine)
 add_test(NAME Wasm.NodeFramesEqualNativeCApi
   COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_node.mjs $<TARGET_FILE:capi_frames> ${SPEECHFACE_DATA_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(Wasm.NodeFramesEqualNativeCApi PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+# tests/js: the JS package's types (js/index.d.ts) compile under tsc --strict with an ordinary use, and
+# name exactly the fields its objects carry (in Node, on the wasm build).
+add_test(NAME Js.TypesCompileAndNameEveryField COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/js/test_types.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(Js.TypesCompileAndNameEveryField PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
 # The JS package's in-page engine (an AudioWorklet) in a real Chromium on its fake microphone.
 add_test(NAME Wasm.PageEngineInRealChromium
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_browser.py $<TARGET_FILE:speechface> $<TARGET_FILE:capi_frames>

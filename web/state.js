@@ -1,4 +1,4 @@
-// speechface viewer (web/): the page's shared state and the test hooks (window.sf). The viewer's
+// speechface viewer (web/): the page's shared state (sf; on window.sf with ?test=1). The viewer's
 // scripts, loaded in this order by index.html, share these names:
 //   state.js (this), engine.js (which engine: serve or the page's own), client.js (the WebSocket to
 //   serve, reconnects), capture.js (the microphone or a file into the engine), draw.js (the 2-D views,
@@ -10,13 +10,15 @@
 //     any other web server, or with ?engine=wasm;
 //   mic: ?source=mic watches `serve --mic`, the server's own microphone (WS /frames?source=mic): the page
 //     sends nothing and needs no microphone of its own (OBS' browser source has none).
-// Plain JS, no build step, nothing fetched from elsewhere. Test hooks live on window.sf.
+// Plain JS, no build step, nothing fetched from elsewhere. ?test=1 puts the state on window.sf, for the
+// tests and benchmarks that read it (frames, round trips, errors); a page without it exposes nothing.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
 const lowLatency = params.get("low_latency") === "1";  // the low-latency preset, in the page or from serve
-const sf = (window.sf = { frames: [], hello: null, rtts: [], errors: [], closes: [], frozen: false, render: null, reconnects: 0, streamIds: [] });
+const sf = { frames: [], hello: null, rtts: [], errors: [], closes: [], frozen: false, render: null, reconnects: 0, streamIds: [] };
+if (params.get("test") === "1") window.sf = sf;
 const MAX_FRAMES = 36000; // 10 minutes kept for the trace and the tests
 // What became of the frames. Every frame received is drawn or counted as skipped (a newer one arrived
 // before the next animation frame: a page drawing at 25 Hz skips about every other 60 Hz frame), so

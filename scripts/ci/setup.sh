@@ -15,7 +15,7 @@ PACKAGES=(
   python3-numpy python3-setuptools python3-wheel python3-venv python3-build python3-pytest blender
   haproxy prometheus curl
   clang-14 libclang-rt-14-dev
-  emscripten node-acorn dpkg-dev
+  emscripten node-acorn node-typescript dpkg-dev
   g++-mingw-w64-x86-64-posix wine wine64 zip unzip libasound2-plugins gstreamer1.0-plugins-base
 )
 

@@ -281,7 +281,7 @@ def viewer(state, wav16):
         skip("Chromium could not start: %s" % str(e).splitlines()[0])
     js = lambda q: driver.execute_script("return " + q)
     try:
-        driver.get("http://127.0.0.1:%d/?autostart=1&rate=48000" % lb)
+        driver.get("http://127.0.0.1:%d/?test=1&autostart=1&rate=48000" % lb)
         for _ in range(100):
             if js("window.sf.frames.length") >= 60: break
             time.sleep(0.1)

@@ -17,7 +17,7 @@ def main(port):
         print("mic_page: Chromium could not start: %s" % str(e).splitlines()[0])
         return 1 if os.environ.get("CI") else 77
     try:
-        driver.get("http://127.0.0.1:%d/?source=mic&autostart=1&transparent=1" % port)
+        driver.get("http://127.0.0.1:%d/?test=1&source=mic&autostart=1&transparent=1" % port)
         deadline, drawn = time.time() + 20, []
         while time.time() < deadline:
             log = driver.execute_script("return window.sf.head ? window.sf.head.log : []")

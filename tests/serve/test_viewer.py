@@ -91,7 +91,11 @@ def main():
                 print(msg + " (CI=true: required)"); return 1
             print(msg); return 77
         try:
-            driver.get("http://127.0.0.1:%d/?autostart=1&rate=48000" % port)
+            # The product page keeps its state to itself: window.sf only with ?test=1.
+            driver.get("http://127.0.0.1:%d/" % port)
+            exposed = driver.execute_script("return typeof window.sf")
+            assert exposed == "undefined", "the viewer exposes window.sf without ?test=1: %s" % exposed
+            driver.get("http://127.0.0.1:%d/?test=1&autostart=1&rate=48000" % port)
             duration = len(offline) / 60.0
             deadline = time.time() + duration + 15
             n = 0

@@ -120,7 +120,7 @@ def main():
         except Exception as e:
             skip("browser: Chromium could not start: %s" % str(e).splitlines()[0])
         try:
-            viewer.get("http://127.0.0.1:%d/web/index.html?autostart=1&rate=48000&record_s=8" % port)
+            viewer.get("http://127.0.0.1:%d/web/index.html?test=1&autostart=1&rate=48000&record_s=8" % port)
             wait_frames(viewer, len(native) + 60)
             vsf = viewer.execute_script("return {engine: window.sf.engine, errors: window.sf.errors, status: document.getElementById('status').textContent, "
                                         "budget: document.getElementById('budget').textContent, frames: window.sf.frames.map(f => f.aperture_mm), "

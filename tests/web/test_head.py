@@ -66,7 +66,7 @@ def burst_train(src, out, tmp, burst_s=0.3, period_s=1.2, count=16):
     return onsets
 
 def open_page(driver, port, query, frames_wanted, timeout_s):
-    driver.get("http://127.0.0.1:%d/web/index.html?engine=wasm&autostart=1&rate=48000%s" % (port, query))
+    driver.get("http://127.0.0.1:%d/web/index.html?test=1&engine=wasm&autostart=1&rate=48000%s" % (port, query))
     deadline = time.time() + timeout_s
     while time.time() < deadline:
         st = driver.execute_script("return [window.sf.frames.length, window.sf.errors, !!window.sf.head]")
