@@ -11,6 +11,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <thread>
@@ -98,9 +99,15 @@ TEST(Sinks, OscMessagesCarryThePoseAsLibloReadsIt) {
         auto* g = static_cast<Got*>(user);
         g->argc.store(argc);
         if (argc > 6 && std::string(types).rfind("hdddif", 0) == 0) {
-          g->index.store(argv[0]->h);
-          g->aperture.store(argv[5]->f);
-          g->first_pc.store(argv[6]->f);
+          // liblo's arguments sit in the message's bytes, not aligned for an int64: copied out whole.
+          int64_t index;
+          float aperture, pc0;
+          std::memcpy(&index, static_cast<const void*>(argv[0]), sizeof index);
+          std::memcpy(&aperture, static_cast<const void*>(argv[5]), sizeof aperture);
+          std::memcpy(&pc0, static_cast<const void*>(argv[6]), sizeof pc0);
+          g->index.store(index);
+          g->aperture.store(aperture);
+          g->first_pc.store(pc0);
         }
         g->n.fetch_add(1);
         return 0;
