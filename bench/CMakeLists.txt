@@ -3,7 +3,7 @@ find_package(benchmark REQUIRED)
 set(SPEECHFACE_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the shared real recordings")
 
 add_executable(bench_kernels bench_kernels.cpp)
-target_link_libraries(bench_kernels PRIVATE sf_io sf_engine benchmark::benchmark)
+target_link_libraries(bench_kernels PRIVATE sf_io sf_engine benchmark::benchmark PkgConfig::SPEEXDSP_LIB)  # speexdsp beside the decimator
 target_compile_definitions(bench_kernels PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_BENCH_DATA_DIR}")
 speechface_warnings(bench_kernels)
 

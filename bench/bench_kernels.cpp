@@ -18,7 +18,10 @@
 #include <memory>
 #include <vector>
 
+#include <speex/speex_resampler.h>
+
 #include "dsp/analysis.h"
+#include "dsp/decimator.h"
 #include "dsp/smoother.h"
 #include "engine/frame.h"
 #include "io/frame_text.h"
@@ -406,6 +409,44 @@ void BM_CsvRow(benchmark::State& st) {
 }
 BENCHMARK(BM_CsvRow);
 }  // namespace
+
+// A microphone's rate to the analysis rate, 512-sample blocks of real speech as a stream takes them:
+// speexdsp at quality 8 (the stream's resampler until 0.6) and dsp::Decimator, CPU per second of audio.
+std::vector<float> speech_at(int rate) {
+  const std::string path = data_dir() + "/stem-e2va/audio/CXYFNE11.wav";
+  std::vector<float> x = io::file_exists(path) ? io::read_audio(path, 16000) : std::vector<float>(48000, 0.1f);
+  return io::resample(x, 16000, rate);
+}
+void BM_ResampleTo16k(benchmark::State& st) {
+  const int rate = static_cast<int>(st.range(0));
+  const bool ours = st.range(1) == 1;
+  const auto x = speech_at(rate);
+  std::vector<float> out(4096);
+  int err = 0;
+  SpeexResamplerState* sp = ours ? nullptr : speex_resampler_init(1, rate, 16000, 8, &err);
+  std::unique_ptr<dsp::Decimator> d = ours ? std::make_unique<dsp::Decimator>(rate, 16000, 512) : nullptr;
+  if (sp) speex_resampler_skip_zeros(sp);
+  size_t at = 0;
+  int64_t samples = 0;
+  for (auto _ : st) {
+    const size_t n = std::min<size_t>(512, x.size() - at);
+    if (d) {
+      benchmark::DoNotOptimize(d->process(x.data() + at, n, out.data()));
+    } else {
+      spx_uint32_t in_n = static_cast<spx_uint32_t>(n), out_n = static_cast<spx_uint32_t>(out.size());
+      speex_resampler_process_float(sp, 0, x.data() + at, &in_n, out.data(), &out_n);
+      benchmark::DoNotOptimize(out_n);
+    }
+    benchmark::ClobberMemory();
+    samples += static_cast<int64_t>(n);
+    at = at + n >= x.size() ? 0 : at + n;
+  }
+  if (sp) speex_resampler_destroy(sp);
+  st.counters["cpu_us_per_audio_s"] = benchmark::Counter(static_cast<double>(samples) / rate * 1e-6,
+                                                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.SetLabel(ours ? "dsp::Decimator" : "speexdsp q8");
+}
+BENCHMARK(BM_ResampleTo16k)->ArgNames({"rate", "decimator"})->Args({48000, 0})->Args({48000, 1})->Args({44100, 0})->Args({44100, 1});
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);

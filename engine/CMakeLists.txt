@@ -1,4 +1,4 @@
-# engine: the core's live side: frame type, lock-free queues, clock, stream resampler (speexdsp),
+# engine: the core's live side: frame type, lock-free queues, clock, stream resampler (dsp::Decimator, speexdsp),
 # Stream (the core a caller drives on one thread), QueuedStream (a Stream behind a block queue, for
 # two threads), LiveSession, Source / FrameSink interfaces, the C API. Depends on
 # models and dsp only: no device, file or network library.

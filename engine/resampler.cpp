@@ -15,6 +15,12 @@ StreamResampler::StreamResampler(double in_rate_hz, double out_rate_hz, size_t m
   const auto in = static_cast<spx_uint32_t>(std::lround(in_rate_hz)), out = static_cast<spx_uint32_t>(std::lround(out_rate_hz));
   in_rate_ = in;
   out_rate_ = out;
+  if (dsp::Decimator::supports(static_cast<int>(in), static_cast<int>(out))) {
+    decimator_ = std::make_unique<dsp::Decimator>(static_cast<int>(in), static_cast<int>(out), max_in_frames);
+    delay_s_ = decimator_->delay_s();
+    out_.resize(decimator_->max_out(max_in_frames));
+    return;
+  }
   int err = 0;
   st_ = speex_resampler_init(1, in, out, kQuality, &err);
   if (!st_ || err != RESAMPLER_ERR_SUCCESS)
@@ -32,6 +38,7 @@ StreamResampler::~StreamResampler() {
 }
 
 size_t StreamResampler::process(const float* in, size_t n_in) noexcept {
+  if (decimator_) return decimator_->process(in, n_in, out_.data());
   auto* st = st_;
   size_t done = 0, used = 0;
   while (used < n_in && done < out_.size()) {
@@ -49,6 +56,7 @@ size_t StreamResampler::process(const float* in, size_t n_in) noexcept {
 }
 
 size_t StreamResampler::drain() noexcept {
+  if (decimator_) return decimator_->drain(out_.data());
   // The filter's tail, up to the input's own duration: output samples k with k / out_rate inside the
   // input, ceil(n_in * out / in) in all (what an offline resampler of the whole input gives).
   const int64_t in_total = in_total_;

@@ -1,11 +1,16 @@
-// speechface engine: streaming resampling of a live input to the analysis rate (speexdsp's
-// resampler, made for real-time streams: fixed latency, no look-ahead beyond its filter). Runs on
-// the analysis thread, never on the audio callback; process() does not allocate.
+// speechface engine: streaming resampling of a live input to the analysis rate. A microphone's rate
+// above it (48, 44.1, 32, 96 kHz ...) goes through dsp::Decimator, made for the analysis band (the
+// same filter offline reading uses, so live equals offline); any other rate through speexdsp's
+// resampler (quality 8). Fixed latency, no look-ahead beyond the filter. Runs on the analysis thread,
+// never on the audio callback; process() does not allocate.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
+
+#include "dsp/decimator.h"
 
 struct SpeexResamplerState_;
 
@@ -25,12 +30,14 @@ class StreamResampler {
   size_t process(const float* in, size_t n_in) noexcept;
   size_t drain() noexcept;  // end of input: the filter's tail, up to ceil(input samples * out / in) in all
   const float* out() const { return out_.data(); }
-  double delay_s() const { return delay_s_; }  // the filter's group delay at the input side (5 ms at 48 kHz)
-  // speexdsp 0-10; 8: a 48 kHz utterance's aperture follows its 16 kHz synthesis at r >= 0.99
-  // (Cli.LiveAt48kHzFollowsOffline16kHz); lower qualities lose accuracy at the band edge.
+  double delay_s() const { return delay_s_; }  // the filter's group delay at the input side (1.6 ms at 48 kHz)
+  bool decimates() const { return decimator_ != nullptr; }  // dsp::Decimator, not speexdsp
+  // speexdsp 0-10, for rates the decimator does not take (8 kHz, 22.05 kHz ...); 8: lower qualities
+  // lost accuracy at the band edge (quality 5: -48 dB against soxr, 0.08 aperture r at 48 kHz).
   static constexpr int kQuality = 8;
 
  private:
+  std::unique_ptr<dsp::Decimator> decimator_;
   SpeexResamplerState_* st_ = nullptr;
   std::vector<float> out_, zeros_;
   double delay_s_ = 0.0;

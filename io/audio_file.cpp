@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "atomic_file.h"
+#include "dsp/decimator.h"
 #include "platform.h"
 
 namespace speechface::io {
@@ -135,7 +136,11 @@ std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInf
   while (reader.read(chunk)) mono.insert(mono.end(), chunk.begin(), chunk.end());
   AudioInfo info = reader.info();
   const int rate = info.source_rate_hz;
-  auto out = resample(std::move(mono), rate, out_rate_hz > 0 ? out_rate_hz : rate);
+  // Down to the analysis rate through the live stream's own decimator, so that a file read offline
+  // gives the samples a stream of it gives; other conversions through soxr.
+  auto out = out_rate_hz > 0 && dsp::Decimator::supports(rate, out_rate_hz)
+                 ? dsp::decimate(mono, rate, out_rate_hz)
+                 : resample(std::move(mono), rate, out_rate_hz > 0 ? out_rate_hz : rate);
   for (float& v : out)  // belt and braces: the resampler of clamped input stays finite
     if (!std::isfinite(v)) {
       ++info.n_nonfinite;

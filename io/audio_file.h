@@ -37,8 +37,9 @@ class MonoReader {
   std::vector<float> chunk_;
 };
 
-// Reads any libsndfile format, mixes to mono, resamples to out_rate_hz (soxr, high quality; 0 = keep
-// the file's rate, in info->source_rate_hz).
+// Reads any libsndfile format, mixes to mono, resamples to out_rate_hz (down to it by dsp::Decimator
+// where it takes the ratio, as a live stream does; else soxr, high quality; 0 = keep the file's rate,
+// in info->source_rate_hz).
 std::vector<float> read_audio(const std::string& path, int out_rate_hz, AudioInfo* info = nullptr);
 
 // Offline resampling of a mono float buffer (soxr HQ).

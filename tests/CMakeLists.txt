@@ -12,7 +12,7 @@ set(SPEECHFACE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "the s
 add_executable(unit_tests
   unit/test_lpc_lsf.cpp unit/test_smoother.cpp unit/test_weighter.cpp unit/test_model_file.cpp
   unit/test_trajectory.cpp unit/test_trainer.cpp unit/test_controls.cpp unit/test_format.cpp unit/test_audio_io.cpp
-  unit/test_request_policy.cpp unit/test_cues.cpp)
+  unit/test_request_policy.cpp unit/test_cues.cpp unit/test_decimator.cpp)
 target_include_directories(unit_tests PRIVATE ${SPTK_INCLUDE_DIR})
 target_link_libraries(unit_tests PRIVATE sf_serve sf_io sf_engine ${SPTK_LIBRARY} GTest::gtest_main ZLIB::ZLIB PkgConfig::SNDFILE m)
 target_compile_definitions(unit_tests PRIVATE SPEECHFACE_DATA_DIR="${SPEECHFACE_DATA_DIR}" SPEECHFACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -233,7 +233,8 @@ export class Stream {
       this.capacity = Math.max(n, 1024);
       this.samples = this.core.scratch(this.capacity * 4);
     }
-    const need = x.speechface_stream_max_frames(this.ptr, Math.max(n, 1024));
+    // The end (n = 0 after finish) completes the last windows and the smoother's flush: its own bound.
+    const need = x.speechface_stream_max_frames(this.ptr, n ? Math.max(n, 1024) : 0);
     if (need > this.framesCapacity) {
       if (this.framesBuf) x.free(this.framesBuf);
       this.framesCapacity = need;

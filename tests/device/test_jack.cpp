@@ -3,9 +3,9 @@
 // `speechface live` captures it with PortAudio and with RtAudio; the frames must equal offline
 // `synth --smoother causal-triangular` of the 16 kHz audio the pipeline analysed (--record), and that
 // audio must equal the played file up to the start offset (at 16 kHz exactly; through the stream
-// resampler, at r >= 0.99: a fractional start phase). The resampler's start-up delay is skipped (speexdsp skip_zeros), so the
-// recorded audio starts with the captured audio, not with zeros: its delay (5 ms at 48 kHz) shows
-// only as latency, which the budget counts.
+// resampler, at r >= 0.99: a fractional start phase). The decimator's start-up delay is skipped (output
+// sample k is the input at k / 16 kHz), so the recorded audio starts with the captured audio, not with
+// zeros: its delay (1.6 ms at 44.1 and 48 kHz) shows only as latency, which the budget counts.
 // `speechface latency` runs here too: at 48 kHz, bursts through its own dummy server.
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -145,7 +145,7 @@ class Jack : public ::testing::Test {
       const std::string log = slurp(dir + "/live.log"), player_log = slurp(dir + "/player.log");
       EXPECT_NE(log.find("latency budget"), std::string::npos) << log;
       EXPECT_NE(log.find("at " + std::to_string(rate_hz) + " Hz"), std::string::npos) << log;
-      if (rate_hz != 16000) EXPECT_NE(log.find("+ resampler 5."), std::string::npos) << "the resampler's delay is in the budget\n" << log;
+      if (rate_hz != 16000) EXPECT_NE(log.find("+ resampler 1.6 ms"), std::string::npos) << "the resampler's delay is in the budget\n" << log;
       EXPECT_NE(log.find("drops: audio queue 0 blocks, frame queue 0 frames"), std::string::npos) << log;
       EXPECT_NE(log.find(backend == "portaudio" ? "capture stamps adc" : "capture stamps callback"), std::string::npos) << log;
       const auto xruns_at = player_log.find(" xruns");

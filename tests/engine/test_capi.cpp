@@ -193,10 +193,12 @@ TEST(CApi, BadArgumentsAreNamedNeverFatal) {
   speechface_model_free(nullptr);
 }
 
-// The stream resampler (speexdsp) against soxr's offline high-quality conversion of the same real
-// speech: after the reported delay, the two agree to within -70 dB of the signal (quality 5 gave -48 dB
-// and cost 0.08 aperture r at 48 kHz; quality 8 gives -77 dB) over the band the
-// analysis uses; the stream's output does not depend on how its input is chunked.
+// The stream resampler against soxr's offline high-quality conversion of the same real speech, with
+// the reported delay skipped. speexdsp (22.05 kHz) agrees to -70 dB of the signal (quality 5 gave -48
+// dB and cost 0.08 aperture r at 48 kHz; quality 8 gives -77 dB). dsp::Decimator (44.1 and 48 kHz)
+// differs only where it is designed to, above 7.2 kHz: -67 dB over the full band (its own tests,
+// tests/unit/test_decimator.cpp, hold it to -80 dB below 6 kHz). The stream's output does not depend on
+// how its input is chunked.
 TEST(StreamResampler, AgreesWithSoxrAndIgnoresChunking) {
   for (double rate : {44100.0, 48000.0, 22050.0}) {
     const auto x = speech(rate);
@@ -204,6 +206,7 @@ TEST(StreamResampler, AgreesWithSoxrAndIgnoresChunking) {
     speechface::engine::StreamResampler a(rate, 16000, 512), b(rate, 16000, 512);
     EXPECT_GT(a.delay_s(), 0.0);
     EXPECT_LT(a.delay_s(), 0.01) << "a low-latency filter";
+    EXPECT_EQ(a.decimates(), rate != 22050.0) << rate;
     std::vector<float> ya, yb;
     for (size_t i = 0; i < x.size(); i += 512) {
       const size_t n = a.process(x.data() + i, std::min<size_t>(512, x.size() - i));
@@ -229,7 +232,7 @@ TEST(StreamResampler, AgreesWithSoxrAndIgnoresChunking) {
     }
     const double db = 10 * std::log10(err / sig);
     std::cerr << rate << " Hz: stream resampler vs soxr " << db << " dB, delay " << 1000 * a.delay_s() << " ms\n";
-    EXPECT_LT(db, -70.0) << rate << " Hz: stream and soxr resamplers disagree";
+    EXPECT_LT(db, a.decimates() ? -62.0 : -70.0) << rate << " Hz: stream and soxr resamplers disagree";
   }
 }
 

@@ -245,6 +245,24 @@ TEST(Cli, LiveFromFileEqualsOfflineCausalSynthesis) {
   EXPECT_EQ(with, join_csv_columns(a, controls)) << "live controls differ from synth --controls-out";
 }
 
+// A microphone's rates: live from a 44.1 or 48 kHz file and offline synthesis of that same file read
+// through the same decimator to 16 kHz: byte-identical frames.
+TEST(Cli, LiveAtMicrophoneRatesEqualsOfflineOfTheSameFile) {
+  REQUIRE_DATA("stem-e2va/audio/CXYFNE11.wav");
+  const std::string wav = stem("audio/CXYFNE11.wav");
+  for (int rate : {44100, 48000}) {
+    const std::string w = tmp("mic" + std::to_string(rate) + ".wav"), off = tmp("mic-off.csv"), live = tmp("mic-live.csv");
+    io::write_wav(w, io::resample(io::read_audio(wav, 16000), 16000, rate), rate, /*float32=*/true);
+    auto r = run("synth --model " + small_model() + " --audio " + w + " --smoother causal-triangular --energy-ref live --out " + off);
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = run("live --model " + small_model() + " --input " + w + " --out " + live + " --no-controls");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string a = slurp(off), b = slurp(live);
+    EXPECT_GT(std::count(a.begin(), a.end(), '\n'), 150) << rate;
+    EXPECT_EQ(a, b) << rate << " Hz: live --input and synth of the same file differ";
+  }
+}
+
 // Every command that takes a model defaults to the built-in one, synth too: without --model it
 // gives the frames of the built-in's file, byte for byte, and says which model it used in errors.
 TEST(Cli, SynthDefaultsToTheBuiltInModel) {
@@ -351,7 +369,7 @@ TEST(Cli, LiveAt48kHzFollowsOffline16kHz) {
   ASSERT_EQ(run("synth --model " + small_model() + " --audio " + wav + " --smoother causal-triangular --energy-ref live --out " + off).code, 0);
   const auto r = run("live --model " + small_model() + " --input " + w48 + " --out " + live + " --no-controls");
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(r.err.find("+ resampler 5.0 ms"), std::string::npos) << "the budget counts the resampler: " << r.err;
+  EXPECT_NE(r.err.find("+ resampler 1.6 ms"), std::string::npos) << "the budget counts the decimator: " << r.err;
   auto aperture = [](const std::string& csv) {
     std::istringstream in(csv);
     std::string line, cell;
