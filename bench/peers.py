@@ -2,24 +2,31 @@
 """speechface and its browser peers on the same audio, in one headless Chromium (Debian's chromium +
 chromium-driver + python3-selenium). The peers come from the npm registry at the versions pinned in
 bench/browser/peers.json, installed into bench/out/peers (never committed).
-  - The recording: STEM-E2VA dev utterances (texts 10-12; --emotions NE by default, 'all' for all
-    seven), each speaker's, back to back with 0.5 s of silence between, at 48 kHz (sox).
+  - Two recordings, each back to back with 0.5 s of silence between, at 48 kHz (sox): Mandarin, the
+    STEM-E2VA dev utterances (texts 10-12; --emotions NE by default, 'all' for all seven), each
+    speaker's; English, the fixtures' EMA sets (hprc: 3 utterances, mocha, xrmb: 1 each), HeadAudio's
+    own language.
   - Played once in the page (bench/browser/peers.html): speechface's in-page engine and HeadAudio on an
     AudioBufferSourceNode of it, wawa-lipsync on an <audio> element of the same file.
-  - Mouth openness, one line each: speechface: aperture_mm (and jawOpen); HeadAudio: the sum of its
+  - Mouth openness, one line each: speechface: aperture_mm (and jawOpen), with the default settings and
+    with the lowLatency preset (a second node: the held triangle and the 20 ms twin); HeadAudio: the sum of its
     vowel visemes aa E I O U; wawa-lipsync: 1 when its one viseme is a vowel (aa E I O U), else 0,
     and its volume feature. NaN: a series that never moved within a speaker's speech frames.
     wlipsync is installed but not run: it needs a uLipSync profile, which its package does not ship.
-  - Scored as the paper's Table 2: r against the true aperture (UL_z - LL_z, the EMA at 60 Hz) on the
-    speech frames of each utterance (speechface's frame energy above the utterance's peak - 30 dB),
-    the mean over a speaker's utterances; each peer's one best lag within +-200 ms (12 frames).
-usage: /usr/bin/python3 bench/peers.py [--emotions NE|all]   (after scripts/ci/setup.sh)
+  - Scored as the paper's Table 2: r against the true aperture (UL - LL on the vertical axis, z where
+    the set has it, else y; the EMA at 60 Hz, missing samples left out) on the speech frames of each
+    utterance (speechface's frame energy above the utterance's peak - 30 dB), the mean over a
+    speaker's (a set's) utterances; each peer's one best lag within +-200 ms (12 frames).
+usage: /usr/bin/python3 bench/peers.py [--emotions NE|all] [--cpu-runs N]   (after scripts/ci/setup.sh)
   - Latency: the burst train of `speechface latency` through the same page; per engine, onset -> the
     main thread holding its half-risen openness (one rule for all).
-  - Compute: Chromium's CPU time (/proc, every chromium process) over the playback with each peer
-    listening alone, minus the same with none, per second of audio.
+  - Compute: Chromium's CPU time (/proc, every chromium process: nothing else may run one) over the
+    Mandarin playback with each peer listening alone, minus the same with none, per second of audio;
+    --cpu-runs rounds (default 3) of all five in turn, each round's value shown and the median.
+  - Goals, each against the peers of the same run: speechface's CPU at most HeadAudio's; lowLatency's
+    p99 at most wawa-lipsync's; both presets' r above every peer's in both languages.
 Prints Markdown tables; docs/BROWSER.md quotes them."""
-import argparse, csv, json, os, shutil, subprocess, sys, time
+import argparse, csv, os, shutil, subprocess, sys, time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, os.path.join(ROOT, "tests"))
@@ -31,13 +38,21 @@ GAP_S = 0.5
 MAX_LAG = 12
 
 def truth_aperture(csv_path, n_frames):
+    """UL - LL on the vertical axis (z where the set has it, else y) at each 60 Hz frame, linearly
+    between the sensor's samples; None where a sample beside it is missing (xrmb's empty cells)."""
     rows = list(csv.DictReader(open(csv_path)))
-    t = [float(r["time_s"]) for r in rows]; a = [float(r["UL_z"]) - float(r["LL_z"]) for r in rows]
+    ax = "z" if "UL_z" in rows[0] else "y"
+    t, a = [], []
+    for r in rows:
+        if r["UL_" + ax] and r["LL_" + ax]:
+            t.append(float(r["time_s"])); a.append(float(r["UL_" + ax]) - float(r["LL_" + ax]))
+        else:
+            t.append(float(r["time_s"])); a.append(None)
     out, j = [], 0
     for n in range(n_frames):
         x = n / FPS
         while j + 1 < len(t) and t[j + 1] < x: j += 1
-        if j + 1 >= len(t): out.append(a[-1]); continue
+        if j + 1 >= len(t) or a[j] is None or a[j + 1] is None: out.append(a[j] if j + 1 >= len(t) else None); continue
         w = (x - t[j]) / (t[j + 1] - t[j]) if t[j + 1] > t[j] else 0.0
         out.append(a[j] * (1 - w) + a[j + 1] * w)
     return out
@@ -88,10 +103,19 @@ def half_rise_latency_ms(t_ms, v, onsets_ms):
         out.append(next(t for t, x in after if x >= level + 0.5 * (peak - level)) - on)
     return out
 
+def sf_series(frames, when, n_grid):
+    """A speechface node's frames on the recording's 60 Hz grid: aperture, jawOpen and energy (each
+    frame carries its pose's AudioContext time; the buffer's sample 0 played at when)."""
+    ap, jaw, energy = [None] * n_grid, [None] * n_grid, [None] * n_grid
+    for t, a, j, e, *_ in frames:
+        idx = int(round((t - when) * FPS))
+        if 0 <= idx < n_grid: ap[idx], jaw[idx], energy[idx] = a, j, e
+    return ap, jaw, energy
+
 def latency_table():
     """The burst train of `speechface latency` (bench_browser train) through the same page: for each
     engine, onset -> the main thread holding the half-risen openness (every engine by this one rule;
-    speechface's pose-centre figure is bench/browser.py's)."""
+    speechface's pose-centre figure is bench/browser.py's). Returns each engine's p99 (None: none seen)."""
     tool = os.path.join(ROOT, "build", "bench", "bench_browser")
     subprocess.run([tool, "train", "--rate", "48000", "--bursts", "30", "--seed", "1", "--out", OUT], check=True, capture_output=True)
     lines = open(os.path.join(OUT, "onsets.txt")).read().split()
@@ -103,51 +127,43 @@ def latency_table():
     # currentTime (wawa-lipsync, in its own context).
     w = res["when"]
     series = {"speechface aperture_mm": ([1000 * (f[5] - w) for f in res["sf"]], [f[1] for f in res["sf"]]),
+              "speechface lowLatency aperture_mm": ([1000 * (f[5] - w) for f in res["sfll"]], [f[1] for f in res["sfll"]]),
               "HeadAudio 0.1.0 (sum of aa E I O U)": ([1000 * (x[4] - w) for x in res["samples"]], [x[1] for x in res["samples"]]),
               "wawa-lipsync 0.0.2 (its volume feature)": ([1000 * x[5] for x in res["samples"]], [x[3] for x in res["samples"]])}
     print("\nLatency, %d bursts at 48 kHz: onset -> the main thread holds the half-risen openness\n" % len(onsets))
     print("| engine | detected | p50 ms | p99 ms |\n|---|---|---|---|")
+    p99 = {}
     for name, (t, v) in series.items():
         lat = sorted(x for x in half_rise_latency_ms(t, v, onsets) if x is not None)
-        if not lat: print("| %s | 0 / %d | - | - |" % (name, len(onsets))); continue
+        if not lat: print("| %s | 0 / %d | - | - |" % (name, len(onsets))); p99[name] = None; continue
         p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))]
         print("| %s | %d / %d | %.1f | %.1f |" % (name, len(lat), len(onsets), p(0.5), p(0.99)))
+        p99[name] = p(0.99)
+    return p99
 
-def main():
-    ap = argparse.ArgumentParser(); ap.add_argument("--emotions", default="NE")
-    args = ap.parse_args()
-    os.makedirs(OUT, exist_ok=True)
-    shutil.copy(os.path.join(ROOT, "bench", "browser", "peers.json"), os.path.join(OUT, "package.json"))
-    subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"], cwd=OUT, check=True)
-    utts = []
-    for spk in ["CXY", "DPM", "JJW"]:
-        for r in csv.DictReader(open(os.path.join(DATA, "stem-e2va", spk + "-dev.tsv")), delimiter="\t"):
-            if args.emotions == "all" or r["utt"][-4:-2] in args.emotions.split(","):  # speaker[gender]EMOTION+text
-                utts.append((spk, r["utt"], os.path.join(DATA, "stem-e2va", r["audio"]), os.path.join(DATA, "stem-e2va", r["trajectory"])))
+def recording(name, utts):
+    """utts (group, utt, wav, trajectory) back to back at 48 kHz, GAP_S apart, as OUT/name.wav:
+    (its file name, its duration, each utterance's start, duration and true aperture)."""
     parts, offset, meta = [], 0.0, []
-    for i, (spk, utt, wav, traj) in enumerate(utts):
-        p = os.path.join(OUT, "part%03d.wav" % i)
-        subprocess.run(["sox", wav, "-r", "48000", "-c", "1", "-b", "16", p, "pad", "0", str(GAP_S)], check=True)
+    for i, (grp, utt, wav, traj) in enumerate(utts):
+        p = os.path.join(OUT, "%s%03d.wav" % (name, i))
+        subprocess.run(["sox", "-V1", wav, "-r", "48000", "-c", "1", "-b", "16", p, "pad", "0", str(GAP_S)], check=True)
         n = int(subprocess.run(["soxi", "-s", p], capture_output=True, text=True, check=True).stdout)
         dur = n / 48000.0 - GAP_S
-        meta.append({"spk": spk, "utt": utt, "start": offset, "dur": dur, "truth": truth_aperture(traj, int(dur * FPS))})
+        meta.append({"grp": grp, "utt": utt, "start": offset, "dur": dur, "truth": truth_aperture(traj, int(dur * FPS))})
         parts.append(p); offset += n / 48000.0
-    audio = os.path.join(OUT, "audio.wav")
-    subprocess.run(["sox"] + parts + [audio], check=True)
-    print("peers: %d utterances, %.1f s of audio" % (len(utts), offset))
+    subprocess.run(["sox", "-V1"] + parts + [os.path.join(OUT, name + ".wav")], check=True)
+    return name + ".wav", offset, meta
 
-    res, _ = run_page(offset, None)
-    costs = {}
-    for who in ["none", "speechface", "headaudio", "wawa"]:  # each alone: Chromium's CPU over the playback
-        _, cpu_s = run_page(offset, who)
-        costs[who] = cpu_s
+def accuracy_table(title, audio, offset, meta, groups):
+    """One playback with every engine listening; each series' r per group at its best lag. Returns
+    each series' mean."""
+    res, _ = run_page(offset, None, audio)
     if res["errors"] or not res["done"]:
-        print("peers: page errors %s" % res["errors"]); return 1
+        raise SystemExit("peers: page errors %s" % res["errors"])
     n_grid = int(offset * FPS) + 1
-    sf_ap = [None] * n_grid; sf_jaw = [None] * n_grid; energy = [None] * n_grid
-    for t, a, j, e, *_ in res["sf"]:  # t: the pose's AudioContext time; the buffer's sample 0 played at res["when"]
-        idx = int(round((t - res["when"]) * FPS))
-        if 0 <= idx < n_grid: sf_ap[idx], sf_jaw[idx], energy[idx] = a, j, e
+    sf_ap, sf_jaw, energy = sf_series(res["sf"], res["when"], n_grid)
+    ll_ap, _, _ = sf_series(res["sfll"], res["when"], n_grid)
     def grid_of(col, clock):  # the last sample at or before each grid instant of the recording's time
         stamp = (lambda x: x[4] - res["when"]) if clock == "context" else (lambda x: x[5])
         g, k, s = [None] * n_grid, 0, res["samples"]
@@ -157,10 +173,11 @@ def main():
             if stamp(s[k]) <= t: g[n] = s[k][col]
         return g
     series = {"speechface aperture_mm": sf_ap, "speechface jawOpen": sf_jaw,
+              "speechface lowLatency aperture_mm": ll_ap,
               "HeadAudio 0.1.0 (sum of aa E I O U)": grid_of(1, "context"),
               "wawa-lipsync 0.0.2 (vowel viseme: 1, else 0)": grid_of(2, "element"),
               "wawa-lipsync 0.0.2 (its volume feature)": grid_of(3, "element")}
-    def score(s, lag):  # per speaker: mean per-utterance r on speech frames
+    def score(s, lag):  # per group: mean per-utterance r on speech frames
         per = {}
         for m in meta:
             f0 = int(round(m["start"] * FPS)); n = len(m["truth"])
@@ -170,26 +187,88 @@ def main():
             xs, ys = [], []
             for i in range(n):
                 g = f0 + i + lag
-                if 0 <= g < n_grid and s[g] is not None and energy[f0 + i] is not None and energy[f0 + i] > gate:
+                if (0 <= g < n_grid and s[g] is not None and m["truth"][i] is not None and energy[f0 + i] is not None
+                        and energy[f0 + i] > gate):
                     xs.append(s[g]); ys.append(m["truth"][i])
             r = pearson(xs, ys)
-            if r == r: per.setdefault(m["spk"], []).append(r)
+            if r == r: per.setdefault(m["grp"], []).append(r)
         return {k: sum(v) / len(v) for k, v in per.items()}
-    print("\n| mouth openness | best lag ms | CXY | DPM | JJW | mean |\n|---|---|---|---|---|---|")
+    print("\n%s\n" % title)
+    print("| mouth openness | best lag ms | %s | mean |\n|%s" % (" | ".join(groups), "---|" * (len(groups) + 3)))
+    means = {}
     for name, s in series.items():
         best = None
         for lag in range(-MAX_LAG, MAX_LAG + 1):
             sc = score(s, lag)
             mean = sum(sc.values()) / len(sc) if sc else float("nan")
-            if best is None or mean > best[0]: best = (mean, lag, sc)
+            if best is None or mean > best[0] or (best[0] != best[0] and mean == mean): best = (mean, lag, sc)
         mean, lag, sc = best
-        print("| %s | %+.0f | %s | %.3f |" % (name, 1000 * lag / FPS, " | ".join("%.3f" % sc.get(k, float("nan")) for k in ["CXY", "DPM", "JJW"]), mean))
-    print("| wlipsync 1.3.1 | - | not run: needs a uLipSync profile (made in Unity), which its npm package does not ship | | | |")
-    latency_table()
-    print("\nChromium's CPU over the playback with each one listening alone, minus none listening (%.2f s of CPU), per second of audio:\n" % costs["none"])
-    print("| engine | CPU ms per s of audio |\n|---|---|")
-    for who in ["speechface", "headaudio", "wawa"]:
-        print("| %s | %.1f |" % (who, 1000 * (costs[who] - costs["none"]) / offset))
+        means[name] = mean
+        print("| %s | %+.0f | %s | %.3f |" % (name, 1000 * lag / FPS, " | ".join("%.3f" % sc.get(k, float("nan")) for k in groups), mean))
+    print("| wlipsync 1.3.1 | - | not run: needs a uLipSync profile (made in Unity), which its npm package does not ship |%s" % (" |" * len(groups)))
+    return means
+
+ENGINES = ["speechface", "speechface-ll", "headaudio", "wawa"]
+
+def cpu_table(audio, offset, runs):
+    """Rounds of a playback with none, then each engine alone, listening; Chromium's CPU over each,
+    minus the round's none, per second of audio. Returns each engine's median."""
+    per = {w: [] for w in ENGINES}
+    nones = []
+    for _ in range(runs):
+        _, none = run_page(offset, "none", audio)
+        nones.append(none)
+        for who in ENGINES:
+            _, cpu = run_page(offset, who, audio)
+            per[who].append(1000 * (cpu - none) / offset)
+    print("\nChromium's CPU over the Mandarin playback (%.1f s) with each one listening alone, minus none listening "
+          "(%s s of CPU), per second of audio; %d rounds, all five in turn each round:\n" % (offset, ", ".join("%.2f" % x for x in nones), runs))
+    print("| engine | CPU ms per s of audio, median | each round |\n|---|---|---|")
+    med = {}
+    for who in ENGINES:
+        v = sorted(per[who]); med[who] = v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+        label = {"speechface": "speechface", "speechface-ll": "speechface lowLatency", "headaudio": "HeadAudio",
+                 "wawa": "wawa-lipsync (on the main thread)"}[who]
+        print("| %s | %.1f | %s |" % (label, med[who], ", ".join("%.1f" % x for x in per[who])))
+    return med
+
+def main():
+    ap = argparse.ArgumentParser(); ap.add_argument("--emotions", default="NE"); ap.add_argument("--cpu-runs", type=int, default=3)
+    args = ap.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    shutil.copy(os.path.join(ROOT, "bench", "browser", "peers.json"), os.path.join(OUT, "package.json"))
+    subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"], cwd=OUT, check=True)
+    zh = []
+    for spk in ["CXY", "DPM", "JJW"]:
+        for r in csv.DictReader(open(os.path.join(DATA, "stem-e2va", spk + "-dev.tsv")), delimiter="\t"):
+            if args.emotions == "all" or r["utt"][-4:-2] in args.emotions.split(","):  # speaker[gender]EMOTION+text
+                zh.append((spk, r["utt"], os.path.join(DATA, "stem-e2va", r["audio"]), os.path.join(DATA, "stem-e2va", r["trajectory"])))
+    en = []
+    for corpus in ["hprc", "mocha", "xrmb"]:
+        d = os.path.join(DATA, "fixtures", corpus)
+        for r in csv.DictReader(open(os.path.join(d, "manifest.tsv")), delimiter="\t"):
+            en.append((corpus, r["utt"], os.path.join(d, r["audio"]), os.path.join(d, r["trajectory"])))
+    zh_audio, zh_s, zh_meta = recording("zh", zh)
+    en_audio, en_s, en_meta = recording("en", en)
+    print("peers: Mandarin %d utterances, %.1f s of audio; English %d utterances, %.1f s" % (len(zh), zh_s, len(en), en_s))
+    r_zh = accuracy_table("Mandarin (STEM-E2VA dev, texts 10-12, seen speakers)", zh_audio, zh_s, zh_meta, ["CXY", "DPM", "JJW"])
+    r_en = accuracy_table("English (fixtures: hprc, mocha, xrmb; unseen speakers and language)", en_audio, en_s, en_meta, ["hprc", "mocha", "xrmb"])
+    p99 = latency_table()
+    cpu = cpu_table(zh_audio, zh_s, args.cpu_runs)
+    print("\nGoals, against the peers of this run:\n")
+    print("| goal | speechface | the peer | met |\n|---|---|---|---|")
+    for preset, who in [("speechface", "speechface"), ("speechface lowLatency", "speechface-ll")]:
+        print("| %s CPU at most HeadAudio's (ms per s) | %.1f | %.1f | %s |" % (preset, cpu[who], cpu["headaudio"],
+              "yes" if cpu[who] <= cpu["headaudio"] else "no, %.1f over" % (cpu[who] - cpu["headaudio"])))
+    ll, wa = p99["speechface lowLatency aperture_mm"], p99["wawa-lipsync 0.0.2 (its volume feature)"]
+    print("| lowLatency p99 at most wawa-lipsync's (ms) | %s | %s | %s |" % ("%.1f" % ll if ll is not None else "-", "%.1f" % wa if wa is not None else "-", "yes" if ll is not None and wa is not None and ll <= wa else
+          ("no, %.1f over" % (ll - wa) if ll is not None and wa is not None else "-")))
+    for lang, r in [("Mandarin", r_zh), ("English", r_en)]:
+        peers = {k: v for k, v in r.items() if not k.startswith("speechface") and v == v}
+        best_peer = max(peers.items(), key=lambda kv: kv[1])
+        for name in ["speechface aperture_mm", "speechface lowLatency aperture_mm"]:
+            print("| %s r above every peer's, %s | %.3f | %.3f (%s) | %s |" % (name, lang, r[name], best_peer[1], best_peer[0],
+                  "yes" if r[name] > best_peer[1] else "no, %.3f under" % (best_peer[1] - r[name])))
     return 0
 
 if __name__ == "__main__":

@@ -17,11 +17,19 @@
 
 namespace speechface::engine {
 
+#ifdef __EMSCRIPTEN__
+// The host's clock (js/src/core.js: performance.now or Date.now), returned as a double. WASI's
+// clock_time_get passes an i64 precision, which JavaScript receives as a new BigInt every call: an
+// allocation on the audio thread for every block.
+extern "C" double speechface_now_ms(void);
+double steady_now_s() noexcept { return 1e-3 * speechface_now_ms(); }
+#else
 // steady_clock: CLOCK_MONOTONIC on Linux (the clock the io edge's clock_gettime calls read), the
 // performance counter on Windows.
 double steady_now_s() noexcept {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
+#endif
 
 #ifdef _WIN32
 namespace {

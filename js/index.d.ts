@@ -31,6 +31,11 @@ export interface StreamOptions {
   lowLatency?: boolean;
   /** createNode only: keep the first seconds of what the node received (node.recorded()). */
   recordSeconds?: number;
+  /** createNode only: one frame object for every onframe, updated in place (valid until the next call). */
+  reuseFrames?: boolean;
+  /** createNode only: time the engine's calls for stats.computeMs (Date.now() twice a quantum, which
+   *  allocates on the audio thread; without it computeMs stays 0). */
+  measureCompute?: boolean;
 }
 
 /** The C API's speechface_stats (Stream.stats(); a node's stats.engine). */
@@ -46,13 +51,13 @@ export interface EngineStats {
   latencyP99Ms: number;
 }
 
-/** What a node posts every 60 frames (node.stats, node.onstats). */
+/** A node's counters, every 60 frames and when asked (node.port.postMessage({ type: "stats" })): node.stats, node.onstats. */
 export interface NodeStats {
   type: "stats";
   frames: number;
   /** process() calls: 128-sample render quanta. */
   quanta: number;
-  /** The worklet's time in the engine, summed, ms. */
+  /** The worklet's time in the engine, summed, ms (with measureCompute; else 0). */
   computeMs: number;
   computeMsPerFrame: number;
   engine: EngineStats;
@@ -63,7 +68,8 @@ export interface Frame {
   index: number;
   /** n / 60 s: the stream time of the pose (delay-compensated). */
   poseTime: number;
-  /** The engine's clock (performance.now or Date.now, s) when the pose's own audio was given to it. */
+  /** The engine's clock (s) when the pose's own audio was given to it: performance.now's (Node, a page's
+   *  own Stream), or in a node the AudioContext's (whole ms of the quantum). */
   captureTime: number;
   /** The engine's clock (s) when the frame came out. */
   emitTime: number;
@@ -93,7 +99,7 @@ export interface SpeechfaceNode extends AudioWorkletNode {
   onstats: ((stats: NodeStats) => void) | null;
   /** The last stats the worklet posted, or null before the first. */
   stats: NodeStats | null;
-  /** The engine's clock in the worklet: "performance.now" or "Date.now". */
+  /** The engine's clock in the worklet: "AudioContext" (the context's time, whole ms of the quantum). */
   workletClock: string;
   /** With options.recordSeconds: the first seconds the node received, at the context's rate. */
   recorded(): Promise<Float32Array>;

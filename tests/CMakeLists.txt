@@ -87,6 +87,14 @@ add_test(NAME Wasm.PageEngineInRealChromium
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_browser.py $<TARGET_FILE:speechface> $<TARGET_FILE:capi_frames>
           ${SPEECHFACE_DATA_DIR}/stem-e2va/audio/CXYFNE11.wav ${PROJECT_SOURCE_DIR})
 set_tests_properties(Wasm.PageEngineInRealChromium PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+# The in-page engine for minutes (SPEECHFACE_BROWSER_SOAK_S, default 180 s; bench/browser_soak.sh runs 30 min): every
+# frame, no gap, the worklet's heap still (DevTools' own target for the AudioWorklet), no console error.
+add_test(NAME Wasm.SoakInRealChromium COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_soak.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(Wasm.SoakInRealChromium PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77 ENVIRONMENT "SPEECHFACE_DATA=${SPEECHFACE_DATA_DIR}")
+# The JS package's error paths as a page meets them: a 404 model, a file that is no model, a
+# suspended AudioContext, a refused microphone: a SpeechfaceError of its code saying what to do.
+add_test(NAME Wasm.ErrorPathsInRealChromium COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/wasm/test_errors.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(Wasm.ErrorPathsInRealChromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
 
 # tests/web: the viewer's 3-D head (three.js from web/vendor/, scripts/web-deps.sh) in a real Chromium:
 # dropped .glb avatars (written by three.js' GLTFExporter under Node) and the head as a web-call camera

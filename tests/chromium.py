@@ -38,19 +38,24 @@ def static_server(directory):
     finally:
         proc.terminate(); proc.wait(timeout=10)
 
-def chromium(fake_wav=None, window=None, console=False, extra_args=()):
-    """Headless Chromium (raises when it cannot start). fake_wav: the fake microphone plays it once;
-    window: (w, h); console: keep the page's console for driver.get_log("browser")."""
+def chromium(fake_wav=None, window=None, console=False, extra_args=(), loop=False, gesture_needed=False, mic_allowed=True):
+    """Headless Chromium (raises when it cannot start). fake_wav: the fake microphone plays it once
+    (loop: over and over); window: (w, h); console: keep the page's console for
+    driver.get_log("browser"); gesture_needed: audio starts only after a user gesture (a real
+    browser's default: an AudioContext made without one is suspended); mic_allowed=False: the
+    microphone permission is refused."""
     from selenium import webdriver
     from selenium.webdriver.chrome.options import Options
     from selenium.webdriver.chrome.service import Service
     opts = Options()
     args = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-            "--disable-component-update", "--autoplay-policy=no-user-gesture-required",
+            "--disable-component-update",
+            "--autoplay-policy=%s" % ("document-user-activation-required" if gesture_needed else "no-user-gesture-required"),
             "--enable-unsafe-swiftshader"]  # WebGL (the viewer's head) on the CPU
     if fake_wav:
-        args += ["--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
-                 "--use-file-for-fake-audio-capture=%s%%noloop" % fake_wav]
+        args += ["--use-fake-device-for-media-stream",
+                 "--use-file-for-fake-audio-capture=%s%s" % (fake_wav, "" if loop else "%noloop")]
+        args.append("--use-fake-ui-for-media-stream" if mic_allowed else "--deny-permission-prompts")
     if window:
         args.append("--window-size=%d,%d" % window)
     args += list(extra_args) + os.environ.get("SF_CHROMIUM_ARGS", "").split()
@@ -60,6 +65,63 @@ def chromium(fake_wav=None, window=None, console=False, extra_args=()):
     if console:
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+
+def open_and_wait(driver, url, until, seconds=30):
+    """Loads url and polls the page's JS expression until (truthy) for up to seconds; returns
+    window.sf."""
+    driver.get(url)
+    for _ in range(int(seconds * 10)):
+        if driver.execute_script("return !!(%s)" % until): break
+        time.sleep(0.1)
+    return driver.execute_script("return window.sf")
+
+class Cdp:
+    """The DevTools protocol of a Selenium Chromium over its own WebSocket (python3-websockets), for
+    what execute_cdp_cmd cannot reach: the page's AudioWorklet, a target of its own (type "worklet").
+    call(method, params, target) with target "page" or "worklet"."""
+    def __init__(self, driver, wait_s=10):
+        import asyncio, json, urllib.request
+        import websockets
+        self.json, self.loop, self.n = json, asyncio.new_event_loop(), 0
+        addr = driver.capabilities["goog:chromeOptions"]["debuggerAddress"]
+        url = json.load(urllib.request.urlopen("http://%s/json/version" % addr))["webSocketDebuggerUrl"]
+        async def connect():
+            return await websockets.connect(url, max_size=None)
+        self.ws = self.loop.run_until_complete(connect())
+        self.sessions, self.events = {}, []
+        page = [t for t in self.call("Target.getTargets")["targetInfos"] if t["type"] == "page"][0]
+        self.sessions["page"] = self.call("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
+        self.call("Target.setAutoAttach", {"autoAttach": True, "waitForDebuggerOnStart": False, "flatten": True}, "page")
+        deadline = time.time() + wait_s
+        while "worklet" not in self.sessions and time.time() < deadline:
+            self._read(0.5)
+
+    def _read(self, timeout):
+        import asyncio
+        try:
+            m = self.json.loads(self.loop.run_until_complete(asyncio.wait_for(self.ws.recv(), timeout)))
+        except asyncio.TimeoutError:
+            return None
+        if m.get("method") == "Target.attachedToTarget" and m["params"]["targetInfo"]["type"] == "worklet":
+            self.sessions["worklet"] = m["params"]["sessionId"]
+        elif "method" in m:
+            self.events.append(m)
+        return m
+
+    def call(self, method, params=None, target=None):
+        self.n += 1
+        msg = {"id": self.n, "method": method, "params": params or {}}
+        if target: msg["sessionId"] = self.sessions[target]
+        self.loop.run_until_complete(self.ws.send(self.json.dumps(msg)))
+        while True:
+            m = self._read(30)
+            if m is None: raise RuntimeError("DevTools: no answer to " + method)
+            if m.get("id") == self.n:
+                if "error" in m: raise RuntimeError("DevTools %s: %s" % (method, m["error"]))
+                return m["result"]
+
+    def close(self):
+        self.loop.run_until_complete(self.ws.close()); self.loop.close()
 
 def rendered(driver, element_id, k, box=None):
     """The viewer with received frame k drawn (window.sf.render): element_id's pixels (PIL RGB),

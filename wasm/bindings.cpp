@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "models/weighter/cell_bound.h"
 #include "speechface/speechface.h"
 
 namespace {
@@ -34,4 +35,12 @@ constexpr int32_t kLayout[] = {
 extern "C" SPEECHFACE_API int32_t speechface_wasm_layout(const int32_t** table) {
   *table = kLayout;
   return static_cast<int32_t>(sizeof kLayout / sizeof kLayout[0]);
+}
+
+// The weigher's cell-bound kernel: its name ("simd128" in this build) and, for the test that holds the
+// SIMD128 kernel to the plain one (tests/wasm/test_node.mjs: the same frames bit for bit), a switch
+// to the plain kernel. Not part of the C API.
+extern "C" SPEECHFACE_API const char* speechface_wasm_cell_kernel(void) { return speechface::models::cell_kernel(8); }
+extern "C" SPEECHFACE_API void speechface_wasm_force_plain_kernels(int32_t plain) {
+  speechface::models::force_plain_cell_kernel(plain != 0);
 }

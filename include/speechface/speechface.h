@@ -125,7 +125,7 @@ typedef struct speechface_stats {
   double latency_p50_ms, latency_p99_ms;   /* push of a pose's audio -> its pop */
 } speechface_stats;
 
-SPEECHFACE_API const char* speechface_version(void);          /* "0.5.0" */
+SPEECHFACE_API const char* speechface_version(void);          /* "0.6.0" */
 SPEECHFACE_API const char* speechface_last_error(void);       /* this thread's last error, "" if none */
 SPEECHFACE_API int speechface_last_error_code(void);          /* a speechface_error; SPEECHFACE_OK if none */
 SPEECHFACE_API const char* speechface_strerror(int code);     /* "bad argument", ...; never NULL */

@@ -15,6 +15,30 @@ const LAYOUT = [
 ];
 
 export const NAME_SETS = { arkit: 0, vrm1: 1, vrm0: 2 };
+export const RECORD_SLOTS = 10;  // Stream.copyRecord's fixed slots before the PCs
+
+// A record of Stream.copyRecord at a[at] as the frame object process() gives; into f when given (its
+// arrays and dictionaries reused), else a new one.
+export function recordToFrame(a, at, blendshapeNames, visemeNames, f = null) {
+  const nPcs = a[at + 8], nCoords = a[at + 9];
+  if (!f || f.pcs.length !== nPcs || f.points.length !== nCoords) f = { index: 0, poseTime: 0, captureTime: 0, emitTime: 0, speech: false, energy_db: 0, aperture_mm: 0,
+                pcs: new Float64Array(nPcs), points: new Float64Array(nCoords), blendshapes: null, visemes: null, latencyMs: 0 };
+  f.index = a[at]; f.poseTime = a[at + 1]; f.captureTime = a[at + 2]; f.emitTime = a[at + 3];
+  f.speech = a[at + 4] !== 0; f.energy_db = a[at + 5]; f.aperture_mm = a[at + 6];
+  let q = at + RECORD_SLOTS;
+  f.pcs.set(a.subarray(q, q + nPcs)); q += nPcs;
+  f.points.set(a.subarray(q, q + nCoords)); q += nCoords;
+  f.latencyMs = f.captureTime > 0 ? 1000 * (f.emitTime - f.captureTime) : NaN;
+  if (a[at + 7]) {
+    const bs = f.blendshapes || {}, vis = f.visemes || {};
+    for (let i = 0; i < blendshapeNames.length; i++) bs[blendshapeNames[i]] = a[q++];
+    for (let i = 0; i < visemeNames.length; i++) vis[visemeNames[i]] = a[q++];
+    f.blendshapes = bs; f.visemes = vis;
+  } else {
+    f.blendshapes = f.visemes = null;
+  }
+  return f;
+}
 export const N_BLENDSHAPES = 12;  // controls 0..11 are ARKit blendshapes, 12..16 the five visemes
 
 export class SpeechfaceError extends Error {
@@ -23,6 +47,11 @@ export class SpeechfaceError extends Error {
     this.name = "SpeechfaceError";
     this.code = code;
   }
+}
+
+// A little-endian 64-bit count below 2^53 as a Number, without a BigInt (which would allocate).
+function u64(dv, p) {
+  return dv.getUint32(p, true) + 4294967296 * dv.getUint32(p + 4, true);
 }
 
 // The clock the engine's latency figures use, in seconds: performance.now() where there is one,
@@ -42,25 +71,17 @@ export class Core {
 
   // Synchronous, for a worklet's constructor: a module compiled elsewhere and passed in.
   static createSync(module, { nowMs = defaultNowMs } = {}) {
-    let core = null;
-    core = new Core(new WebAssembly.Instance(module, Core.imports(() => core, nowMs)));
-    return core;
+    return new Core(new WebAssembly.Instance(module, Core.imports(nowMs)));
   }
 
-  static imports(getCore, nowMs) {
+  static imports(nowMs) {
     return {
       wasi_snapshot_preview1: {
-        // clock_time_get(id, precision, *time_ns): every clock is the one clock given
-        clock_time_get(_id, _precision, out) {
-          const c = getCore();
-          new DataView(c.memory.buffer).setBigUint64(out, BigInt(Math.round(nowMs() * 1e6)), true);
-          return 0;
-        },
         proc_exit(code) {
           throw new SpeechfaceError(`speechface.wasm exited (${code}): an abort inside the engine`, 5);
         },
       },
-      env: { emscripten_notify_memory_growth() {} },
+      env: { emscripten_notify_memory_growth() {}, speechface_now_ms: nowMs },  // the engine's clock (engine/realtime.cpp)
     };
   }
 
@@ -124,7 +145,11 @@ export class Core {
     const m = this.x.speechface_model_load_memory(p, src.length, cname);
     this.x.free(p);
     this.x.free(cname);
-    if (!m) throw this.error("speechface model");
+    if (!m) {
+      const e = this.error("speechface model");
+      if (e.code === 2) e.message += ": give a .sfm model, as `speechface train` writes (js/dist/stem-pooled.sfm is the built-in)";
+      throw e;
+    }
     return new Model(this, m);
   }
 
@@ -191,6 +216,7 @@ export class Stream {
     this.samples = 0;
     this.framesCapacity = 0;
     this.framesBuf = 0;
+    this.views = null;
     const names = options.visemeNames || "vrm1";
     this.blendshapeNames = [];
     for (let c = 0; c < N_BLENDSHAPES; c++) this.blendshapeNames.push(core.controlName(c, "arkit"));
@@ -225,13 +251,22 @@ export class Stream {
   // complete (after finish(), process() with no samples gives the last ones); returns the count.
   // The wasm buffers grow only when a larger block than any before comes.
   process(samples, onFrame) {
+    const k = this.processRaw(samples, samples ? samples.length : 0);
+    for (let i = 0; i < k; i++) onFrame(this.readFrame(this.framesBuf + i * this.core.layout.frame_size));
+    return k;
+  }
+
+  // process() without frame objects: the first n samples in, the count of frames out, which stay in
+  // the stream's wasm buffer until the next call (copyRecord reads them). Allocates nothing once its
+  // buffers have the size of the largest block so far (an AudioWorklet's process() runs it).
+  processRaw(samples, n) {
     const x = this.core.x, L = this.core.layout;
     if (!this.ptr) throw new SpeechfaceError("the stream was destroyed", 4);
-    const n = samples ? samples.length : 0;
     if (n > this.capacity) {
       if (this.samples) x.free(this.samples);
       this.capacity = Math.max(n, 1024);
       this.samples = this.core.scratch(this.capacity * 4);
+      this.views = null;
     }
     // The end (n = 0 after finish) completes the last windows and the smoother's flush: its own bound.
     const need = x.speechface_stream_max_frames(this.ptr, n ? Math.max(n, 1024) : 0);
@@ -239,13 +274,49 @@ export class Stream {
       if (this.framesBuf) x.free(this.framesBuf);
       this.framesCapacity = need;
       this.framesBuf = this.core.scratch(need * L.frame_size);
+      this.views = null;
     }
-    new DataView(this.core.memory.buffer).setUint32(this.framesBuf, L.frame_size, true);
-    if (n) new Float32Array(this.core.memory.buffer, this.samples, n).set(samples);
+    const v = this.viewsOf();
+    v.dv.setUint32(this.framesBuf, L.frame_size, true);
+    if (n) v.samples.set(n === samples.length ? samples : samples.subarray(0, n));
     const k = x.speechface_stream_process(this.ptr, this.samples, n, this.framesBuf, this.framesCapacity);
     if (k < 0) throw this.core.error("speechface process");
-    for (let i = 0; i < k; i++) onFrame(this.readFrame(this.framesBuf + i * L.frame_size));
     return k;
+  }
+
+  // Views of the wasm memory, made again only when it grew or a buffer moved.
+  viewsOf() {
+    const buf = this.core.memory.buffer;
+    if (!this.views || this.views.buffer !== buf)
+      this.views = { buffer: buf, dv: new DataView(buf), samples: new Float32Array(buf, this.samples, this.capacity) };
+    return this.views;
+  }
+
+  // Frame i of the last processRaw as float64 slots at out[at ..] (RECORD_SLOTS: index, poseTime,
+  // captureTime, emitTime, speech, energy_db, aperture_mm, hasControls, nPcs, nCoords; then the PCs,
+  // the point coordinates and the controls); returns the slots written. No allocation.
+  recordSlots(i) {
+    const L = this.core.layout, dv = this.viewsOf().dv, p = this.framesBuf + i * L.frame_size;
+    return RECORD_SLOTS + dv.getInt32(p + L.f_n_pcs, true) + dv.getInt32(p + L.f_n_coords, true) + L.num_controls;
+  }
+  copyRecord(i, out, at) {
+    const L = this.core.layout, dv = this.viewsOf().dv, p = this.framesBuf + i * L.frame_size;
+    const nPcs = dv.getInt32(p + L.f_n_pcs, true), nCoords = dv.getInt32(p + L.f_n_coords, true);
+    out[at] = u64(dv, p + L.f_index);
+    out[at + 1] = dv.getFloat64(p + L.f_pose_time_s, true);
+    out[at + 2] = dv.getFloat64(p + L.f_capture_time_s, true);
+    out[at + 3] = dv.getFloat64(p + L.f_emit_time_s, true);
+    out[at + 4] = dv.getInt32(p + L.f_speech, true);
+    out[at + 5] = dv.getFloat64(p + L.f_energy_db, true);
+    out[at + 6] = dv.getFloat64(p + L.f_aperture_mm, true);
+    out[at + 7] = dv.getInt32(p + L.f_has_controls, true);
+    out[at + 8] = nPcs;
+    out[at + 9] = nCoords;
+    let q = at + RECORD_SLOTS;
+    for (let j = 0; j < nPcs; j++) out[q++] = dv.getFloat64(p + L.f_pcs + 8 * j, true);
+    for (let j = 0; j < nCoords; j++) out[q++] = dv.getFloat64(p + L.f_points + 8 * j, true);
+    for (let j = 0; j < L.num_controls; j++) out[q++] = dv.getFloat32(p + L.f_controls + 4 * j, true);
+    return q - at;
   }
 
   finish() {
@@ -274,13 +345,33 @@ export class Stream {
     return s;
   }
 
+  // stats()'s seven figures (framesOut, audioBlocksDropped, samplesAnalysed, computeMeanMs,
+  // computeMaxMs, latencyP50Ms, latencyP99Ms) at out[at ..], through one buffer kept for it: no allocation.
+  copyStats(out, at) {
+    const L = this.core.layout, x = this.core.x;
+    if (!this.statsBuf) this.statsBuf = this.core.scratch(L.stats_size);
+    let dv = this.viewsOf().dv;
+    dv.setUint32(this.statsBuf, L.stats_size, true);
+    if (x.speechface_stream_stats(this.ptr, this.statsBuf) < 0) throw this.core.error("speechface stats");
+    dv = this.viewsOf().dv;
+    const p = this.statsBuf;
+    out[at] = u64(dv, p + L.s_frames_out);
+    out[at + 1] = u64(dv, p + L.s_audio_blocks_dropped);
+    out[at + 2] = u64(dv, p + L.s_samples_analysed);
+    out[at + 3] = dv.getFloat64(p + L.s_compute_mean_ms, true);
+    out[at + 4] = dv.getFloat64(p + L.s_compute_max_ms, true);
+    out[at + 5] = dv.getFloat64(p + L.s_latency_p50_ms, true);
+    out[at + 6] = dv.getFloat64(p + L.s_latency_p99_ms, true);
+  }
+
   destroy() {
     const x = this.core.x;
     if (this.ptr) x.speechface_stream_destroy(this.ptr);
     if (this.frame) x.free(this.frame);
     if (this.samples) x.free(this.samples);
     if (this.framesBuf) x.free(this.framesBuf);
-    this.ptr = this.frame = this.samples = this.framesBuf = 0;
+    if (this.statsBuf) x.free(this.statsBuf);
+    this.ptr = this.frame = this.samples = this.framesBuf = this.statsBuf = 0;
   }
 
   readFrame(p = this.frame) {

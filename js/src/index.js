@@ -8,12 +8,14 @@
 //   node.onframe = (f) => avatar.setMorph("jawOpen", f.blendshapes.jawOpen);
 //   const frames = sf.analyze(float32Samples, 48000);     // offline: every frame of a file or TTS
 // decodeFrames: for a page that streams to `speechface serve` instead, its binary frames.
-import { Core, SpeechfaceError, analyze } from "./core.js";
+import { Core, SpeechfaceError, analyze, recordToFrame } from "./core.js";
 
 export { SpeechfaceError };
 export { decodeFrames } from "./frames.js";
 
 const MIN_RATE_HZ = 8000, MAX_RATE_HZ = 192000;
+const MESSAGE_HEAD = 13;  // worklet.js: a message's slots before its records
+const STATS_EVERY_FRAMES = 60;
 
 const isNode = typeof globalThis.process === "object" && !!globalThis.process.versions?.node;
 
@@ -35,7 +37,9 @@ async function bytesOf(src, what) {
   } catch (e) {
     throw new SpeechfaceError(`${what}: cannot fetch ${url}: ${e.message}`, 1);
   }
-  if (!response.ok) throw new SpeechfaceError(`${what}: ${url}: HTTP ${response.status}`, 1);
+  if (!response.ok)
+    throw new SpeechfaceError(`${what}: ${url}: HTTP ${response.status}: check the URL (serve the file beside the page, ` +
+                              "or pass its bytes)", 1);
   return response.arrayBuffer();
 }
 
@@ -99,7 +103,9 @@ export class Speechface {
   // An AudioWorkletNode running the engine at the context's rate: connect a source to it; frames
   // arrive as node.onframe(frame). Rejects, naming the cause, when the context is suspended or the
   // worklet cannot start. options: { maxCandidates, smootherMs, controls, lowLatency, visemeNames: "vrm1" | "vrm0",
-  // recordSeconds (keep what the node received: node.recorded()) }.
+  // recordSeconds (keep what the node received: node.recorded()), reuseFrames (one frame object for
+  // every onframe, updated in place: valid until the next; nothing allocated a frame), measureCompute
+  // (time the engine's calls for stats.computeMs: two Date.now() calls a quantum, which allocate) }.
   async createNode(audioContext, options = {}) {
     options = { lowLatency: this.lowLatency, ...options };
     checkRate(audioContext.sampleRate);
@@ -116,7 +122,7 @@ export class Speechface {
       numberOfInputs: 1, numberOfOutputs: 1, outputChannelCount: [1], channelCountMode: "max",
       processorOptions: { module: this.module, modelBytes: this.modelBytes, modelName: this.modelName, options,
                           twinBytes: options.lowLatency ? this.twinBytes : undefined, twinName: this.twinName,
-                          recordSeconds: options.recordSeconds || 0 },
+                          recordSeconds: options.recordSeconds || 0, measureCompute: !!options.measureCompute },
     });
     node.onframe = null;
     node.onstats = null;
@@ -134,11 +140,34 @@ export class Speechface {
       };
       node.onprocessorerror = () => reject(new SpeechfaceError("speechface worklet: the processor failed to start", 5));
     });
+    // The worklet's messages: a Float64Array of frames (and its counters), or a plain object.
+    const names = this.namesOf(options);
+    let reused = null, statsAt = STATS_EVERY_FRAMES;
     node.port.onmessage = (e) => {
-      const m = e.data;
-      if (m.type === "frame") { if (node.onframe) node.onframe(m); }
-      else if (m.type === "stats") { node.stats = m; if (node.onstats) node.onstats(m); }
-      else if (m.type === "recorded" && node.onrecorded) node.onrecorded(m);
+      const a = e.data;
+      if (a instanceof Float64Array) {
+        const count = a[0];
+        for (let i = 0, at = MESSAGE_HEAD; i < count; i++) {
+          const f = recordToFrame(a, at, names.blendshapes, names.visemes, options.reuseFrames ? reused : null);
+          f.type = "frame";
+          f.contextTime = a[4] + f.poseTime;  // the pose's instant in AudioContext time
+          f.emitContextTime = a[5];           // the end of the quantum that made it
+          at += 10 + f.pcs.length + f.points.length + names.blendshapes.length + names.visemes.length;
+          reused = f;
+          if (node.onframe) node.onframe(f);
+        }
+        if (count === 0 || a[1] >= statsAt) {
+          while (statsAt <= a[1]) statsAt += STATS_EVERY_FRAMES;
+          node.stats = {
+            type: "stats", frames: a[1], quanta: a[2], computeMs: a[3], computeMsPerFrame: a[1] ? a[3] / a[1] : NaN,
+            engine: { framesOut: a[6], audioBlocksDropped: a[7], samplesAnalysed: a[8], computeMeanMs: a[9],
+                      computeMaxMs: a[10], latencyP50Ms: a[11], latencyP99Ms: a[12] },
+          };
+          if (node.onstats) node.onstats(node.stats);
+        }
+      } else if (a.type === "recorded" && node.onrecorded) {
+        node.onrecorded(a);
+      }
     };
     // With options.recordSeconds: the first seconds of what the node received, as the engine saw them.
     node.recorded = () => new Promise((resolve) => {
@@ -158,6 +187,14 @@ export class Speechface {
     return node;
   }
 
+  // The control names frames carry (ARKit's twelve, then the visemes in options.visemeNames' set).
+  namesOf(options) {
+    const n = this.core.layout.num_controls, blendshapes = [], visemes = [];
+    for (let c = 0; c < 12; c++) blendshapes.push(this.core.controlName(c, "arkit"));
+    for (let c = 12; c < n; c++) visemes.push(this.core.controlName(c, options.visemeNames || "vrm1"));
+    return { blendshapes, visemes };
+  }
+
   // The microphone as a source node (no echo cancellation, noise suppression or gain control: they
   // change the spectrum the engine reads). Rejects with a clear message when permission is refused.
   async microphone(audioContext, constraints = {}) {
@@ -167,7 +204,10 @@ export class Speechface {
         audio: { echoCancellation: false, noiseSuppression: false, autoGainControl: false, ...constraints },
       });
     } catch (e) {
-      throw new SpeechfaceError(`no microphone: ${e.name === "NotAllowedError" ? "permission refused" : e.message}`, 1);
+      if (e.name === "NotAllowedError")
+        throw new SpeechfaceError("no microphone: permission refused: allow this page to use the microphone (the " +
+                                  "browser's site settings), then call microphone() again", 4);
+      throw new SpeechfaceError(`no microphone: ${e.name}: ${e.message}: connect one, or give createNode's node another source`, 1);
     }
     return audioContext.createMediaStreamSource(stream);
   }

@@ -14,6 +14,10 @@
 #include <immintrin.h>
 #define SF_CELL_X86 1
 #endif
+#if defined(__wasm_simd128__)
+#include <wasm_simd128.h>
+#define SF_CELL_WASM 1
+#endif
 
 namespace speechface::models {
 namespace {
@@ -33,6 +37,11 @@ const bool g_vnni = simd::avx512_vnni();
 const bool g_avx2 = simd::avx2();
 #else
 constexpr bool g_vnni = false, g_avx2 = false;
+#endif
+#ifdef SF_CELL_WASM
+constexpr bool g_simd128 = true;  // the browser build is compiled for SIMD128 (-msimd128)
+#else
+constexpr bool g_simd128 = false;
 #endif
 bool g_plain = false;
 
@@ -82,6 +91,77 @@ int plain_filter(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr,
   }
   return n;
 }
+
+#if defined(SF_CELL_X86) || defined(SF_CELL_WASM)
+using FilterFn = int (*)(const Codebook&, int64_t, const CellQuery&, int32_t, uint32_t, int32_t*, int*);
+// The kernel for Q quads (1..kMaxQuads).
+template <template <int> class K>
+FilterFn by_quads(int quads) {
+  static constexpr FilterFn table[] = {K<1>::fn, K<2>::fn, K<3>::fn, K<4>::fn, K<5>::fn,
+                                       K<6>::fn, K<7>::fn, K<8>::fn, K<9>::fn};
+  static_assert(sizeof table / sizeof table[0] == CellQuery::kMaxQuads);
+  return table[quads - 1];
+}
+#endif
+
+#ifdef SF_CELL_WASM
+// SIMD128 (the browser build): blocks of 8 with the AVX2 kernel's arithmetic, so that its masks equal
+// the plain kernel's. wasm has no pmaddubsw: each lane's two byte pairs are summed exactly in 32 bits
+// (i32x4.dot_i16x8_s of the widened bytes: products of at most 255 x 127), then saturated to 16 bits
+// and accumulated with saturation as pmaddubsw and paddsw would (every term is >= 0, so signed
+// saturation is a min with 32767). 16 bytes are four lanes; the query's bytes are the same in every
+// lane, so one vector of them serves both halves of a quad.
+inline void accumulate4(v128_t x, v128_t w16, v128_t* pairs01, v128_t* pairs23) {
+  const v128_t lim = wasm_i32x4_splat(32767);
+  const v128_t p01 = wasm_i32x4_dot_i16x8(wasm_u16x8_extend_low_u8x16(x), w16);   // lanes 0, 1: pair 0, pair 1
+  const v128_t p23 = wasm_i32x4_dot_i16x8(wasm_u16x8_extend_high_u8x16(x), w16);  // lanes 2, 3
+  *pairs01 = wasm_i32x4_min(wasm_i32x4_add(*pairs01, wasm_i32x4_min(p01, lim)), lim);
+  *pairs23 = wasm_i32x4_min(wasm_i32x4_add(*pairs23, wasm_i32x4_min(p23, lim)), lim);
+}
+// Four lanes' bounds (pair 0 + pair 1) <= t, as four mask bits.
+inline uint32_t within4(v128_t pairs01, v128_t pairs23, v128_t t) {
+  const v128_t pair0 = wasm_i32x4_shuffle(pairs01, pairs23, 0, 2, 4, 6), pair1 = wasm_i32x4_shuffle(pairs01, pairs23, 1, 3, 5, 7);
+  return wasm_i32x4_bitmask(wasm_i32x4_le(wasm_i32x4_add(pair0, pair1), t));
+}
+// The eight lanes of a quad: lo/hi the boxes' (or a block's codes, twice), 32 bytes each.
+inline void quad8(const uint8_t* lo, const uint8_t* hi, v128_t above, v128_t below, v128_t w16, v128_t acc[4]) {
+  const v128_t x0 = wasm_v128_or(wasm_u8x16_sub_sat(wasm_v128_load(lo), above), wasm_u8x16_sub_sat(below, wasm_v128_load(hi)));
+  const v128_t x1 = wasm_v128_or(wasm_u8x16_sub_sat(wasm_v128_load(lo + 16), above), wasm_u8x16_sub_sat(below, wasm_v128_load(hi + 16)));
+  accumulate4(x0, w16, &acc[0], &acc[1]);
+  accumulate4(x1, w16, &acc[2], &acc[3]);
+}
+template <int Q>
+int filter8_simd128(const Codebook& cb, int64_t g, const CellQuery& q, int32_t thr, uint32_t keep, int32_t* out,
+                    int* n_boxed) {
+  constexpr int B = 8;
+  constexpr size_t kGroupBytes = static_cast<size_t>(Q) * B * kLaneBytes;
+  v128_t above[Q], below[Q], w16[Q];
+  for (int i = 0; i < Q; ++i) {
+    above[i] = wasm_v128_load(q.above + i * kQuadBytes);
+    below[i] = wasm_v128_load(q.below + i * kQuadBytes);
+    w16[i] = wasm_i16x8_extend_low_i8x16(wasm_v128_load(q.weight + i * kQuadBytes));  // a lane's 4 weights, twice
+  }
+  const v128_t t = wasm_i32x4_splat(thr);
+  const uint8_t* lo = cb.cell_box_lo.data() + g * kGroupBytes;
+  const uint8_t* hi = cb.cell_box_hi.data() + g * kGroupBytes;
+  v128_t acc[4] = {wasm_i32x4_splat(0), wasm_i32x4_splat(0), wasm_i32x4_splat(0), wasm_i32x4_splat(0)};
+  for (int i = 0; i < Q; ++i) quad8(lo + i * 32, hi + i * 32, above[i], below[i], w16[i], acc);
+  uint32_t boxed = (within4(acc[0], acc[1], t) | within4(acc[2], acc[3], t) << 4) & keep;
+  *n_boxed = __builtin_popcount(boxed);
+  int n = 0;
+  for (; boxed; boxed &= boxed - 1) {
+    const int64_t b = g * B + __builtin_ctz(boxed);
+    const uint8_t* codes = cb.cell_codes.data() + b * kGroupBytes;
+    v128_t a[4] = {wasm_i32x4_splat(0), wasm_i32x4_splat(0), wasm_i32x4_splat(0), wasm_i32x4_splat(0)};
+    for (int i = 0; i < Q; ++i) quad8(codes + i * 32, codes + i * 32, above[i], below[i], w16[i], a);
+    out[n] = static_cast<int32_t>(b);
+    n += (within4(a[0], a[1], t) | within4(a[2], a[3], t)) != 0;
+  }
+  return n;
+}
+template <int Q>
+struct Filter8Simd128 { static constexpr FilterFn fn = &filter8_simd128<Q>; };
+#endif
 
 #ifdef SF_CELL_X86
 #define SF_AVX512_VNNI __attribute__((target("avx512f,avx512bw,avx512vnni")))
@@ -175,19 +255,10 @@ SF_AVX2 int filter8(const Codebook& cb, int64_t g, const CellQuery& q, int32_t t
   return n;
 }
 
-using FilterFn = int (*)(const Codebook&, int64_t, const CellQuery&, int32_t, uint32_t, int32_t*, int*);
 template <int Q>
 struct Filter16 { static constexpr FilterFn fn = &filter16<Q>; };
 template <int Q>
 struct Filter8 { static constexpr FilterFn fn = &filter8<Q>; };
-// The kernel for Q quads (1..kMaxQuads).
-template <template <int> class K>
-FilterFn by_quads(int quads) {
-  static constexpr FilterFn table[] = {K<1>::fn, K<2>::fn, K<3>::fn, K<4>::fn, K<5>::fn,
-                                       K<6>::fn, K<7>::fn, K<8>::fn, K<9>::fn};
-  static_assert(sizeof table / sizeof table[0] == CellQuery::kMaxQuads);
-  return table[quads - 1];
-}
 #endif
 
 // The kernel for blocks of `block` and `quads` quads on this CPU (plain when forced or missing).
@@ -197,6 +268,9 @@ CellQuery::Filter filter_for(int block, int quads) noexcept {
     if (block == 16 && g_vnni) return by_quads<Filter16>(quads);
     if (block == 8 && g_avx2) return by_quads<Filter8>(quads);
   }
+#endif
+#ifdef SF_CELL_WASM
+  if (!g_plain && block == 8) return by_quads<Filter8Simd128>(quads);
 #endif
   return &plain_filter;
 }
@@ -281,11 +355,12 @@ int32_t cell_box_bound_of(const Codebook& cb, int64_t b, const CellQuery& q) noe
 
 void force_plain_cell_kernel(bool plain) noexcept { g_plain = plain; }
 
-bool has_simd_cell_kernel(int block) noexcept { return block == 16 ? g_vnni : block == 8 && g_avx2; }
+bool has_simd_cell_kernel(int block) noexcept { return block == 16 ? g_vnni : block == 8 && (g_avx2 || g_simd128); }
 
 const char* cell_kernel(int block) noexcept {
   if (!g_plain && block == 16 && g_vnni) return "avx512vnni";
   if (!g_plain && block == 8 && g_avx2) return "avx2";
+  if (!g_plain && block == 8 && g_simd128) return "simd128";
   return "plain";
 }
 

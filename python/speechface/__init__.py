@@ -57,7 +57,7 @@ def _raise_last(what):
 
 
 def version() -> str:
-    """The library's version, e.g. ``"0.5.0"``."""
+    """The library's version, e.g. ``"0.6.0"``."""
     return _capi.lib.speechface_version().decode()
 
 

@@ -228,7 +228,7 @@ def test_latency_budget_and_low_latency_preset():
     c = speechface.Stream(rate=48000, low_latency=True)
     assert a.latency_budget_ms - b.latency_budget_ms == pytest.approx(1000 / 60 + 5, abs=1.5)
     assert b.latency_budget_ms == pytest.approx(c.latency_budget_ms, abs=0.05)  # the compute part is measured
-    assert speechface.version() == "0.5.0"
+    assert speechface.version() == "0.6.0"
     assert ctypes.sizeof(speechface._capi.Frame) > 1000
 
 

@@ -121,6 +121,28 @@ check(long.length === 1800, `30 s of silence at 48 kHz gave ${long.length} frame
   check(missing instanceof SpeechfaceError && missing.message.includes("nope.sfm"), `a missing model file: ${missing}`);
   console.log(`node_entry frames=${viaEntry.length} low_latency_frames=${ll.length} low_latency_budget_ms=${b.toFixed(2)}`);
 }
+// The SIMD128 cell-bound kernel against the plain one, as the native ISA kernels are held to it: the
+// weigher's candidates come from its masks, so equal masks give the same frames bit for bit. The
+// utterance at 48 kHz, both presets, each kernel in turn.
+{
+  const kernel = core.string(core.x.speechface_wasm_cell_kernel());
+  check(kernel === "simd128", `the cell-bound kernel in wasm is ${kernel}, not simd128`);
+  const bytes = fs.readFileSync(path.join(tmp, "in-48000.f32"));
+  const samples = new Float32Array(bytes.buffer, bytes.byteOffset, bytes.byteLength / 4);
+  for (const [m, lowLatency] of [[model, false], [twin, true], [model, true]]) {
+    const t0 = performance.now();
+    const simd = analyze(m, samples, 48000, { lowLatency, maxCandidates: lowLatency ? 20 : 256 });
+    const t1 = performance.now();
+    core.x.speechface_wasm_force_plain_kernels(1);
+    const plain = analyze(m, samples, 48000, { lowLatency, maxCandidates: lowLatency ? 20 : 256 });
+    core.x.speechface_wasm_force_plain_kernels(0);
+    const t2 = performance.now();
+    const same = simd.length === plain.length && simd.every((f, t) => f.points.every((v, d) => v === plain[t].points[d]) &&
+                                                                        f.pcs.every((v, d) => v === plain[t].pcs[d]));
+    check(same, `SIMD128 and plain cell-bound kernels give different frames (lowLatency ${lowLatency})`);
+    console.log(`simd128_vs_plain frames=${simd.length} identical=${same} simd128_ms=${(t1 - t0).toFixed(1)} plain_ms=${(t2 - t1).toFixed(1)}`);
+  }
+}
 fs.rmSync(tmp, { recursive: true, force: true });
 if (failures) process.exit(1);
 console.log("test_node: all checks passed");
