@@ -20,7 +20,7 @@ bench/browser/peers.json, installed into bench/out/peers (never committed).
 usage: /usr/bin/python3 bench/peers.py [--emotions NE|all] [--cpu-runs N]   (after scripts/ci/setup.sh)
   - Latency: the burst train of `speechface latency` through the same page; per engine, onset -> the
     main thread holding its half-risen openness (one rule for all).
-  - Compute: Chromium's CPU time (/proc, every chromium process: nothing else may run one) over the
+  - Compute: Chromium's CPU time (/proc: every process under this run's chromedriver) over the
     Mandarin playback with each peer listening alone, minus the same with none, per second of audio;
     --cpu-runs rounds (default 3) of all five in turn, each round's value shown and the median.
   - Goals, each against the peers of the same run: speechface's CPU at most HeadAudio's; lowLatency's
@@ -57,17 +57,23 @@ def truth_aperture(csv_path, n_frames):
         out.append(a[j] * (1 - w) + a[j + 1] * w)
     return out
 
-def chromium_cpu_s():
-    """utime + stime of every live Chromium process (this bench runs the only one), seconds."""
-    total, tick = 0.0, os.sysconf("SC_CLK_TCK")
+def chromium_cpu_s(driver):
+    """utime + stime of every live process under this driver's chromedriver (its Chromium and all of
+    Chromium's children), seconds: another browser on the machine does not count."""
+    tick = os.sysconf("SC_CLK_TCK")
+    stats = {}
     for pid in os.listdir("/proc"):
         if not pid.isdigit(): continue
         try:
-            if "chromium" not in os.readlink("/proc/%s/exe" % pid): continue
             f = open("/proc/%s/stat" % pid).read().rsplit(")", 1)[1].split()
-            total += (int(f[11]) + int(f[12])) / tick
+            stats[int(pid)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)  # parent, CPU
         except OSError:
             continue
+    root, total = driver.service.process.pid, 0.0
+    for pid, (ppid, cpu) in stats.items():
+        p = pid
+        while p in stats and p != root and p > 1: p = stats[p][0]
+        if p == root and pid != root: total += cpu
     return total
 
 def run_page(offset, only, audio="audio.wav"):
@@ -78,12 +84,12 @@ def run_page(offset, only, audio="audio.wav"):
             deadline = time.time() + offset + 30
             cpu0 = None
             while time.time() < deadline:
-                if cpu0 is None and driver.execute_script("return !!(window.result && window.result.started)"): cpu0 = chromium_cpu_s()
+                if cpu0 is None and driver.execute_script("return !!(window.result && window.result.started)"): cpu0 = chromium_cpu_s(driver)
                 r = driver.execute_script("return window.result && {d: window.result.done, e: window.result.errors}")
                 if r and (r["d"] or r["e"]): break
                 time.sleep(0.5)
             res = driver.execute_script("return window.result")
-            cpu = chromium_cpu_s() - (cpu0 if cpu0 is not None else 0.0)
+            cpu = chromium_cpu_s(driver) - (cpu0 if cpu0 is not None else 0.0)
         finally:
             driver.quit()
     return res, cpu

@@ -66,14 +66,14 @@ def chromium(fake_wav=None, window=None, console=False, extra_args=(), loop=Fals
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
 
-def open_and_wait(driver, url, until, seconds=30):
-    """Loads url and polls the page's JS expression until (truthy) for up to seconds; returns
-    window.sf."""
+def open_and_wait(driver, url, until, result="window.sf", seconds=30):
+    """Loads url and polls the page's JS expression until (truthy) for up to seconds; returns the
+    expression result (JSON-able)."""
     driver.get(url)
     for _ in range(int(seconds * 10)):
         if driver.execute_script("return !!(%s)" % until): break
         time.sleep(0.1)
-    return driver.execute_script("return window.sf")
+    return driver.execute_script("return %s" % result)
 
 class Cdp:
     """The DevTools protocol of a Selenium Chromium over its own WebSocket (python3-websockets), for

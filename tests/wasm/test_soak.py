@@ -46,7 +46,7 @@ def main():
             skip_or_fail("test_soak: no Chromium: %s" % e)
         try:
             errs = open_and_wait(d, "http://127.0.0.1:%d/tests/wasm/soak.html" % port,
-                                 "window.sf && (window.sf.ready || window.sf.errors.length > 0)")["errors"]
+                                 "window.sf && (window.sf.ready || window.sf.errors.length > 0)", "window.sf.errors")
             if errs: raise SystemExit("test_soak: the page failed: %s" % errs)
             cdp = Cdp(d)
             if "worklet" not in cdp.sessions: raise SystemExit("test_soak: DevTools shows no AudioWorklet target")
